@@ -1,0 +1,457 @@
+"""Scenario files: TOML loaded once into frozen dataclasses, validated at the boundary.
+
+Every key of ``architecture.md`` is here with the meaning ``planner.md`` gives it. Positions
+are local NED metres (x north, y east, z down); angles whose key ends in ``_deg`` are degrees
+in the file and radians in the dataclasses (``*_rad``). The current direction is where the
+water flows *towards*, clockwise from north.
+
+Sections ``[planner]`` and ``[companion]`` are defined here; ``[sim]`` belongs to the
+emulator (``sitl_sim``), which validates it with the same readers: this module keeps it as a
+plain table.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.errors import ConfigError
+
+Vec3 = tuple[float, float, float]
+
+SOLVERS = ("route-refine", "nelder-mead")
+HEADING_MODES = ("zero-sway", "quintic")
+
+
+# --------------------------------------------------------------------------- readers
+class TableReader:
+    """Reads one TOML table, naming ``file: [section].key`` in every error.
+
+    Each ``get_*`` consumes a key; :meth:`done` rejects whatever was not consumed.
+    """
+
+    def __init__(self, path: str, section: str, table: Any) -> None:
+        self.path = path
+        self.section = section
+        if not isinstance(table, Mapping):
+            raise ConfigError(path, f"[{section}]", f"must be a table, got {table!r}")
+        self._table: Mapping[str, Any] = table
+        self._seen: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"[{self.section}].{name}" if self.section else name
+
+    def error(self, name: str, problem: str) -> ConfigError:
+        return ConfigError(self.path, self.key(name), problem)
+
+    def has(self, name: str) -> bool:
+        return name in self._table
+
+    def _raw(self, name: str, default: Any) -> Any:
+        self._seen.add(name)
+        if name in self._table:
+            return self._table[name]
+        if default is _REQUIRED:
+            raise self.error(name, "is required")
+        return default
+
+    def get_float(
+        self,
+        name: str,
+        default: Any = None,
+        *,
+        positive: bool = False,
+        non_negative: bool = False,
+        low: float | None = None,
+        high: float | None = None,
+    ) -> float:
+        value = self._raw(name, _REQUIRED if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(name, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(name, f"must be finite, got {value!r}")
+        if positive and value <= 0.0:
+            raise self.error(name, f"must be > 0, got {value!r}")
+        if non_negative and value < 0.0:
+            raise self.error(name, f"must be >= 0, got {value!r}")
+        if low is not None and value < low:
+            raise self.error(name, f"must be >= {low}, got {value!r}")
+        if high is not None and value > high:
+            raise self.error(name, f"must be <= {high}, got {value!r}")
+        return value
+
+    def get_int(self, name: str, default: Any = None, *, low: int | None = None,
+                high: int | None = None) -> int:
+        value = self._raw(name, _REQUIRED if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(name, f"must be an integer, got {value!r}")
+        if low is not None and value < low:
+            raise self.error(name, f"must be >= {low}, got {value!r}")
+        if high is not None and value > high:
+            raise self.error(name, f"must be <= {high}, got {value!r}")
+        return value
+
+    def get_bool(self, name: str, default: Any = None) -> bool:
+        value = self._raw(name, _REQUIRED if default is None else default)
+        if not isinstance(value, bool):
+            raise self.error(name, f"must be true or false, got {value!r}")
+        return value
+
+    def get_str(self, name: str, default: Any = None, *, choices: tuple[str, ...] = ()) -> str:
+        value = self._raw(name, _REQUIRED if default is None else default)
+        if not isinstance(value, str):
+            raise self.error(name, f"must be a string, got {value!r}")
+        if choices and value not in choices:
+            raise self.error(name, f"must be one of {', '.join(choices)}, got {value!r}")
+        return value
+
+    def get_vec3(self, name: str, default: Any = None) -> Vec3:
+        value = self._raw(name, _REQUIRED if default is None else default)
+        if (
+            not isinstance(value, list | tuple)
+            or len(value) != 3
+            or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
+        ):
+            raise self.error(name, f"must be 3 numbers [north, east, down], got {value!r}")
+        out = (float(value[0]), float(value[1]), float(value[2]))
+        if not all(math.isfinite(v) for v in out):
+            raise self.error(name, f"must be finite, got {value!r}")
+        return out
+
+    def get_table(self, name: str) -> Any:
+        return self._raw(name, {})
+
+    def done(self) -> None:
+        extra = sorted(set(self._table) - self._seen)
+        if extra:
+            raise self.error(extra[0], f"unknown key (value {self._table[extra[0]]!r})")
+
+
+_REQUIRED = object()
+
+
+# --------------------------------------------------------------------------- sections
+@dataclass(frozen=True, slots=True)
+class VehicleLimits:
+    """Geometry and kinematic limits of the vehicle (planner.md, constraints)."""
+
+    length_m: float
+    diameter_m: float
+    surge_min_mps: float
+    surge_max_mps: float
+    sway_max_mps: float
+    heave_max_mps: float
+    pitch_max_rad: float
+    yaw_rate_max_rad_s: float
+    accel_max_mps2: float
+    depth_min_m: float
+    depth_max_m: float
+
+    @property
+    def radius_m(self) -> float:
+        """Hull radius; the no-fly zones are grown by it (a hull passing tangentially)."""
+        return 0.5 * self.diameter_m
+
+
+@dataclass(frozen=True, slots=True)
+class StartPose:
+    position_ned_m: Vec3
+    yaw_rad: float
+    pitch_rad: float
+    speed_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class Dock:
+    """The funnel dock: mouth centre, axis pose (the direction a vehicle enters) and shape."""
+
+    position_ned_m: Vec3
+    yaw_rad: float
+    pitch_rad: float
+    length_m: float
+    mouth_radius_m: float
+    throat_radius_m: float
+    entrance_angle_rad: float
+    approach_speed_mps: float
+    approach_length_m: float
+
+    @property
+    def axis_ned(self) -> np.ndarray:
+        """Unit vector of the entry direction (into the funnel), shape (3,)."""
+        cp = math.cos(self.pitch_rad)
+        return np.array(
+            [cp * math.cos(self.yaw_rad), cp * math.sin(self.yaw_rad), -math.sin(self.pitch_rad)]
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Current:
+    speed_mps: float
+    direction_rad: float
+
+    @property
+    def velocity_ned(self) -> np.ndarray:
+        """Water velocity over ground, shape (3,), the third (down) component zero."""
+        return np.array(
+            [
+                self.speed_mps * math.cos(self.direction_rad),
+                self.speed_mps * math.sin(self.direction_rad),
+                0.0,
+            ]
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class NoFlyZone:
+    center_ned_m: Vec3
+    radius_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerConfig:
+    """How the planner works; see planner.md and the README for each choice."""
+
+    solver: str = "route-refine"
+    heading: str = "zero-sway"
+    nodes: int = 64
+    harmonics: int = 2
+    safety_margin_m: float = 0.5
+    penalty_weight: float = 1.0e3
+    max_evaluations: int = 20000
+    dense_per_m: float = 10.0
+
+
+@dataclass(frozen=True, slots=True)
+class CompanionConfig:
+    """The daemon's behaviour (timers run on vehicle time)."""
+
+    setpoint_rate_hz: float = 10.0
+    replan_period_s: float = 30.0
+    replan_error_m: float = 3.0
+    abort_error_m: float = 8.0
+    max_retries: int = 2
+    standoff_m: float = 0.0  # 0 means: the dock's approach_length
+    link_timeout_s: float = 2.0
+    dock_moved_m: float = 1.0
+    system_id: int = 0  # 0 means: learn it from the autopilot's heartbeat
+    signing_key_file: str = ""
+    signing_required: bool = False
+    send_acceleration: bool = False
+    terminal_distance_m: float = 0.0  # 0 means: the dock's approach_length
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """One docking scenario file, validated."""
+
+    name: str
+    vehicle: VehicleLimits
+    start: StartPose
+    dock: Dock
+    current: Current
+    no_fly: tuple[NoFlyZone, ...]
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    companion: CompanionConfig = field(default_factory=CompanionConfig)
+    sim: Mapping[str, Any] = field(default_factory=dict)
+    source_path: str = "<memory>"
+    text: str = ""
+
+
+# --------------------------------------------------------------------------- parsing
+def _vehicle(r: TableReader) -> VehicleLimits:
+    v = VehicleLimits(
+        length_m=r.get_float("length", positive=True),
+        diameter_m=r.get_float("diameter", positive=True),
+        surge_min_mps=r.get_float("surge_min", non_negative=True),
+        surge_max_mps=r.get_float("surge_max", positive=True),
+        sway_max_mps=r.get_float("sway_max", positive=True),
+        heave_max_mps=r.get_float("heave_max", positive=True),
+        pitch_max_rad=math.radians(r.get_float("pitch_max_deg", positive=True, high=89.0)),
+        yaw_rate_max_rad_s=math.radians(r.get_float("yaw_rate_max_deg", positive=True)),
+        accel_max_mps2=r.get_float("accel_max", positive=True),
+        depth_min_m=r.get_float("depth_min", non_negative=True),
+        depth_max_m=r.get_float("depth_max", positive=True),
+    )
+    r.done()
+    if v.surge_min_mps > v.surge_max_mps:
+        raise r.error("surge_min", f"must not exceed surge_max ({v.surge_max_mps}), "
+                                   f"got {v.surge_min_mps}")
+    if v.depth_min_m >= v.depth_max_m:
+        raise r.error("depth_min", f"must be below depth_max ({v.depth_max_m}), "
+                                   f"got {v.depth_min_m}")
+    return v
+
+
+def _start(r: TableReader) -> StartPose:
+    s = StartPose(
+        position_ned_m=r.get_vec3("position"),
+        yaw_rad=math.radians(r.get_float("yaw_deg")),
+        pitch_rad=math.radians(r.get_float("pitch_deg", 0.0, low=-89.0, high=89.0)),
+        speed_mps=r.get_float("speed", non_negative=True),
+    )
+    r.done()
+    return s
+
+
+def _dock(r: TableReader) -> Dock:
+    d = Dock(
+        position_ned_m=r.get_vec3("position"),
+        yaw_rad=math.radians(r.get_float("yaw_deg")),
+        pitch_rad=math.radians(r.get_float("pitch_deg", 0.0, low=-89.0, high=89.0)),
+        length_m=r.get_float("length", positive=True),
+        mouth_radius_m=r.get_float("mouth_radius", positive=True),
+        throat_radius_m=r.get_float("throat_radius", positive=True),
+        entrance_angle_rad=math.radians(
+            r.get_float("entrance_angle_deg", positive=True, high=179.0)
+        ),
+        approach_speed_mps=r.get_float("approach_speed", positive=True),
+        approach_length_m=r.get_float("approach_length", positive=True),
+    )
+    r.done()
+    if d.throat_radius_m >= d.mouth_radius_m:
+        raise r.error("throat_radius", f"must be smaller than mouth_radius "
+                                       f"({d.mouth_radius_m}), got {d.throat_radius_m}")
+    return d
+
+
+def _current(r: TableReader) -> Current:
+    c = Current(
+        speed_mps=r.get_float("speed", 0.0, non_negative=True),
+        direction_rad=math.radians(r.get_float("direction_deg", 0.0)),
+    )
+    r.done()
+    return c
+
+
+def _no_fly(path: str, raw: Any) -> tuple[NoFlyZone, ...]:
+    if not isinstance(raw, list):
+        raise ConfigError(path, "[[no_fly]]", f"must be an array of tables, got {raw!r}")
+    zones = []
+    for i, table in enumerate(raw):
+        r = TableReader(path, f"no_fly[{i}]", table)
+        zones.append(NoFlyZone(center_ned_m=r.get_vec3("center"),
+                               radius_m=r.get_float("radius", positive=True)))
+        r.done()
+    return tuple(zones)
+
+
+def _planner(r: TableReader) -> PlannerConfig:
+    d = PlannerConfig()
+    p = PlannerConfig(
+        solver=r.get_str("solver", d.solver, choices=SOLVERS),
+        heading=r.get_str("heading", d.heading, choices=HEADING_MODES),
+        nodes=r.get_int("nodes", d.nodes, low=16, high=2000),
+        harmonics=r.get_int("harmonics", d.harmonics, low=0, high=12),
+        safety_margin_m=r.get_float("safety_margin", d.safety_margin_m, non_negative=True),
+        penalty_weight=r.get_float("penalty_weight", d.penalty_weight, positive=True),
+        max_evaluations=r.get_int("max_evaluations", d.max_evaluations, low=10),
+        dense_per_m=r.get_float("dense_per_m", d.dense_per_m, low=10.0),
+    )
+    r.done()
+    return p
+
+
+def _companion(r: TableReader) -> CompanionConfig:
+    d = CompanionConfig()
+    c = CompanionConfig(
+        setpoint_rate_hz=r.get_float("setpoint_rate_hz", d.setpoint_rate_hz, low=1.0, high=50.0),
+        replan_period_s=r.get_float("replan_period_s", d.replan_period_s, positive=True),
+        replan_error_m=r.get_float("replan_error_m", d.replan_error_m, positive=True),
+        abort_error_m=r.get_float("abort_error_m", d.abort_error_m, positive=True),
+        max_retries=r.get_int("max_retries", d.max_retries, low=0, high=20),
+        standoff_m=r.get_float("standoff_m", d.standoff_m, non_negative=True),
+        link_timeout_s=r.get_float("link_timeout_s", d.link_timeout_s, positive=True),
+        dock_moved_m=r.get_float("dock_moved_m", d.dock_moved_m, positive=True),
+        system_id=r.get_int("system_id", d.system_id, low=0, high=254),
+        signing_key_file=r.get_str("signing_key_file", d.signing_key_file),
+        signing_required=r.get_bool("signing_required", d.signing_required),
+        send_acceleration=r.get_bool("send_acceleration", d.send_acceleration),
+        terminal_distance_m=r.get_float("terminal_distance_m", d.terminal_distance_m,
+                                        non_negative=True),
+    )
+    r.done()
+    if c.replan_error_m >= c.abort_error_m:
+        raise r.error("replan_error_m", f"must be below abort_error_m ({c.abort_error_m}), "
+                                        f"got {c.replan_error_m}")
+    return c
+
+
+def _check_geometry(path: str, sc: Scenario) -> None:
+    """Start and dock must be inside the depth band, outside the grown no-fly zones, and the
+    dock's approach corridor (``approach_length`` straight out of the mouth) must be clear."""
+    v = sc.vehicle
+    grow = v.radius_m + sc.planner.safety_margin_m
+    for section, pos in (("start", sc.start.position_ned_m), ("dock", sc.dock.position_ned_m)):
+        depth = pos[2]
+        if not v.depth_min_m <= depth <= v.depth_max_m:
+            raise ConfigError(path, f"[{section}].position",
+                              f"depth {depth} m is outside the vehicle's depth limits "
+                              f"[{v.depth_min_m}, {v.depth_max_m}]")
+        for i, z in enumerate(sc.no_fly):
+            gap = math.dist(pos, z.center_ned_m) - z.radius_m - grow
+            if gap <= 0.0:
+                raise ConfigError(path, f"[{section}].position",
+                                  f"{list(pos)} is inside no_fly[{i}] (centre "
+                                  f"{list(z.center_ned_m)}, radius {z.radius_m} m, grown by "
+                                  f"{grow:.2f} m)")
+    mouth = np.asarray(sc.dock.position_ned_m)
+    axis = sc.dock.axis_ned
+    # the corridor: points from the mouth back along the axis for approach_length
+    for i, z in enumerate(sc.no_fly):
+        c = np.asarray(z.center_ned_m)
+        along = float(np.clip(np.dot(mouth - c, axis), 0.0, sc.dock.approach_length_m))
+        closest = mouth - along * axis
+        if np.linalg.norm(c - closest) < z.radius_m + grow:
+            raise ConfigError(path, f"no_fly[{i}]",
+                              f"blocks the dock's approach corridor ({sc.dock.approach_length_m}"
+                              f" m straight out of the mouth along the dock axis)")
+    end_depth_lo = mouth[2] - sc.dock.approach_length_m * axis[2]
+    if end_depth_lo < v.depth_min_m:
+        raise ConfigError(path, "[dock].pitch_deg",
+                          f"the approach corridor reaches depth {end_depth_lo:.1f} m, above "
+                          f"depth_min {v.depth_min_m} m")
+
+
+def parse_scenario(data: Mapping[str, Any], path: str = "<memory>", text: str = "") -> Scenario:
+    """Validate a decoded TOML document; raises :class:`ConfigError` naming the key."""
+    top = TableReader(path, "", data)
+    name = top.get_str("name", Path(path).stem if path != "<memory>" else "scenario")
+    vehicle = _vehicle(TableReader(path, "vehicle", top.get_table("vehicle")))
+    start = _start(TableReader(path, "start", top._raw("start", _REQUIRED)))
+    dock = _dock(TableReader(path, "dock", top._raw("dock", _REQUIRED)))
+    current = _current(TableReader(path, "current", top.get_table("current")))
+    no_fly = _no_fly(path, top._raw("no_fly", []))
+    planner = _planner(TableReader(path, "planner", top.get_table("planner")))
+    companion = _companion(TableReader(path, "companion", top.get_table("companion")))
+    sim = top.get_table("sim")
+    if not isinstance(sim, Mapping):
+        raise ConfigError(path, "[sim]", f"must be a table, got {sim!r}")
+    top.done()
+    sc = Scenario(name=name, vehicle=vehicle, start=start, dock=dock, current=current,
+                  no_fly=no_fly, planner=planner, companion=companion, sim=dict(sim),
+                  source_path=path, text=text)
+    _check_geometry(path, sc)
+    return sc
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(str(p), "file", f"cannot be read ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(p), "file", "is not UTF-8 text") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(p), "file", f"is not valid TOML ({exc})") from exc
+    return parse_scenario(data, str(p), text)

@@ -1,0 +1,1 @@
+"""The IDVD docking planner (pure, re-entrant)."""

@@ -1,0 +1,142 @@
+"""Bad scenario files are refused with one line naming the file, the key and the value."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from companion.config import load_scenario, parse_scenario
+from companion.errors import ConfigError
+
+PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.toml"
+
+
+def paper_data() -> dict:
+    return tomllib.loads(PAPER.read_text())
+
+
+def test_paper_scenario_loads_with_radians_and_towards_current() -> None:
+    sc = load_scenario(PAPER)
+    assert sc.name == "paper"
+    assert sc.start.yaw_rad == pytest.approx(math.radians(10.0))
+    assert sc.current.velocity_ned[0] == pytest.approx(0.35 * math.cos(math.radians(45)))
+    assert sc.current.velocity_ned[1] == pytest.approx(0.35 * math.sin(math.radians(45)))
+    assert len(sc.no_fly) == 3
+    assert sc.text.startswith("#")
+
+
+def refused(data: dict, key_fragment: str, value_fragment: str = "") -> str:
+    with pytest.raises(ConfigError) as info:
+        parse_scenario(data, "scn.toml")
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith("scn.toml: ")
+    assert key_fragment in msg, msg
+    assert value_fragment in msg, msg
+    return msg
+
+
+def test_unknown_key_is_named() -> None:
+    d = paper_data()
+    d["vehicle"]["surge_maximum"] = 2.0
+    refused(d, "[vehicle].surge_maximum", "unknown key")
+
+
+def test_unknown_section_is_named() -> None:
+    d = paper_data()
+    d["vehicel"] = {}
+    refused(d, "vehicel", "unknown key")
+
+
+def test_wrong_type_is_named() -> None:
+    d = paper_data()
+    d["vehicle"]["surge_max"] = "fast"
+    refused(d, "[vehicle].surge_max", "'fast'")
+
+
+def test_nan_is_refused() -> None:
+    d = paper_data()
+    d["current"]["speed"] = float("nan")
+    refused(d, "[current].speed", "finite")
+
+
+def test_nan_in_position_is_refused() -> None:
+    d = paper_data()
+    d["start"]["position"] = [1.0, float("nan"), 5.0]
+    refused(d, "[start].position", "finite")
+
+
+def test_non_positive_radius_is_refused() -> None:
+    d = paper_data()
+    d["no_fly"][1]["radius"] = -2.0
+    refused(d, "[no_fly[1]].radius", "-2.0")
+
+
+def test_non_positive_limit_is_refused() -> None:
+    d = paper_data()
+    d["vehicle"]["yaw_rate_max_deg"] = 0
+    refused(d, "[vehicle].yaw_rate_max_deg", "> 0")
+
+
+def test_surge_min_above_surge_max_is_refused() -> None:
+    d = paper_data()
+    d["vehicle"]["surge_min"] = 2.5
+    refused(d, "[vehicle].surge_min", "2.5")
+
+
+def test_start_inside_no_fly_zone_is_refused() -> None:
+    d = paper_data()
+    d["start"]["position"] = [80.0, 52.0, 6.0]
+    refused(d, "[start].position", "no_fly[0]")
+
+
+def test_dock_inside_no_fly_zone_is_refused() -> None:
+    d = paper_data()
+    d["no_fly"].append({"center": [151.0, 75.0, 10.0], "radius": 2.0})
+    refused(d, "[dock].position", "no_fly[3]")
+
+
+def test_start_outside_depth_limits_is_refused() -> None:
+    d = paper_data()
+    d["start"]["position"] = [50.0, 50.0, 0.2]
+    refused(d, "[start].position", "depth 0.2")
+
+
+def test_dock_outside_depth_limits_is_refused() -> None:
+    d = paper_data()
+    d["dock"]["position"] = [150.0, 75.0, 120.0]
+    refused(d, "[dock].position", "depth 120.0")
+
+
+def test_blocked_approach_cone_is_refused() -> None:
+    d = paper_data()
+    # dock yaw 0: the corridor runs from the mouth towards the south (x decreasing)
+    d["no_fly"].append({"center": [142.0, 75.0, 10.0], "radius": 1.0})
+    refused(d, "no_fly[3]", "approach corridor")
+
+
+def test_missing_required_key_is_named() -> None:
+    d = paper_data()
+    del d["dock"]["mouth_radius"]
+    refused(d, "[dock].mouth_radius", "required")
+
+
+def test_bad_enum_is_named() -> None:
+    d = paper_data()
+    d["planner"] = {"solver": "magic"}
+    refused(d, "[planner].solver", "'magic'")
+
+
+def test_unreadable_file_is_a_config_error(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="cannot be read"):
+        load_scenario(tmp_path / "missing.toml")
+
+
+def test_invalid_toml_is_a_config_error(tmp_path: Path) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_text("[vehicle\nlength = 1")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_scenario(p)
