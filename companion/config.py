@@ -383,7 +383,7 @@ def _companion(r: TableReader) -> CompanionConfig:
     return c
 
 
-def _check_geometry(path: str, sc: Scenario) -> None:
+def check_geometry(path: str, sc: Scenario) -> None:
     """Start and dock must be inside the depth band, outside the grown no-fly zones, and the
     dock's approach corridor (``approach_length`` straight out of the mouth) must be clear."""
     v = sc.vehicle
@@ -437,7 +437,7 @@ def parse_scenario(data: Mapping[str, Any], path: str = "<memory>", text: str = 
     sc = Scenario(name=name, vehicle=vehicle, start=start, dock=dock, current=current,
                   no_fly=no_fly, planner=planner, companion=companion, sim=dict(sim),
                   source_path=path, text=text)
-    _check_geometry(path, sc)
+    check_geometry(path, sc)
     return sc
 
 

@@ -1,1 +1,170 @@
-"""The IDVD docking planner (pure, re-entrant)."""
+"""The IDVD docking planner: pure and re-entrant (inputs in, a result out).
+
+    result = plan(problem)                        # cold start
+    result = plan(problem2, warm_start=result)    # replan from the vehicle's new state
+
+A plan is feasible only if the dense check (every constraint at >= ``dense_per_m`` samples
+per metre and >= 10 per second, at the true limits) passes; otherwise its status is
+infeasible and the violated constraints are named.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from companion.planner.constraints import CONSTRAINTS, EXACT, final_approach_errors, hinges, worst
+from companion.planner.fit import fit_to_points
+from companion.planner.kinematics import Kinematics, evaluate, n_params
+from companion.planner.problem import (
+    DockingProblem,
+    DockTarget,
+    VehicleStart,
+    problem_from_scenario,
+    start_from_surge,
+)
+from companion.planner.reference import uniform_basis
+from companion.planner.result import CSV_COLUMNS, PlanResult, PlanStatus, Trajectory
+from companion.planner.solvers import (
+    FIT_POINTS,
+    TAU_GRID,
+    nominal_tau,
+    solve_nelder_mead,
+    solve_route_refine,
+)
+
+__all__ = [
+    "CONSTRAINTS",
+    "CSV_COLUMNS",
+    "DockTarget",
+    "DockingProblem",
+    "PlanResult",
+    "PlanStatus",
+    "Trajectory",
+    "VehicleStart",
+    "dense_check",
+    "plan",
+    "problem_from_scenario",
+    "start_from_surge",
+]
+
+MAX_DENSE = 20000
+TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
+
+
+def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
+    coarse = evaluate(problem, uniform_basis(problem.options.nodes, problem.options.harmonics),
+                      theta[None])
+    length = float(coarse.arc_m[0, -1])
+    duration = float(coarse.flight_time_s[0])
+    n = int(np.clip(max(problem.options.dense_per_m * length, 10.0 * duration, 200.0),
+                    200, MAX_DENSE))
+    return evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None])
+
+
+def dense_check(problem: DockingProblem, theta: np.ndarray) -> tuple[dict[str, float],
+                                                                      Kinematics]:
+    """Worst violation of every constraint on the dense resampling, and the samples."""
+    kin = _dense(problem, theta)
+    w = worst(hinges(problem, kin, EXACT))
+    return {k: (float(v[0]) if v[0] > TOLERANCE else 0.0) for k, v in w.items()}, kin
+
+
+def _trajectory(kin: Kinematics) -> Trajectory:
+    return Trajectory(t_s=kin.t_s[0], position_ned_m=kin.position[0],
+                      velocity_ned_mps=kin.velocity[0], accel_ned_mps2=kin.accel[0],
+                      yaw_rad=kin.yaw[0], pitch_rad=kin.pitch[0],
+                      yaw_rate_rad_s=kin.yaw_rate[0], body_velocity_mps=kin.body[0])
+
+
+def _bad_problem(problem: DockingProblem) -> str:
+    lim = problem.limits
+    vals = [*problem.start.position_ned_m, *problem.start.velocity_ned_mps,
+            problem.start.yaw_rad, problem.start.pitch_rad, *problem.dock.position_ned_m]
+    if not all(np.isfinite(vals)):
+        return "non-finite start or dock state"
+    if problem.straight_distance_m < 2.0 * problem.dock.approach_length_m * 0.1 + 1.0:
+        return (f"start is {problem.straight_distance_m:.2f} m from the dock mouth: too close "
+                "to plan an approach")
+    if not lim.surge_min_mps <= problem.dock.approach_speed_mps <= lim.surge_max_mps:
+        return "dock approach speed outside the surge limits"
+    return ""
+
+
+def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarray | None:
+    """Start points for a replan: the previous decision vector, and fits of the reference
+    functions to the rest of the previous plan seen from the vehicle's new position."""
+    traj = previous.trajectory
+    if traj is None or previous.params is None or previous.params.size != n_params(
+            problem.options.harmonics):
+        return None
+    p = traj.position_ned_m
+    here = problem.start_position
+    i = int(np.argmin(np.linalg.norm(p - here, axis=1)))
+    rest = np.vstack([here[None], p[i + 1:]])
+    if rest.shape[0] < 4:
+        return previous.params[None]
+    rest[-1] = problem.end_position
+    seg = np.linalg.norm(np.diff(rest, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    if arc[-1] < 1.0:
+        return previous.params[None]
+    s = np.linspace(0.0, 1.0, FIT_POINTS)
+    pts = np.column_stack([np.interp(s * arc[-1], arc, rest[:, d]) for d in range(3)])
+    taus = TAU_GRID[1:6] * nominal_tau(problem, float(arc[-1]))
+    fits = fit_to_points(problem, pts, s, taus)
+    return np.vstack([previous.params[None], fits])
+
+
+def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
+         solver: str | None = None) -> PlanResult:
+    """Plan a docking trajectory. Pure: the same inputs give the same result."""
+    t0 = time.perf_counter()
+    name = solver or problem.options.solver
+    violations = dict.fromkeys(CONSTRAINTS, 0.0)
+    why = _bad_problem(problem)
+    if why:
+        return PlanResult(PlanStatus.BAD_PROBLEM, name, None, violations, float("inf"), 0, 0,
+                          time.perf_counter() - t0, message=why)
+    # the boundary conditions fix the final course: check it before any search
+    d_course, d_gamma = final_approach_errors(problem)
+    half = 0.5 * problem.dock.entrance_angle_rad
+    if d_course >= half or d_gamma >= half:
+        violations["approach_course"] = max(d_course - half, 0.0)
+        violations["approach_pitch"] = max(d_gamma - half, 0.0)
+        return PlanResult(
+            PlanStatus.INFEASIBLE, name, None, violations, float("inf"), 0, 0,
+            time.perf_counter() - t0,
+            message=(f"the current makes the final course {np.degrees(d_course):.1f} deg off "
+                     f"the dock axis (limit {np.degrees(half):.1f} deg): approach_course"))
+    checked: dict[bytes, bool] = {}
+
+    def is_feasible(theta: np.ndarray) -> bool:
+        key = theta.tobytes()
+        if key not in checked:
+            v, _ = dense_check(problem, theta)
+            checked[key] = max(v.values()) <= 0.0
+        return checked[key]
+
+    warm = _warm_candidates(problem, warm_start) if warm_start is not None else None
+    if name == "nelder-mead":
+        theta, search = solve_nelder_mead(problem, is_feasible, warm)
+    elif name == "route-refine":
+        theta, search = solve_route_refine(problem, is_feasible, warm)
+        if warm is not None and not is_feasible(theta):
+            theta, search2 = solve_route_refine(problem, is_feasible, None)
+            search.evaluations += search2.evaluations
+            search.iterations += search2.iterations
+            warm = None
+    else:
+        raise ValueError(f"unknown solver {name!r}")
+    violations, kin = dense_check(problem, theta)
+    cost = float(search.costs(theta[None])[0])
+    feasible = max(violations.values()) <= 0.0
+    status = PlanStatus.FEASIBLE if feasible else PlanStatus.INFEASIBLE
+    bad = [k for k, v in violations.items() if v > 0.0]
+    message = "" if feasible else "violated: " + ", ".join(bad)
+    return PlanResult(status, name, _trajectory(kin), violations, cost, search.evaluations,
+                      search.iterations, time.perf_counter() - t0, params=theta,
+                      message=message, warm_started=warm is not None)

@@ -1,0 +1,149 @@
+"""Constraint violations (planner.md, eq. 5-7 and the violation vector of eq. 17).
+
+Every constraint gives a non-negative hinge per node (or per segment), in its own unit:
+metres for depth, the cone and the no-fly zones; m/s for surge, sway and heave; rad for
+pitch and the approach angles; rad/s for the yaw rate; m/s^2 for the surge acceleration.
+The optimiser sees them with a margin (limits tightened a little) and squared; the dense
+check after solving sees the true limits and the worst value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.planner.kinematics import Kinematics
+from companion.planner.problem import DockingProblem
+
+CONSTRAINTS = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate", "surge_accel",
+               "approach_course", "approach_pitch", "approach_cone", "no_fly")
+
+TURN_FACTOR = 0.9
+SLACK_CAP = 5.0  # in units of each constraint's scale
+GEOMETRIC = ("depth", "pitch", "approach_cone", "no_fly")
+STATIC = ("approach_course", "approach_pitch")  # fixed by the boundary conditions
+
+# scale of each hinge in the penalty: a violation of this size costs about `weight` seconds
+SCALES = {"depth": 0.5, "surge": 0.05, "sway": 0.05, "heave": 0.05, "pitch": 0.02,
+          "yaw_rate": 0.01, "surge_accel": 0.02, "approach_course": 0.02,
+          "approach_pitch": 0.02, "approach_cone": 0.1, "no_fly": 0.1, "turn": 0.01}
+
+
+@dataclass(frozen=True, slots=True)
+class Margins:
+    """How much the optimiser tightens the limits (the dense check uses ``EXACT``)."""
+
+    sphere_m: float = 0.0
+    limit_factor: float = 1.0
+    cone_factor: float = 1.0
+
+
+EXACT = Margins()
+OPTIMISE = Margins(sphere_m=0.25, limit_factor=0.97, cone_factor=0.8)
+
+
+def final_approach_errors(problem: DockingProblem) -> tuple[float, float]:
+    """Course and flight-path angle of the ground velocity at the mouth against the dock
+    axis (rad). The boundary conditions fix them: they are known before any solve."""
+    v = problem.end_velocity
+    course = math.atan2(v[1], v[0])
+    gamma = math.atan2(-v[2], math.hypot(v[0], v[1]))
+    d_course = abs(math.remainder(course - problem.dock.yaw_rad, 2.0 * math.pi))
+    return d_course, abs(gamma - problem.dock.pitch_rad)
+
+
+def slacks(problem: DockingProblem, kin: Kinematics, margins: Margins
+           ) -> dict[str, np.ndarray]:
+    """Signed slack of every constraint (positive when met), each (B, N) (``surge_accel``
+    (B, N - 1); the approach angles (B, 1); ``no_fly`` (B, N, K))."""
+    lim = problem.limits
+    f = margins.limit_factor
+    z = kin.position[..., 2]
+    u, v, w = kin.body[..., 0], kin.body[..., 1], kin.body[..., 2]
+    half = 0.5 * problem.dock.entrance_angle_rad
+    out = {
+        "depth": np.minimum(z - lim.depth_min_m, lim.depth_max_m - z),
+        # surge, yaw rate and surge acceleration are ridden by the speed profile, which keeps
+        # its own margin: the optimiser sees their true limits
+        "surge": np.minimum(u - lim.surge_min_mps, lim.surge_max_mps - u),
+        "sway": lim.sway_max_mps * f - np.abs(v),
+        "heave": lim.heave_max_mps * f - np.abs(w),
+        "pitch": lim.pitch_max_rad * f - np.abs(kin.pitch),
+        "yaw_rate": lim.yaw_rate_max_rad_s - np.abs(kin.yaw_rate),
+        "surge_accel": lim.accel_max_mps2 - np.abs(kin.surge_accel),
+    }
+    d_course, d_gamma = final_approach_errors(problem)
+    batch = kin.position.shape[0]
+    out["approach_course"] = np.full((batch, 1), half * f - d_course)
+    out["approach_pitch"] = np.full((batch, 1), half * f - d_gamma)
+    # approach cone: apex at the mouth, axis pointing out of the funnel
+    rel = kin.position - problem.end_position
+    dist = np.linalg.norm(rel, axis=2)
+    outward = -problem.dock.axis_ned
+    along = rel @ outward
+    perp = np.linalg.norm(rel - along[..., None] * outward, axis=2)
+    tan_half = math.tan(half * margins.cone_factor)
+    inside = np.where(along >= 0.0, tan_half * along - perp, -dist)
+    out["approach_cone"] = np.where(dist <= problem.dock.approach_length_m,
+                                    np.minimum(inside, 1.0), 1.0)
+    rel_k = kin.position[:, :, None, :] - problem.sphere_centers_ned_m
+    out["no_fly"] = np.sqrt(np.einsum("bnkd,bnkd->bnk", rel_k, rel_k)) - (
+        problem.sphere_radii_m + margins.sphere_m)
+    return out
+
+
+def turn_slack(problem: DockingProblem, kin: Kinematics) -> np.ndarray:
+    """Slack of the shaping limit on the turn per metre (B, N): the heading rate limit at
+    the slowest ground speed a vehicle at its surge minimum may have in this current.
+    The optimiser keeps to it so that no turn needs a speed below the surge limit; it is
+    not one of the plan's constraints (the dense check does not report it)."""
+    lim = problem.limits
+    slow = lim.surge_min_mps + float(np.linalg.norm(problem.current_ned_mps))
+    return TURN_FACTOR * lim.yaw_rate_max_rad_s / max(slow, 0.1) - np.abs(kin.turn_per_m)
+
+
+def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
+           ) -> dict[str, np.ndarray]:
+    """Per-node violations (>= 0), each (B, N) or (B, N - 1) or (B, 1)."""
+    out = {}
+    for name, sl in slacks(problem, kin, margins).items():
+        worst_sl = sl
+        if name == "no_fly":
+            worst_sl = sl.min(axis=2) if sl.shape[2] else np.ones(sl.shape[:2])
+        out[name] = np.maximum(-worst_sl, 0.0)
+    return out
+
+
+def slack_vector(problem: DockingProblem, kin: Kinematics, margins: Margins) -> np.ndarray:
+    """Every node's slack of the geometric constraints, concatenated, (B, M): the
+    inequality constraints (>= 0) the gradient solver sees. Slacks are capped at
+    ``SLACK_CAP`` (the far side of a constraint carries no information). The speed-dependent
+    constraints are the speed profile's to keep; the approach angles are fixed by the
+    boundary conditions. The shaping limit on the turn per metre keeps every turn within
+    what the heading-rate limit allows at a speed the surge limits admit."""
+    cols = []
+    for name, sl in slacks(problem, kin, margins).items():
+        if name not in GEOMETRIC:
+            continue
+        cols.append((sl.min(axis=2) if name == "no_fly" and sl.shape[2] else sl)
+                    .reshape(sl.shape[0], -1) / SCALES[name])
+    cols.append(turn_slack(problem, kin) / SCALES["turn"])
+    return np.minimum(np.concatenate(cols, axis=1), SLACK_CAP)
+
+
+def penalty(h: dict[str, np.ndarray]) -> np.ndarray:
+    """Sum over constraints of the mean squared scaled hinge, shape (B,)."""
+    n = next(iter(h.values())).shape[1]
+    total = np.zeros(next(iter(h.values())).shape[0])
+    for name, arr in h.items():
+        x = arr * (1.0 / SCALES[name])
+        total += np.einsum("bn,bn->b", x, x) * (1.0 / max(arr.shape[1], 1) if arr.shape[1] == n
+                                                  else 1.0 / n)
+    return total
+
+
+def worst(h: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Worst violation of each constraint, each shape (B,)."""
+    return {name: arr.max(axis=1) for name, arr in h.items()}

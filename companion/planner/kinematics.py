@@ -1,0 +1,226 @@
+"""From decision vectors to trajectories: reference path, speed profile, inverse dynamics.
+
+Everything is vectorised over a batch of B candidates and N nodes. The decision vector of
+one candidate is ``[tau_f, J0 (3), Jf (3), h (harmonics x 3)]``: the virtual arc length, the
+initial and final third derivatives of the path with respect to s (``jerk * tau_f^3``, the
+paper's free jerks, scaled so that they stay well conditioned) and the amplitudes of the
+extra harmonics.
+
+The speed along the path rides the limits (planner.md): at each node the greatest ground
+speed that the surge, sway and yaw-rate limits allow, then the surge-acceleration limit
+imposed forward and backward in one closed form (the lower envelope of cones
+``V^2 <= cap_j^2 + 2 a |S - S_j|``), so that between nodes ``V^2`` is linear in the arc length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.geometry import ned_to_body
+from companion.planner.problem import DockingProblem
+from companion.planner.reference import ReferenceBasis
+
+# The speed profile aims a little inside the limits, so that the dense check (at the true
+# limits) passes despite the profile's approximations (course rate for heading rate under
+# current, ground speed for surge).
+PROFILE_SPEED = 0.998
+PROFILE_RATE = 0.95
+PROFILE_ACCEL = 0.96
+MIN_SPEED_MPS = 0.05
+REPAIR_PASSES = 4
+REPAIR_GAIN = 1.05
+
+
+def n_params(harmonics: int) -> int:
+    return 7 + 3 * harmonics
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """A batch of trajectories at the nodes. Shapes: (B, N) or (B, N, 3); ``t_s`` (B, N)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    accel: np.ndarray
+    speed: np.ndarray
+    arc_m: np.ndarray
+    t_s: np.ndarray
+    yaw: np.ndarray
+    pitch: np.ndarray
+    yaw_rate: np.ndarray
+    body: np.ndarray
+    surge_accel: np.ndarray  # (B, N - 1), per segment
+    turn_per_m: np.ndarray  # heading change per metre of path (rad/m), (B, N)
+
+    @property
+    def flight_time_s(self) -> np.ndarray:
+        return self.t_s[:, -1]
+
+
+def boundary_vectors(problem: DockingProblem, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Boundary vectors (B, 8, 3) and harmonic amplitudes (B, H, 3) from theta (B, P)."""
+    tau = theta[:, 0]
+    b = np.empty((theta.shape[0], 8, 3))
+    zero = np.zeros(3)
+    v0, vf = problem.start_velocity, problem.end_velocity
+    b[:, 0] = problem.start_position
+    b[:, 1] = tau[:, None] * v0
+    b[:, 2] = zero  # start acceleration: zero unless known (planner.md)
+    b[:, 3] = theta[:, 1:4]
+    b[:, 4] = problem.end_position
+    b[:, 5] = tau[:, None] * vf
+    b[:, 6] = zero
+    b[:, 7] = theta[:, 4:7]
+    h = theta[:, 7:].reshape(theta.shape[0], -1, 3)
+    return b, h
+
+
+def path_derivatives(basis: ReferenceBasis, b: np.ndarray, h: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Path and its first two s-derivatives, each shape (B, N, 3)."""
+    coef = np.concatenate([b, h], axis=1) if h.shape[1] else b
+    out = basis.stacked @ coef  # (B, 3 N, 3)
+    n = basis.s.size
+    return out[:, :n], out[:, n:2 * n], out[:, 2 * n:]
+
+
+def _speed_caps(problem: DockingProblem, tangent: np.ndarray, yaw_per_m: np.ndarray,
+                yaw: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Greatest and least ground speed at each node (B, N) from the speed and rate limits."""
+    lim = problem.limits
+    c = problem.current_ned_mps
+    tc = tangent @ c
+    cc = float(c @ c)
+    umax = lim.surge_max_mps * PROFILE_SPEED
+    hi = tc + np.sqrt(np.maximum(umax * umax - cc + tc * tc, 0.0))
+    disc_lo = lim.surge_min_mps**2 - cc + tc * tc
+    lo = np.where(disc_lo > 0.0, tc + np.sqrt(np.maximum(disc_lo, 0.0)), 0.0)
+    rate_cap = lim.yaw_rate_max_rad_s * PROFILE_RATE / np.maximum(np.abs(yaw_per_m), 1e-9)
+    hi = np.minimum(hi, rate_cap)
+    if yaw is not None:  # quintic heading: sway v = V a - b must stay within the limit
+        sy, cy = np.sin(yaw), np.cos(yaw)
+        a = -sy * tangent[..., 0] + cy * tangent[..., 1]
+        bb = -sy * c[0] + cy * c[1]
+        vmax = lim.sway_max_mps * PROFILE_SPEED
+        safe_a = np.where(np.abs(a) < 1e-9, 1e-9, a)
+        v1, v2 = (bb - vmax) / safe_a, (bb + vmax) / safe_a
+        lo_s, hi_s = np.minimum(v1, v2), np.maximum(v1, v2)
+        hi = np.minimum(hi, np.where(np.abs(a) < 1e-9, np.inf, hi_s))
+        lo = np.maximum(lo, np.where(np.abs(a) < 1e-9, 0.0, lo_s))
+    return np.maximum(hi, MIN_SPEED_MPS), lo
+
+
+def speed_profile(arc_m: np.ndarray, cap_mps: np.ndarray, v_start: float, v_end: float,
+                  accel_mps2: np.ndarray) -> np.ndarray:
+    """Ground speed at the nodes (B, N): the greatest profile under the caps (B, N) whose
+    ``dV^2/dS`` on each segment stays within ``2 accel_mps2`` (B, N - 1), starting at
+    ``v_start`` and ending at ``v_end``. Closed form: with ``A`` the cumulative sum of
+    ``2 a dS``, forward ``V^2 = A + cummin(cap^2 - A)`` and backward likewise."""
+    cap2 = cap_mps * cap_mps
+    cap2[:, 0] = v_start * v_start
+    cap2[:, -1] = v_end * v_end
+    budget = np.zeros(arc_m.shape)
+    np.cumsum(2.0 * accel_mps2 * np.diff(arc_m, axis=1), axis=1, out=budget[:, 1:])
+    fwd = budget + np.minimum.accumulate(cap2 - budget, axis=1)
+    bwd = -budget + np.minimum.accumulate((cap2 + budget)[:, ::-1], axis=1)[:, ::-1]
+    v2 = np.minimum(fwd, bwd)
+    v2[:, 0] = v_start * v_start
+    v2[:, -1] = v_end * v_end
+    return np.sqrt(np.maximum(v2, MIN_SPEED_MPS**2))
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    position: np.ndarray
+    tangent: np.ndarray
+    kappa: np.ndarray
+    arc: np.ndarray
+    yaw_quintic: np.ndarray | None
+    yaw_per_m: np.ndarray
+
+
+def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray) -> _Geometry:
+    b, h = boundary_vectors(problem, theta)
+    p, ps, pss = path_derivatives(basis, b, h)
+    ds = np.diff(basis.s)
+    speed_s = np.maximum(np.linalg.norm(ps, axis=2), 1e-9)
+    tangent = ps / speed_s[..., None]
+    arc = np.zeros(speed_s.shape)
+    np.cumsum(0.5 * (speed_s[:, 1:] + speed_s[:, :-1]) * ds, axis=1, out=arc[:, 1:])
+    kappa = (pss - np.sum(pss * tangent, axis=2, keepdims=True) * tangent) / (
+        speed_s[..., None] ** 2)  # curvature vector dT/dS
+    yaw_q = None
+    if problem.options.heading == "quintic":
+        hb = np.zeros((theta.shape[0], 6))
+        hb[:, 0] = problem.start.yaw_rad
+        hb[:, 1] = problem.start.yaw_rate_rad_s * theta[:, 0]
+        hb[:, 3] = problem.end_yaw_unwrapped
+        yaw_q = hb @ basis.Q[0].T
+        yaw_per_m = (hb @ basis.Q[1].T) / speed_s
+    else:  # course rate per metre: the heading rate per unit speed without current
+        th2 = tangent[..., 0] ** 2 + tangent[..., 1] ** 2
+        yaw_per_m = (tangent[..., 0] * kappa[..., 1] - tangent[..., 1] * kappa[..., 0]) / (
+            np.maximum(th2, 1e-6))
+    return _Geometry(p, tangent, kappa, arc, yaw_q, yaw_per_m)
+
+
+def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinematics:
+    """Time, derivatives, heading and body velocities of a path with a speed profile."""
+    c = problem.current_ned_mps
+    darc = np.diff(g.arc, axis=1)
+    dt = 2.0 * darc / (speed[:, 1:] + speed[:, :-1])
+    t = np.zeros(speed.shape)
+    np.cumsum(dt, axis=1, out=t[:, 1:])
+    # tangential acceleration V dV/dS = 0.5 dV^2/dS, per segment, averaged onto the nodes
+    seg = 0.5 * np.diff(speed * speed, axis=1) / np.maximum(darc, 1e-12)
+    a_tan = np.empty(speed.shape)
+    a_tan[:, 0], a_tan[:, -1] = seg[:, 0], seg[:, -1]
+    a_tan[:, 1:-1] = 0.5 * (seg[:, 1:] + seg[:, :-1])
+    velocity = speed[..., None] * g.tangent
+    accel = a_tan[..., None] * g.tangent + (speed * speed)[..., None] * g.kappa
+    water = velocity - c
+    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
+    if g.yaw_quintic is not None:
+        yaw = g.yaw_quintic
+        yaw_rate = speed * g.yaw_per_m
+    else:  # zero sway: the heading is the direction of the water-relative velocity
+        yaw = np.unwrap(np.arctan2(water[..., 1], water[..., 0]), axis=1)
+        wh2 = np.maximum(water[..., 0] ** 2 + water[..., 1] ** 2, 1e-9)
+        yaw_rate = (water[..., 0] * accel[..., 1] - water[..., 1] * accel[..., 0]) / wh2
+    body = ned_to_body(yaw, pitch, water)
+    surge_accel = np.diff(body[..., 0], axis=1) / np.maximum(dt, 1e-9)
+    return Kinematics(position=g.position, velocity=velocity, accel=accel, speed=speed,
+                      arc_m=g.arc, t_s=t, yaw=yaw, pitch=pitch, yaw_rate=yaw_rate, body=body,
+                      surge_accel=surge_accel, turn_per_m=g.yaw_per_m)
+
+
+def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
+             repair_passes: int = REPAIR_PASSES) -> Kinematics:
+    """Trajectories of a batch of decision vectors ``theta`` (B, P) at the basis' nodes.
+
+    The speed profile is computed from the caps, then repaired a few times where the exact
+    heading rate or surge acceleration (with the current) exceeds its profile limit: the
+    speed cap and the acceleration budget are lowered there and the profile recomputed.
+    """
+    theta = np.atleast_2d(theta)
+    g = _geometry(problem, basis, theta)
+    cap, _ = _speed_caps(problem, g.tangent, g.yaw_per_m, g.yaw_quintic)
+    v_start = float(np.linalg.norm(problem.start_velocity))
+    v_end = float(np.linalg.norm(problem.end_velocity))
+    lim = problem.limits
+    rate_lim = lim.yaw_rate_max_rad_s * PROFILE_RATE
+    acc_lim = lim.accel_max_mps2 * PROFILE_ACCEL
+    accel = np.full((theta.shape[0], basis.s.size - 1), acc_lim)
+    kin = _timed(problem, g, speed_profile(g.arc, cap, v_start, v_end, accel))
+    for _ in range(repair_passes):
+        r_ratio = np.abs(kin.yaw_rate) / rate_lim
+        a_ratio = np.abs(kin.surge_accel) / acc_lim
+        if r_ratio.max() <= 1.0 and a_ratio.max() <= 1.0:
+            break
+        cap = np.where(r_ratio > 1.0, np.minimum(cap, kin.speed / r_ratio), cap)
+        seg_ratio = np.maximum(np.maximum(r_ratio[:, 1:], r_ratio[:, :-1]), a_ratio)
+        accel = np.where(seg_ratio > 1.0, accel / (seg_ratio * REPAIR_GAIN), accel)
+        kin = _timed(problem, g, speed_profile(g.arc, cap, v_start, v_end, accel))
+    return kin

@@ -1,0 +1,124 @@
+"""The docking problem: boundary states, limits, current and no-fly zones, as plain arrays."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from companion.config import PlannerConfig, Scenario, VehicleLimits
+from companion.geometry import body_to_ned, wrap_pi
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleStart:
+    """Where planning starts: the vehicle's pose and motion (NED, ground-referenced)."""
+
+    position_ned_m: tuple[float, float, float]
+    velocity_ned_mps: tuple[float, float, float]
+    yaw_rad: float
+    pitch_rad: float
+    yaw_rate_rad_s: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class DockTarget:
+    """The end of the plan: the dock mouth and the pose and water speed to enter it."""
+
+    position_ned_m: tuple[float, float, float]
+    yaw_rad: float
+    pitch_rad: float
+    approach_speed_mps: float
+    entrance_angle_rad: float
+    approach_length_m: float
+
+    @property
+    def axis_ned(self) -> np.ndarray:
+        """Unit entry direction (into the funnel), shape (3,)."""
+        cp = math.cos(self.pitch_rad)
+        return np.array([cp * math.cos(self.yaw_rad), cp * math.sin(self.yaw_rad),
+                         -math.sin(self.pitch_rad)])
+
+
+@dataclass(frozen=True)
+class DockingProblem:
+    """Everything the planner needs, validated upstream (config load or telemetry decode).
+
+    Arrays: ``sphere_centers_ned_m`` shape (K, 3), ``sphere_radii_m`` shape (K,) already
+    grown by the hull radius and the safety margin; ``current_ned_mps`` shape (3,).
+    """
+
+    start: VehicleStart
+    dock: DockTarget
+    limits: VehicleLimits
+    current_ned_mps: np.ndarray
+    sphere_centers_ned_m: np.ndarray
+    sphere_radii_m: np.ndarray
+    options: PlannerConfig = field(default_factory=PlannerConfig)
+
+    @property
+    def start_position(self) -> np.ndarray:
+        return np.asarray(self.start.position_ned_m, dtype=float)
+
+    @property
+    def start_velocity(self) -> np.ndarray:
+        return np.asarray(self.start.velocity_ned_mps, dtype=float)
+
+    @property
+    def end_position(self) -> np.ndarray:
+        return np.asarray(self.dock.position_ned_m, dtype=float)
+
+    @property
+    def end_velocity(self) -> np.ndarray:
+        """Ground velocity at the mouth: ``R(psi_dock, theta_dock) [u_dock, 0, 0] + c``."""
+        body = np.array([[self.dock.approach_speed_mps, 0.0, 0.0]])
+        return body_to_ned(np.array([self.dock.yaw_rad]), np.array([self.dock.pitch_rad]),
+                           body)[0] + self.current_ned_mps
+
+    @property
+    def end_yaw_unwrapped(self) -> float:
+        """Dock heading taken the short way round from the start heading."""
+        return self.start.yaw_rad + float(wrap_pi(self.dock.yaw_rad - self.start.yaw_rad))
+
+    @property
+    def straight_distance_m(self) -> float:
+        return float(np.linalg.norm(self.end_position - self.start_position))
+
+    def with_start(self, start: VehicleStart) -> DockingProblem:
+        return DockingProblem(start, self.dock, self.limits, self.current_ned_mps,
+                              self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
+
+    def with_dock_position(self, position_ned_m: tuple[float, float, float]) -> DockingProblem:
+        d = self.dock
+        dock = DockTarget(position_ned_m, d.yaw_rad, d.pitch_rad, d.approach_speed_mps,
+                          d.entrance_angle_rad, d.approach_length_m)
+        return DockingProblem(self.start, dock, self.limits, self.current_ned_mps,
+                              self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
+
+
+def start_from_surge(position_ned_m: tuple[float, float, float], yaw_rad: float,
+                     pitch_rad: float, surge_mps: float,
+                     current_ned_mps: np.ndarray) -> VehicleStart:
+    """A start whose ground velocity is ``R(yaw, pitch) [surge, 0, 0] + c`` (planner.md)."""
+    v = body_to_ned(np.array([yaw_rad]), np.array([pitch_rad]),
+                    np.array([[surge_mps, 0.0, 0.0]]))[0] + current_ned_mps
+    return VehicleStart(position_ned_m, (float(v[0]), float(v[1]), float(v[2])), yaw_rad,
+                        pitch_rad)
+
+
+def problem_from_scenario(sc: Scenario, start: VehicleStart | None = None,
+                          options: PlannerConfig | None = None) -> DockingProblem:
+    """The docking problem of a scenario, from its start pose unless ``start`` is given."""
+    current = sc.current.velocity_ned
+    if start is None:
+        start = start_from_surge(sc.start.position_ned_m, sc.start.yaw_rad, sc.start.pitch_rad,
+                                 sc.start.speed_mps, current)
+    opts = options or sc.planner
+    d = sc.dock
+    dock = DockTarget(d.position_ned_m, d.yaw_rad, d.pitch_rad, d.approach_speed_mps,
+                      d.entrance_angle_rad, d.approach_length_m)
+    centers = np.array([z.center_ned_m for z in sc.no_fly], dtype=float).reshape(-1, 3)
+    radii = np.array([z.radius_m for z in sc.no_fly], dtype=float) + (
+        sc.vehicle.radius_m + opts.safety_margin_m)
+    return DockingProblem(start, dock, sc.vehicle, current, centers, radii, opts)

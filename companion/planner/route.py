@@ -1,0 +1,169 @@
+"""A coarse initial route around the no-fly zones: the start that finds the good basin.
+
+A small visibility graph: the start, a lead-out point ahead of the vehicle, points around
+every no-fly sphere (a horizontal ring, and above and below where the depth limits allow),
+and the dock's approach corridor (a point ``approach_length`` out along the dock axis and
+one a turning radius further). Dijkstra over the segments that clear every grown sphere
+gives the shortest polyline; the planner fits the reference functions to it.
+"""
+
+from __future__ import annotations
+
+import heapq
+
+import numpy as np
+
+from companion.planner.problem import DockingProblem
+
+RING_POINTS = 8
+ROUTE_CLEARANCE_M = 0.3
+TURN_RADIUS_FACTOR = 1.3
+MAX_CORNER = np.radians(60.0)
+STEP = np.radians(50.0)  # segments of the route clear every grown sphere by this much
+
+
+def segment_clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray
+                  ) -> np.ndarray:
+    """Whether each segment a[i]-b[i] (shapes (M, 3)) misses every sphere, shape (M,)."""
+    if radii.size == 0:
+        return np.ones(a.shape[0], dtype=bool)
+    d = b - a
+    dd = np.maximum(np.sum(d * d, axis=1), 1e-12)
+    rel = centers[None, :, :] - a[:, None, :]
+    f = np.clip(np.sum(rel * d[:, None, :], axis=2) / dd[:, None], 0.0, 1.0)
+    closest = a[:, None, :] + f[..., None] * d[:, None, :]
+    dist = np.linalg.norm(closest - centers[None, :, :], axis=2)
+    return np.all(dist > radii[None, :], axis=1)
+
+
+def _waypoints(problem: DockingProblem) -> np.ndarray:
+    """Points around every sphere: a horizontal ring whose chords clear the sphere, rings
+    tilted 45 degrees up and down, and the points straight above and below."""
+    lim = problem.limits
+    pts = []
+    angles = np.linspace(0.0, 2.0 * np.pi, RING_POINTS, endpoint=False)
+    for c, r in zip(problem.sphere_centers_ned_m, problem.sphere_radii_m, strict=True):
+        rr = (r + ROUTE_CLEARANCE_M) / np.cos(np.pi / RING_POINTS) + 0.2
+        for elevation in (0.0, np.pi / 4.0, -np.pi / 4.0):
+            ce, se = np.cos(elevation), np.sin(elevation)
+            pts.append(np.column_stack([c[0] + rr * ce * np.cos(angles),
+                                        c[1] + rr * ce * np.sin(angles),
+                                        np.full(RING_POINTS, c[2] - rr * se)]))
+        pts.extend(np.array([[c[0], c[1], c[2] + dz]]) for dz in (-rr, rr))
+    if not pts:
+        return np.zeros((0, 3))
+    allp = np.vstack(pts)
+    ok = (allp[:, 2] >= lim.depth_min_m + 0.5) & (allp[:, 2] <= lim.depth_max_m - 0.5)
+    return allp[ok]
+
+
+def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
+              radii: np.ndarray) -> list[int] | None:
+    n = nodes.shape[0]
+    ii, jj = np.triu_indices(n, 1)
+    clear = segment_clear(nodes[ii], nodes[jj], centers, radii)
+    w = np.full((n, n), np.inf)
+    length = np.linalg.norm(nodes[ii] - nodes[jj], axis=1)
+    w[ii[clear], jj[clear]] = length[clear]
+    w[jj[clear], ii[clear]] = length[clear]
+    dist = np.full(n, np.inf)
+    prev = np.full(n, -1)
+    dist[src] = 0.0
+    heap = [(0.0, src)]
+    while heap:
+        d, k = heapq.heappop(heap)
+        if k == dst:
+            break
+        if d > dist[k]:
+            continue
+        nd = d + w[k]
+        better = nd < dist
+        for j in np.flatnonzero(better):
+            dist[j] = nd[j]
+            prev[j] = k
+            heapq.heappush(heap, (float(nd[j]), int(j)))
+    if not np.isfinite(dist[dst]):
+        return None
+    path = [dst]
+    while path[-1] != src:
+        path.append(int(prev[path[-1]]))
+    return path[::-1]
+
+
+def initial_route(problem: DockingProblem) -> np.ndarray:
+    """The polyline the planner starts from, shape (M, 3), start first, dock mouth last.
+
+    Without a clear route through the graph, the straight corridor (start, lead-out,
+    approach points, mouth) is returned: the optimiser then reports what it cannot meet.
+    """
+    p0, pf = problem.start_position, problem.end_position
+    v0 = problem.start_velocity
+    axis = problem.dock.axis_ned
+    lim = problem.limits
+    turn_radius = max(np.linalg.norm(v0), lim.surge_min_mps) / lim.yaw_rate_max_rad_s
+    lead_out = p0 + v0 / max(np.linalg.norm(v0), 1e-6) * turn_radius
+    approach = pf - axis * problem.dock.approach_length_m
+    pre_approach = approach - axis * turn_radius
+    centers, radii = problem.sphere_centers_ned_m, problem.sphere_radii_m
+    grown = radii + ROUTE_CLEARANCE_M
+    head = [p0]
+    if segment_clear(p0[None], lead_out[None], centers, grown)[0]:
+        head.append(lead_out)
+    tail = [approach, pf]
+    if segment_clear(pre_approach[None], approach[None], centers, grown)[0] and (
+            lim.depth_min_m <= pre_approach[2] <= lim.depth_max_m):
+        tail.insert(0, pre_approach)
+    nodes = np.vstack([head[-1][None], _waypoints(problem), tail[0][None]])
+    path = _shortest(nodes, 0, nodes.shape[0] - 1, centers, grown)
+    middle = nodes[path[1:-1]] if path is not None else np.zeros((0, 3))
+    route = np.vstack([np.array(head), middle, np.array(tail)])
+    radius = TURN_RADIUS_FACTOR * turn_radius
+    route = _turn_in(route, 1, v0, radius)
+    # the same at the dock end, seen backwards: leave the corridor against the dock axis
+    back = _turn_in(route[::-1], len(tail) - 1, -axis, radius)
+    return back[::-1]
+
+
+def _turn_in(route: np.ndarray, at: int, heading: np.ndarray, radius: float) -> np.ndarray:
+    """Insert points on a turning circle after ``route[at]`` while the next leg turns more
+    than ``MAX_CORNER`` from ``heading``: a U-turn becomes an arc the reference functions
+    can follow, instead of a hairpin."""
+    h = np.array([heading[0], heading[1], 0.0])
+    if np.linalg.norm(h) < 1e-6 or at + 1 >= route.shape[0]:
+        return route
+    h /= np.linalg.norm(h)
+    p = route[at].copy()
+    nxt = route[at + 1]
+    leg = nxt - p
+    side = np.sign(h[0] * leg[1] - h[1] * leg[0]) or 1.0
+    inserted = []
+    for _ in range(4):
+        leg = nxt - p
+        leg_h = np.array([leg[0], leg[1], 0.0])
+        if np.linalg.norm(leg_h) < 2.0 * radius or np.dot(leg_h, h) > np.cos(MAX_CORNER) * (
+                np.linalg.norm(leg_h)):
+            break
+        # step STEP radians along the circle on the turning side
+        normal = side * np.array([-h[1], h[0], 0.0])
+        center = p + normal * radius
+        rot = side * STEP
+        c, s = np.cos(rot), np.sin(rot)
+        rel = p - center
+        p = center + np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], 0.0])
+        p[2] = route[at][2]
+        h = np.array([c * h[0] - s * h[1], s * h[0] + c * h[1], 0.0])
+        inserted.append(p.copy())
+    if not inserted:
+        return route
+    return np.vstack([route[: at + 1], np.array(inserted), route[at + 1:]])
+
+
+def resample_polyline(points: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points equally spaced by arc length along a polyline, and their arc fraction in
+    [0, 1]: shapes (count, 3) and (count,)."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.linspace(0.0, 1.0, count)
+    target = s * arc[-1]
+    out = np.column_stack([np.interp(target, arc, points[:, d]) for d in range(3)])
+    return out, s
