@@ -9,9 +9,13 @@ Like ArduSub's GUIDED cascade, adapted to a vehicle steered by fins:
    water-track velocity, as a DVL gives it);
 3. heading: along ``v_w`` when the demanded water speed is above ``course_speed_high`` (a
    torpedo cannot crab at speed: its sway authority is a few cm/s), the target yaw (or the
-   heading held) below ``course_speed_low``, blended in between; yaw rate from the heading
-   error plus a course-rate feed-forward (from the acceleration feed-forward, the target yaw
-   rate, or the filtered rate of the feed-forward course); rudder from the yaw-rate error,
+   heading held) below ``course_speed_low``, blended in between; also along ``v_w`` when its
+   component across the target yaw exceeds what the lateral thruster can hold against the
+   cross-flow drag (``sqrt(F_max / -Y_vv)``, about 6 cm/s): station keeping in a current
+   points the nose into it; a slow demand behind the nose backs up instead of turning;
+   yaw rate from the heading error plus a course-rate feed-forward (from the acceleration
+   feed-forward, the target yaw rate, or the filtered rate of the feed-forward course);
+   rudder from the yaw-rate error,
    scheduled on ``u^2`` with the Munk and damping moments compensated;
 4. pitch: the flight-path angle of ``v_w`` at speed (0 at rest), rate loop on the stern planes,
    scheduled the same way, the Munk moment and hydrostatic restoring moment compensated;
@@ -58,7 +62,7 @@ class InnerLoops:
     """Position, velocity and attitude loops; keeps only filter states between steps."""
 
     __slots__ = ("_c_e", "_c_n", "_course_prev", "_course_rate", "_dt", "_g", "_k", "_p",
-                 "_yaw_hold")
+                 "_sway_ok", "_yaw_hold")
 
     def __init__(self, params: VehicleParams, dt_s: float) -> None:
         self._p = params
@@ -74,6 +78,9 @@ class InnerLoops:
             h.weight_n - h.buoyancy_n,        # 5 W - B
             h.z_g_m * h.weight_n,             # 6 z_g W
         )
+        # sway speed through the water the lateral thruster can hold against cross-flow drag
+        self._sway_ok = max(math.sqrt(params.lateral_thruster.force_max_n / max(-c.Y_vv, 1e-9)),
+                            1e-3)
         self._c_n = self._c_e = 0.0
         self._course_prev: float | None = None
         self._course_rate = 0.0
@@ -105,7 +112,11 @@ class InnerLoops:
             en, ee, ed = pos[0] - pn, pos[1] - pe, pos[2] - pd
             dist = math.hypot(en, ee)
             if dist > 1e-9:
-                cap = g.correction_speed_max_mps if ff is not None else g.cruise_speed_mps
+                if ff is not None:
+                    cap = g.correction_speed_max_mps
+                else:  # slow near a position-only target: the turning circle is metres wide
+                    f = min(max(dist / g.hold_radius_m - 1.0, 0.0), 1.0)
+                    cap = g.hold_speed_max_mps + f * (g.cruise_speed_mps - g.hold_speed_max_mps)
                 s = min(sqrt_controller(dist, g.pos_kp, g.pos_accel_max_mps2), cap) / dist
                 vn += s * en
                 ve += s * ee
@@ -130,6 +141,11 @@ class InnerLoops:
             yaw_ref = self._yaw_hold
         course_w = math.atan2(we, wn) if speed_w > 1e-6 else yaw_ref
         turn = _wrap(course_w - yaw_ref)
+        # the lateral thruster sustains only a few cm/s of sway through the water
+        cross = abs(speed_w * math.sin(turn)) / self._sway_ok - 1.0
+        if cross > 0.0:
+            cross = min(cross, 1.0)
+            blend = max(blend, cross * cross * (3.0 - 2.0 * cross))
         if abs(turn) > 0.5 * math.pi:
             # a demand behind the nose: back up when slow, turn round only when fast
             back = min(max((speed_w - high) / (high - low), 0.0), 1.0)

@@ -120,20 +120,29 @@ class VehicleSim:
         return self._k * self._dt
 
     def hold_target(self) -> GuidedTarget:
-        """'Hold here': the active hold if the last step held, else the present position and
-        yaw (position and depth held, heading held, no velocity feed-forward)."""
+        """'Hold here': the active hold if the last step held, else the stopping point ahead
+        of the present position with the present depth and yaw (no velocity feed-forward)."""
         if self._hold is not None:
             return self._hold
-        x = self._x
-        return GuidedTarget(position_ned_m=(x[0], x[1], x[2]), yaw_rad=x[5])
+        return self._stopping_target()
+
+    def _stopping_target(self) -> GuidedTarget:
+        """Where the vehicle can stop (ArduPilot's stopping point): the present position plus
+        ``v |v| / (2 a)`` over ground horizontally, ``a`` the position loop's acceleration
+        limit; the present depth and yaw."""
+        x, vg = self._x, self._vg
+        reach = math.hypot(vg[0], vg[1]) / (2.0 * self._params.control.pos_accel_max_mps2)
+        return GuidedTarget(position_ned_m=(x[0] + vg[0] * reach, x[1] + vg[1] * reach, x[2]),
+                            yaw_rad=x[5])
 
     def step(self, target: GuidedTarget | None, armed: bool) -> TruthState:
         """Advance one fixed step.
 
         ``armed=False``: all actuators commanded to zero (the vehicle drifts with the current
         and rises slowly: it is positively buoyant). Armed with ``target None``: hold the
-        position, depth and heading of the moment the hold began (station keeping on the
-        thrusters, surge only to correct the position). Otherwise track ``target``.
+        depth and heading of the moment the hold began and the stopping point ahead of the
+        position then (:meth:`hold_target`): station keeping on the thrusters, surge only to
+        correct the position; in a current the nose turns into it. Otherwise track ``target``.
         """
         x, c = self._x, self._c
         if not armed:
@@ -144,7 +153,7 @@ class VehicleSim:
                 self._loops.reset(c[0], c[1])
             if target is None:
                 if self._hold is None:
-                    self._hold = GuidedTarget(position_ned_m=(x[0], x[1], x[2]), yaw_rad=x[5])
+                    self._hold = self._stopping_target()
                 target = self._hold
             else:
                 self._hold = None

@@ -137,6 +137,8 @@ class ControlGains:
 
     surge_max_mps: float
     cruise_speed_mps: float
+    hold_speed_max_mps: float
+    hold_radius_m: float
     pos_kp: float
     pos_kp_z: float
     pos_accel_max_mps2: float
@@ -247,6 +249,8 @@ def _control(r: TableReader) -> ControlGains:
     g = ControlGains(
         surge_max_mps=r.get_float("surge_max", **pos),
         cruise_speed_mps=r.get_float("cruise_speed", **pos),
+        hold_speed_max_mps=r.get_float("hold_speed_max", **pos),
+        hold_radius_m=r.get_float("hold_radius", **pos),
         pos_kp=r.get_float("pos_kp", **pos),
         pos_kp_z=r.get_float("pos_kp_z", **pos),
         pos_accel_max_mps2=r.get_float("pos_accel_max", **pos),
