@@ -8,6 +8,7 @@ Time starts at 0 and advances by ``dt_s`` per :meth:`VehicleSim.step`.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from sitl_sim.actuators import ZERO_COMMAND, Actuators
@@ -69,10 +70,10 @@ class VehicleSim:
     """
 
     def __init__(  # noqa: PLR0917 (the facade signature is a contract)
-            self, params: VehicleParams, ocean: Ocean, position_ned_m: Vec3 | object,
+            self, params: VehicleParams, ocean: Ocean, position_ned_m: Iterable[float],
                  yaw_rad: float, pitch_rad: float = 0.0, speed_mps: float = 0.0,
                  dt_s: float | None = None) -> None:
-        pos = tuple(float(p) for p in position_ned_m)  # type: ignore[attr-defined]
+        pos = tuple(float(p) for p in position_ned_m)
         values = (*pos, yaw_rad, pitch_rad, speed_mps)
         if len(pos) != 3 or not all(math.isfinite(v) for v in values):
             raise ValueError(f"VehicleSim: position must be 3 finite numbers and the angles and "
