@@ -1,0 +1,85 @@
+"""MAVLink 2 signing: the key file and the policy for unsigned frames.
+
+Key file format: a file of exactly 32 bytes is the raw secret key. Any other file is a
+passphrase: UTF-8 text with surrounding whitespace (a trailing newline) stripped, which
+must not be empty; the key is SHA-256 of the passphrase's UTF-8 bytes (what MAVProxy's
+``signing setup`` and most ground stations do). A passphrase of exactly 32 bytes with no
+newline would read as a raw key: end passphrase files with a newline.
+
+Policy: everything sent is signed. With ``required`` the link accepts only frames whose
+signature checks; unsigned or badly signed frames arrive as BAD_DATA and are counted as
+rejected. Without ``required`` unsigned frames are accepted and counted.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from companion.errors import LinkError
+
+logger = logging.getLogger(__name__)
+
+KEY_LENGTH = 32
+SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
+
+
+class SigningKeyError(LinkError):
+    """A signing key file that cannot be used (one-line message naming the file)."""
+
+
+def key_from_passphrase(passphrase: str) -> bytes:
+    """SHA-256 of the passphrase's UTF-8 bytes."""
+    return hashlib.sha256(passphrase.encode("utf-8")).digest()
+
+
+def load_signing_key(path: str | Path) -> bytes:
+    """Read a key file (see the module docstring); raises :class:`SigningKeyError`."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise SigningKeyError(f"signing key {p}: cannot read: {exc.strerror or exc}") from None
+    if len(data) == KEY_LENGTH:
+        logger.info("signing key %s: 32 raw bytes", p)
+        return data
+    try:
+        passphrase = data.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        raise SigningKeyError(
+            f"signing key {p}: neither 32 raw bytes nor UTF-8 passphrase text "
+            f"({len(data)} bytes)"
+        ) from None
+    if not passphrase:
+        raise SigningKeyError(f"signing key {p}: empty passphrase")
+    logger.info("signing key %s: SHA-256 of a passphrase", p)
+    return key_from_passphrase(passphrase)
+
+
+def signing_timestamp_now(unix_time_s: float | None = None) -> int:
+    """The MAVLink signing timestamp: 10 microsecond units since 2015-01-01."""
+    now = time.time() if unix_time_s is None else unix_time_s
+    return max(0, int((now - SIGNING_EPOCH_UNIX_S) * 100_000))
+
+
+@dataclass(frozen=True, slots=True)
+class SigningConfig:
+    """Signing set-up of a link: the 32-byte key and whether incoming frames must be signed.
+
+    ``unsigned_allowed_ids``: message ids accepted unsigned even when signing is required
+    (empty by default).
+    """
+
+    key: bytes
+    required: bool = False
+    link_id: int = 1
+    unsigned_allowed_ids: frozenset[int] = frozenset()
+
+    def __post_init__(self) -> None:
+        if len(self.key) != KEY_LENGTH:
+            raise SigningKeyError(f"signing key must be {KEY_LENGTH} bytes, got {len(self.key)}")
+        if not 0 <= self.link_id <= 255:
+            raise SigningKeyError(f"signing link_id must be 0..255, got {self.link_id}")
