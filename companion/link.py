@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -517,6 +518,7 @@ def connect(url: str, *, system_id: int = 0, signing_key_path: str | os.PathLike
     signing = None
     if signing_key_path is not None:
         signing = SigningConfig(load_signing_key(signing_key_path), required=signing_required)
+    _check_network_url(url)
     source = system_id or link_options.get("provisional_system_id", 1)
     try:
         conn = mavutil.mavlink_connection(url, source_system=source,
@@ -534,6 +536,29 @@ def connect(url: str, *, system_id: int = 0, signing_key_path: str | os.PathLike
     except BaseException:
         _close_quietly(conn)
         raise
+
+
+_NETWORK_PREFIXES = ("udpin:", "udpout:", "udpbcast:", "udp:", "tcpin:", "tcp:")
+
+
+def _check_network_url(url: str) -> None:
+    """Check ``PREFIX:HOST:PORT`` before pymavlink sees it (it leaks the socket on a bad one)."""
+    prefix = next((p for p in _NETWORK_PREFIXES if url.startswith(p)), None)
+    if prefix is None:
+        return
+    host, sep, port_text = url[len(prefix):].rpartition(":")
+    if not sep or not host:
+        raise LinkError(f"MAVLink connection {url!r}: want {prefix}HOST:PORT")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise LinkError(f"MAVLink connection {url!r}: port {port_text!r} is not a number") from None
+    if not 0 <= port <= 65535:
+        raise LinkError(f"MAVLink connection {url!r}: port {port} is out of range")
+    try:
+        socket.getaddrinfo(host, port)
+    except (OSError, UnicodeError) as exc:
+        raise LinkError(f"MAVLink connection {url!r}: unknown host {host!r} ({exc})") from None
 
 
 def _close_quietly(conn: Any) -> None:
