@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
@@ -287,7 +288,7 @@ class TelemetryDecoder:
         )
 
 
-_HANDLERS = MappingProxyType({
+_HANDLERS: Mapping[str, Callable[[TelemetryDecoder, Any], TelemetrySample]] = MappingProxyType({
     "HEARTBEAT": TelemetryDecoder._heartbeat,
     "ATTITUDE": TelemetryDecoder._attitude,
     "LOCAL_POSITION_NED": TelemetryDecoder._local_position,

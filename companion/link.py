@@ -24,16 +24,12 @@ from __future__ import annotations
 
 import logging
 import os
-import socket
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 os.environ["MAVLINK20"] = "1"
-
-from pymavlink import mavutil
 
 from companion.commands import (
     MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -41,21 +37,41 @@ from companion.commands import (
     CommandRetryPolicy,
     CommandSender,
 )
-from companion.decoder import DecoderLimits, DecoderStats, TelemetryDecoder
+from companion.connection import close_quietly, open_connection
+from companion.decoder import DecoderLimits, TelemetryDecoder
 from companion.errors import LinkError
+from companion.framing import FrameReader
+from companion.heartbeat import HeartbeatSchedule
+from companion.link_events import LinkEvent, LinkStats, VehicleIdentified, VehicleRebooted
 from companion.setpoint import Setpoint
-from companion.signing import SigningConfig, load_signing_key, signing_timestamp_now
+from companion.signing import (
+    SigningConfig,
+    apply_signing,
+    load_signing_key,
+    signing_timestamp_now,
+)
 from companion.streams import DEFAULT_STREAMS, StreamKeeper, StreamPolicy, StreamRequest
 from companion.telemetry import (
+    Attitude,
     AutopilotHeartbeat,
     CommandAck,
+    LandingTarget,
+    LocalPosition,
+    SystemTime,
     TelemetryFuser,
-    TelemetrySample,
-    VehicleState,
 )
 
+__all__ = [
+    "COMPANION_COMPONENT_ID",
+    "Link",
+    "LinkEvent",
+    "LinkStats",
+    "VehicleIdentified",
+    "VehicleRebooted",
+    "connect",
+]
+
 logger = logging.getLogger(__name__)
-mavlink = mavutil.mavlink
 
 COMPANION_COMPONENT_ID = 191
 AUTOPILOT_COMPONENT_ID = 1
@@ -68,58 +84,9 @@ _AUTOPILOT_CLOCK_TYPES = frozenset(
 )
 _ANY_COMPONENT_TYPES = frozenset({"LANDING_TARGET", "STATUSTEXT"})
 _SIGNING_REFRESH_NS = 5_000_000_000
-_LIVE_LINK_TYPES = (mavutil.mavudp, mavutil.mavtcp, mavutil.mavtcpin, mavutil.mavserial,
-                    mavutil.mavmcast)
 
 FrameHook = Callable[[bytes, int], None]
 BadDataHook = Callable[[bytes, int, str], None]
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleIdentified:
-    """The autopilot was found: its heartbeat's source and kind."""
-
-    system_id: int
-    component_id: int
-    vehicle_type: int
-    autopilot: int
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleRebooted:
-    """The autopilot's boot time started again; ``t_boot_s`` is the new vehicle time."""
-
-    t_boot_s: float
-    reboots: int
-
-
-LinkEvent = TelemetrySample | VehicleState | CommandOutcome | VehicleIdentified | VehicleRebooted
-
-
-@dataclass(frozen=True, slots=True)
-class LinkStats:
-    """A snapshot of the link's counters. Rates are per second of vehicle time."""
-
-    frames_in: int
-    frames_out: int
-    bytes_in: int
-    bytes_out: int
-    bad_data: int
-    rejected_signatures: int
-    unsigned_accepted: int
-    unknown_messages: int
-    ignored_frames: int
-    read_errors: int
-    heartbeats_sent: int
-    setpoints_sent: int
-    commands_sent: int
-    interval_requests_sent: int
-    dropped_telemetry: int
-    decoder: DecoderStats
-    messages_in_by_type: tuple[tuple[str, int], ...]
-    stream_rates_hz: tuple[tuple[str, float], ...]
-    vehicle_system_id: int | None
-    vehicle_time_s: float | None
 
 
 class Link:
@@ -156,13 +123,12 @@ class Link:
         conn_mav = connection.mav
         conn_mav.srcSystem = system_id or provisional_system_id
         conn_mav.srcComponent = COMPANION_COMPONENT_ID
-        self._datagram = isinstance(connection, mavutil.mavudp)
+        self._reader = FrameReader(connection)
         self.on_frame_in = on_frame_in
         self.on_frame_out = on_frame_out
         self.on_bad_data = on_bad_data
         self._monotonic_ns = monotonic_ns
         self._wall_time_ns = wall_time_ns
-        self._hb_period_s = heartbeat_period_s
         self._stale_ns = int(vehicle_time_stale_s * 1e9)
         self._decoder = TelemetryDecoder(decoder_limits)
         self._fuser = TelemetryFuser()
@@ -173,22 +139,13 @@ class Link:
         self._pending_events: list[LinkEvent] = []
         self._vehicle_t_s: float | None = None
         self._vehicle_t_wall_ns = 0
-        self._hb_next_vehicle_t: float | None = None
-        self._hb_last_wall_ns: int | None = None
+        self._heartbeat = HeartbeatSchedule(heartbeat_period_s)
         self._autopilot_hb_wall_ns: int | None = None
         self._signing = signing
         self._signing_refresh_ns = monotonic_ns()
         self._closed = False
         if signing is not None:
-            allowed = signing.unsigned_allowed_ids
-            required = signing.required
-
-            def allow_unsigned(_mav: Any, msg_id: int) -> bool:
-                return not required or msg_id in allowed
-
-            connection.setup_signing(signing.key, sign_outgoing=True,
-                                     allow_unsigned_callback=allow_unsigned,
-                                     link_id=signing.link_id)
+            apply_signing(connection, signing)
 
     # -- identity and clocks -------------------------------------------------------------
     @property
@@ -254,36 +211,12 @@ class Link:
         return events
 
     def _read_one(self) -> Any | None:
-        conn = self._conn
         try:
-            if not self._datagram:
-                return conn.recv_msg()
-            mav = conn.mav
-            while True:
-                if mav.buf_len() > 0:
-                    msg = mav.parse_char(b"")
-                    if msg is not None:
-                        return msg
-                    self._discard_partial_frame()
-                data = conn.recv()
-                if not data:
-                    return None
-                msg = mav.parse_char(data)
-                if msg is not None:
-                    return msg
+            return self._reader.read()
         except OSError as exc:
             self._counts["read_errors"] += 1
             logger.debug("read error: %s", exc)
             return None
-
-    def _discard_partial_frame(self) -> None:
-        """A datagram ended inside a frame: drop the rest so the next datagram starts clean."""
-        mav = self._conn.mav
-        rest = bytes(mav.buf[mav.buf_index:])
-        mav.buf = bytearray()
-        mav.buf_index = 0
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-        self._bad_data(rest, "truncated frame at end of datagram")
 
     def _bad_data(self, data: bytes, reason: str) -> None:
         if "signature" in reason:
@@ -334,9 +267,8 @@ class Link:
         if kind in _AUTOPILOT_CLOCK_TYPES:
             self._vehicle_t_s = self._decoder.latest_t_boot_s
             self._vehicle_t_wall_ns = self._monotonic_ns()
-            self._streams.observe(kind, sample.t_boot_s)  # type: ignore[union-attr]
-        elif kind == "LANDING_TARGET":
-            self._streams.observe(kind, sample.t_boot_s)  # type: ignore[union-attr]
+        if isinstance(sample, Attitude | LocalPosition | SystemTime | LandingTarget):
+            self._streams.observe(kind, sample.t_boot_s)
         events.append(sample)
         state = self._fuser.update(sample)
         if state is not None:
@@ -377,7 +309,7 @@ class Link:
     def _on_reboot(self, events: list[LinkEvent]) -> None:
         self._fuser.reset()
         self._streams.reset()
-        self._hb_next_vehicle_t = None
+        self._heartbeat.restart()
         t = self._decoder.latest_t_boot_s
         logger.warning("autopilot rebooted (vehicle time back to %s s)", t)
         events.append(VehicleRebooted(t if t is not None else 0.0, self._decoder.reboots))
@@ -404,16 +336,8 @@ class Link:
         events.extend(self._commands.tick(now))
 
     def _heartbeat_duty(self, now_ns: int, vehicle_t: float | None) -> None:
-        period = self._hb_period_s
-        if vehicle_t is not None:
-            due = self._hb_next_vehicle_t
-            if due is not None and due - 2 * period <= vehicle_t < due:
-                return
-            on_schedule = due is not None and vehicle_t < due + period
-            self._hb_next_vehicle_t = (due + period) if on_schedule else vehicle_t + period
-        elif self._hb_last_wall_ns is not None and now_ns - self._hb_last_wall_ns < period * 1e9:
+        if not self._heartbeat.due(now_ns, vehicle_t):
             return
-        self._hb_last_wall_ns = now_ns
         self.send(self._conn.mav.heartbeat_encode(
             MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, MAV_STATE_ACTIVE))
         self._counts["heartbeats_sent"] += 1
@@ -518,51 +442,10 @@ def connect(url: str, *, system_id: int = 0, signing_key_path: str | os.PathLike
     signing = None
     if signing_key_path is not None:
         signing = SigningConfig(load_signing_key(signing_key_path), required=signing_required)
-    _check_network_url(url)
     source = system_id or link_options.get("provisional_system_id", 1)
-    try:
-        conn = mavutil.mavlink_connection(url, source_system=source,
-                                          source_component=COMPANION_COMPONENT_ID, retries=0)
-    except Exception as exc:  # pymavlink raises anything from ValueError to SerialException
-        raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from None
-    if not isinstance(conn, _LIVE_LINK_TYPES):
-        _close_quietly(conn)
-        raise LinkError(f"MAVLink connection {url!r} is not a live link (a log file?)")
-    if conn.WIRE_PROTOCOL_VERSION != "2.0":
-        _close_quietly(conn)
-        raise LinkError("pymavlink was imported before MAVLINK20=1 was set: no MAVLink 2")
+    conn = open_connection(url, source_system=source, source_component=COMPANION_COMPONENT_ID)
     try:
         return Link(conn, system_id=system_id, signing=signing, **link_options)
     except BaseException:
-        _close_quietly(conn)
+        close_quietly(conn)
         raise
-
-
-_NETWORK_PREFIXES = ("udpin:", "udpout:", "udpbcast:", "udp:", "tcpin:", "tcp:")
-
-
-def _check_network_url(url: str) -> None:
-    """Check ``PREFIX:HOST:PORT`` before pymavlink sees it (it leaks the socket on a bad one)."""
-    prefix = next((p for p in _NETWORK_PREFIXES if url.startswith(p)), None)
-    if prefix is None:
-        return
-    host, sep, port_text = url[len(prefix):].rpartition(":")
-    if not sep or not host:
-        raise LinkError(f"MAVLink connection {url!r}: want {prefix}HOST:PORT")
-    try:
-        port = int(port_text)
-    except ValueError:
-        raise LinkError(f"MAVLink connection {url!r}: port {port_text!r} is not a number") from None
-    if not 0 <= port <= 65535:
-        raise LinkError(f"MAVLink connection {url!r}: port {port} is out of range")
-    try:
-        socket.getaddrinfo(host, port)
-    except (OSError, UnicodeError) as exc:
-        raise LinkError(f"MAVLink connection {url!r}: unknown host {host!r} ({exc})") from None
-
-
-def _close_quietly(conn: Any) -> None:
-    try:
-        conn.close()
-    except Exception as exc:  # a half-open connection may fail to close in any way
-        logger.debug("close after failed open: %s", exc)

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from companion.errors import LinkError
 
@@ -36,7 +38,7 @@ def key_from_passphrase(passphrase: str) -> bytes:
     return hashlib.sha256(passphrase.encode("utf-8")).digest()
 
 
-def load_signing_key(path: str | Path) -> bytes:
+def load_signing_key(path: str | os.PathLike[str]) -> bytes:
     """Read a key file (see the module docstring); raises :class:`SigningKeyError`."""
     p = Path(path)
     try:
@@ -83,3 +85,18 @@ class SigningConfig:
             raise SigningKeyError(f"signing key must be {KEY_LENGTH} bytes, got {len(self.key)}")
         if not 0 <= self.link_id <= 255:
             raise SigningKeyError(f"signing link_id must be 0..255, got {self.link_id}")
+
+
+def apply_signing(connection: Any, config: SigningConfig) -> None:
+    """Sign everything ``connection`` sends; accept unsigned frames only as the policy says.
+
+    pymavlink asks ``allow_unsigned_callback`` about unsigned frames and about frames whose
+    signature fails; refused ones come back from the parser as BAD_DATA.
+    """
+    allowed, required = config.unsigned_allowed_ids, config.required
+
+    def allow_unsigned(_mav: Any, msg_id: int) -> bool:
+        return not required or msg_id in allowed
+
+    connection.setup_signing(config.key, sign_outgoing=True,
+                             allow_unsigned_callback=allow_unsigned, link_id=config.link_id)

@@ -174,3 +174,17 @@ def test_connect_rejects_bad_urls_with_one_line_errors():
         assert "\n" not in str(info.value)
     with pytest.raises(LinkError, match="255"):
         connect("udpin:127.0.0.1:0", system_id=255)
+
+
+def test_a_truncated_frame_does_not_swallow_the_next_datagram(make_link, make_autopilot):
+    link = make_link()
+    fake = make_autopilot(link)
+    _identify(link, fake)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as garbage:
+        # A MAVLink 2 start claiming a 255-byte payload, then nothing: a stream parser would
+        # take the next datagrams as the rest of this frame.
+        garbage.sendto(bytes([0xFD, 0xFF, 0, 0, 0, 1, 1, 30]), link.local_address)
+    pump(link, lambda _ev: link.stats().bad_data >= 1, what="the truncated frame counted")
+    fake.attitude(3000)
+    events = pump(link, lambda ev: bool(of_type(ev, Attitude)), what="the next attitude")
+    assert of_type(events, Attitude)[0].t_boot_s == pytest.approx(3.0)

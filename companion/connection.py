@@ -1,0 +1,66 @@
+"""Open a pymavlink connection from a URL, with one-line :class:`LinkError` messages."""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+from typing import Any
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink import mavutil
+
+from companion.errors import LinkError
+
+logger = logging.getLogger(__name__)
+
+_LIVE_LINK_TYPES = (mavutil.mavudp, mavutil.mavtcp, mavutil.mavtcpin, mavutil.mavserial,
+                    mavutil.mavmcast)
+
+
+def open_connection(url: str, *, source_system: int, source_component: int) -> Any:
+    """A live pymavlink connection (UDP, TCP, serial) speaking MAVLink 2, or LinkError."""
+    _check_network_url(url)
+    try:
+        conn = mavutil.mavlink_connection(url, source_system=source_system,
+                                          source_component=source_component, retries=0)
+    except Exception as exc:  # pymavlink raises anything from ValueError to SerialException
+        raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from None
+    if not isinstance(conn, _LIVE_LINK_TYPES):
+        close_quietly(conn)
+        raise LinkError(f"MAVLink connection {url!r} is not a live link (a log file?)")
+    if conn.WIRE_PROTOCOL_VERSION != "2.0":
+        close_quietly(conn)
+        raise LinkError("pymavlink was imported before MAVLINK20=1 was set: no MAVLink 2")
+    return conn
+
+
+_NETWORK_PREFIXES = ("udpin:", "udpout:", "udpbcast:", "udp:", "tcpin:", "tcp:")
+
+
+def _check_network_url(url: str) -> None:
+    """Check ``PREFIX:HOST:PORT`` before pymavlink sees it (it leaks the socket on a bad one)."""
+    prefix = next((p for p in _NETWORK_PREFIXES if url.startswith(p)), None)
+    if prefix is None:
+        return
+    host, sep, port_text = url[len(prefix):].rpartition(":")
+    if not sep or not host:
+        raise LinkError(f"MAVLink connection {url!r}: want {prefix}HOST:PORT")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise LinkError(f"MAVLink connection {url!r}: port {port_text!r} is not a number") from None
+    if not 0 <= port <= 65535:
+        raise LinkError(f"MAVLink connection {url!r}: port {port} is out of range")
+    try:
+        socket.getaddrinfo(host, port)
+    except (OSError, UnicodeError) as exc:
+        raise LinkError(f"MAVLink connection {url!r}: unknown host {host!r} ({exc})") from None
+
+
+def close_quietly(conn: Any) -> None:
+    try:
+        conn.close()
+    except Exception as exc:  # a half-open connection may fail to close in any way
+        logger.debug("close after failed open: %s", exc)
