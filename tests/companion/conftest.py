@@ -63,8 +63,10 @@ class FakeAutopilot:
     def local_position(self, t_ms: int, x: float = 1.0) -> None:
         self.send(self.mav.local_position_ned_encode(t_ms, x, 2.0, 3.0, 0.5, 0.0, 0.1))
 
-    def ack(self, command: int, result: int, target_system: int = 1) -> None:
-        self.send(self.mav.command_ack_encode(command, result, 0, 0, target_system, 191))
+    def ack(self, command: int, result: int, target_system: int = 1,
+            target_component: int = 191) -> None:
+        self.send(self.mav.command_ack_encode(command, result, 0, 0, target_system,
+                                              target_component))
 
     def drain(self, timeout_s: float = 0.0) -> list[Any]:
         """Everything the companion has sent us so far (waiting up to ``timeout_s`` once)."""

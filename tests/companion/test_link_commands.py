@@ -123,3 +123,18 @@ def test_new_request_supersedes_the_pending_one():
     first, _ = sender.request_mode(GUIDED)
     _, superseded = sender.request_mode(19)
     assert [(o.request_id, o.status) for o in superseded] == [(first, CommandStatus.SUPERSEDED)]
+
+
+def test_ack_meant_for_another_component_is_ignored(make_link, make_autopilot, clock):
+    link = make_link(monotonic_ns=clock)
+    fake = make_autopilot(link)
+    _identify(link, fake)
+    link.request_arm(True)
+    link.poll()
+    fake.ack(400, MavResult.DENIED, target_component=190)  # for a ground station's request
+    pump(link, lambda _ev: link.stats().ignored_frames >= 1, what="the foreign ACK ignored")
+    fake.ack(400, MavResult.DENIED)
+    events = pump(link, lambda ev: any(hasattr(e, "status") for e in ev), what="outcome")
+    [outcome] = [e for e in events if hasattr(e, "status")]
+    assert (outcome.label, outcome.status, outcome.result) == (
+        "arm", CommandStatus.REJECTED, MavResult.DENIED)
