@@ -1,0 +1,252 @@
+"""A crash-tolerant MCAP writer for JSON channels and raw byte channels.
+
+Used by the companion's session log and by the emulator's truth log. Callers never wait on
+the disk: every write is a ``deque.append`` of a small tuple; a writer thread drains the queue,
+serialises JSON (``allow_nan=False``, NaN and infinities become ``null``), and feeds the
+``mcap`` writer. If the queue ever holds ``queue_limit`` items, new writes are dropped and
+counted (:meth:`McapJsonWriter.dropped`), never blocked.
+
+Crash policy: chunks of ``chunk_size`` bytes (128 KiB by default), a ``flush()`` (which closes
+the open chunk and hands it to the OS) about every ``flush_period_s`` (1 s) and an ``os.fsync``
+every ``fsync_period_s`` (5 s). A process killed outright loses at most the last flush period;
+a power loss at most the last fsync period. The front-to-back reader of ``companion review``
+recovers everything before that.
+
+Times are integer nanoseconds; the log time is the host clock (``time.time_ns``) when the
+caller handed the message over, unless the caller passes its own.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import threading
+import time
+from collections import deque
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from mcap.writer import CompressionType, Writer
+
+from companion.errors import LogError
+
+_LOG = logging.getLogger(__name__)
+
+JSON_ENCODING = "json"
+SCHEMA_ENCODING = "jsonschema"
+
+_OP_JSON, _OP_RAW, _OP_SCHEMA, _OP_META = 0, 1, 2, 3
+
+
+def sanitize_json(value: Any) -> Any:
+    """A copy of ``value`` with every non-finite float replaced by ``None`` (JSON null)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: sanitize_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [sanitize_json(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return sanitize_json(value.tolist())
+    return value
+
+
+def dumps_json(message: Any) -> bytes:
+    """Compact JSON bytes; NaN and infinities become ``null`` (JSON has no NaN)."""
+    try:
+        return json.dumps(message, allow_nan=False, separators=(",", ":")).encode()
+    except (ValueError, TypeError):
+        return json.dumps(sanitize_json(message), allow_nan=False,
+                          separators=(",", ":")).encode()
+
+
+class McapJsonWriter:
+    """One MCAP file written by a background thread; see the module docstring.
+
+    Channels are registered with :meth:`register_json` / :meth:`register_raw`, which return a
+    handle for :meth:`write_json` / :meth:`write_raw`. All methods are safe to call from any
+    thread; none of the write methods touches the disk.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        chunk_size: int = 128 * 1024,
+        flush_period_s: float = 1.0,
+        fsync_period_s: float = 5.0,
+        queue_limit: int = 200_000,
+        profile: str = "",
+        compression: CompressionType = CompressionType.ZSTD,
+    ) -> None:
+        self.path = Path(path)
+        try:
+            self._file = self.path.open("wb")
+        except OSError as exc:
+            raise LogError(f"{self.path}: cannot create the log ({exc.strerror or exc})") from exc
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        self._writer.start(profile=profile, library="idvd-companion")
+        self._flush_period_s = flush_period_s
+        self._fsync_period_s = fsync_period_s
+        self._queue_limit = queue_limit
+        self._queue: deque[tuple[Any, ...]] = deque()
+        self._lock = threading.Lock()
+        self._topics: list[str] = []
+        self._handles: dict[str, int] = {}
+        self._schema_ids: dict[str, int] = {}
+        self._channel_ids: list[int] = []  # writer thread only: handle -> mcap channel id
+        self._written: list[int] = []  # writer thread only, read as a snapshot
+        self._seq: list[int] = []  # writer thread only: next sequence per handle
+        self._dropped: list[int] = []
+        self._error: BaseException | None = None
+        self._stop = threading.Event()
+        self._finished = False
+        self._thread = threading.Thread(target=self._run, name=f"mcap-writer:{self.path.name}",
+                                        daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ registration
+    def register_json(self, topic: str, schema_name: str, schema: Mapping[str, Any]) -> int:
+        """A JSON channel (message encoding ``json``, schema encoding ``jsonschema``)."""
+        return self._register(topic, JSON_ENCODING, schema_name,
+                              json.dumps(schema, separators=(",", ":")).encode())
+
+    def register_raw(self, topic: str, message_encoding: str = "mavlink") -> int:
+        """A channel of raw bytes without a schema, e.g. MAVLink frames as received."""
+        return self._register(topic, message_encoding, "", b"")
+
+    def _register(self, topic: str, encoding: str, schema_name: str, schema: bytes) -> int:
+        with self._lock:
+            if topic in self._handles:
+                return self._handles[topic]
+            handle = len(self._topics)
+            self._topics.append(topic)
+            self._handles[topic] = handle
+            self._written.append(0)
+            self._dropped.append(0)
+            # registration always enters the queue, whatever its length
+            self._queue.append((_OP_SCHEMA, handle, topic, encoding, schema_name, schema))
+            return handle
+
+    def handle(self, topic: str) -> int | None:
+        """The handle of a registered topic, or None."""
+        return self._handles.get(topic)
+
+    # ------------------------------------------------------------------ writes
+    def write_json(self, handle: int, message: Any, log_time_ns: int | None = None) -> None:
+        """Queue a JSON message (a dict the caller no longer mutates)."""
+        if len(self._queue) >= self._queue_limit or self._finished:
+            self._dropped[handle] += 1
+            return
+        self._queue.append((_OP_JSON, handle, message,
+                            time.time_ns() if log_time_ns is None else log_time_ns))
+
+    def write_raw(self, handle: int, data: bytes, log_time_ns: int | None = None) -> None:
+        """Queue raw bytes, written unchanged."""
+        if len(self._queue) >= self._queue_limit or self._finished:
+            self._dropped[handle] += 1
+            return
+        self._queue.append((_OP_RAW, handle, bytes(data),
+                            time.time_ns() if log_time_ns is None else log_time_ns))
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Queue a metadata record (string keys and values)."""
+        self._queue.append((_OP_META, name, {str(k): str(v) for k, v in data.items()}))
+
+    # ------------------------------------------------------------------ state
+    def counters(self) -> dict[str, int]:
+        """Messages written to the file so far, per topic."""
+        with self._lock:
+            return dict(zip(self._topics, list(self._written), strict=True))
+
+    def dropped(self) -> dict[str, int]:
+        """Messages dropped because the queue was full (or after finish), per topic."""
+        with self._lock:
+            return {t: n for t, n in zip(self._topics, list(self._dropped), strict=True) if n}
+
+    @property
+    def error(self) -> BaseException | None:
+        """The write error that stopped the writer thread, if any."""
+        return self._error
+
+    def finish(self) -> None:
+        """Drain the queue, write the summary and close the file. Idempotent."""
+        if self._finished:
+            return
+        self._finished = True
+        self._stop.set()
+        self._thread.join()
+        if self._error is None:
+            try:
+                self._writer.finish()
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            except (OSError, ValueError) as exc:
+                self._error = exc
+                _LOG.error("%s: cannot finish the log: %s", self.path, exc)
+        self._file.close()
+        lost = sum(self._dropped)
+        if lost:
+            _LOG.warning("%s: %d messages dropped (queue full)", self.path, lost)
+
+    def __enter__(self) -> McapJsonWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.finish()
+
+    # ------------------------------------------------------------------ writer thread
+    def _run(self) -> None:
+        next_flush = time.monotonic() + self._flush_period_s
+        next_fsync = time.monotonic() + self._fsync_period_s
+        while True:
+            stopping = self._stop.is_set()
+            try:
+                self._drain()
+                now = time.monotonic()
+                if now >= next_flush or stopping:
+                    self._writer.flush()
+                    next_flush = now + self._flush_period_s
+                if now >= next_fsync:
+                    os.fsync(self._file.fileno())
+                    next_fsync = now + self._fsync_period_s
+            except Exception as exc:  # disk full, closed file: stop writing, keep the caller alive
+                self._error = exc
+                _LOG.error("%s: log writing stopped: %s", self.path, exc)
+                self._queue.clear()
+                return
+            if stopping:
+                return
+            self._stop.wait(0.02)
+
+    def _drain(self) -> None:
+        q, w = self._queue, self._writer
+        written = self._written
+        chan = self._channel_ids
+        seq = self._seq
+        while q:
+            item = q.popleft()
+            op = item[0]
+            if op in (_OP_JSON, _OP_RAW):
+                h = item[1]
+                data = dumps_json(item[2]) if op == _OP_JSON else item[2]
+                s = seq[h]
+                seq[h] = s + 1
+                w.add_message(chan[h], log_time=item[3], data=data, publish_time=item[3],
+                              sequence=s)
+                written[h] += 1
+            elif op == _OP_SCHEMA:
+                _, h, topic, encoding, schema_name, schema = item
+                schema_id = 0
+                if schema_name:
+                    schema_id = self._schema_ids.get(schema_name, 0)
+                    if not schema_id:
+                        schema_id = w.register_schema(schema_name, SCHEMA_ENCODING, schema)
+                        self._schema_ids[schema_name] = schema_id
+                chan.append(w.register_channel(topic, encoding, schema_id))
+                seq.append(0)
+            else:
+                w.add_metadata(item[1], item[2])
