@@ -1,0 +1,132 @@
+"""Exports of a recording: one CSV per topic, and a ``.tlog`` rebuilt from the raw frames.
+
+CSV: the first column ``log_time_ns``; JSON messages flattened (nested keys joined by ``.``,
+short numeric lists as ``key.0``, ``key.1`` ...; longer or nested lists as JSON text). The
+plan's trajectory samples get their own file, ``plan_trajectory.csv``, one row per sample.
+Raw MAVLink channels: header fields and the frame in hex.
+
+tlog: each record is the 8-byte big-endian microseconds since the Unix epoch, then the frame
+exactly as received or sent, in log-time order.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.errors import LogError
+from companion.review.reader import Recording
+
+_SHORT_LIST = 4
+
+
+def flatten(message: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dict to flat columns (see the module docstring)."""
+    out: dict[str, Any] = {}
+    for key, value in message.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, name + "."))
+        elif isinstance(value, list) and len(value) <= _SHORT_LIST and all(
+                v is None or isinstance(v, int | float) for v in value):
+            for i, v in enumerate(value):
+                out[f"{name}.{i}"] = v
+        elif isinstance(value, list):
+            out[name] = json.dumps(value, separators=(",", ":"))
+        else:
+            out[name] = value
+    return out
+
+
+def mavlink_header(frame: bytes) -> dict[str, Any]:
+    """Magic, system and component id, message id of a MAVLink 1 or 2 frame (None if short)."""
+    if len(frame) >= 10 and frame[0] == 0xFD:
+        return {"version": 2, "seq": frame[4], "sysid": frame[5], "compid": frame[6],
+                "msgid": frame[7] | frame[8] << 8 | frame[9] << 16}
+    if len(frame) >= 6 and frame[0] == 0xFE:
+        return {"version": 1, "seq": frame[2], "sysid": frame[3], "compid": frame[4],
+                "msgid": frame[5]}
+    return {"version": None, "seq": None, "sysid": None, "compid": None, "msgid": None}
+
+
+def _file_name(topic: str) -> str:
+    return topic.strip("/").replace("/", "_") or "root"
+
+
+def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    columns: dict[str, None] = {}
+    for r in rows:
+        columns.update(dict.fromkeys(r))
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=list(columns), restval="")
+        w.writeheader()
+        w.writerows(rows)
+
+
+def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
+    """One CSV per topic with messages; returns the files written."""
+    folder = Path(out_dir)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LogError(f"{folder}: cannot create ({exc.strerror or exc})") from exc
+    written = []
+    for topic, info in sorted(rec.channels.items()):
+        msgs = rec.raw(topic)
+        if not len(msgs):
+            continue
+        times = msgs.log_time_ns.tolist()
+        if info.message_encoding == "json":
+            rows = [{"log_time_ns": t, **flatten(json.loads(d))}
+                    for t, d in zip(times, msgs.data, strict=True)]
+        else:
+            rows = [{"log_time_ns": t, **mavlink_header(d), "length": len(d), "hex": d.hex()}
+                    for t, d in zip(times, msgs.data, strict=True)]
+        if topic == "/plan":
+            rows = _plan_rows(folder, times, msgs.data, written)
+        path = folder / f"{_file_name(topic)}.csv"
+        _write_rows(path, rows)
+        written.append(path)
+    return written
+
+
+def _plan_rows(folder: Path, times: list[int], data: list[bytes],
+               written: list[Path]) -> list[dict[str, Any]]:
+    """Scalar plan columns; the samples go to ``plan_trajectory.csv``."""
+    rows, samples = [], []
+    for index, (t, d) in enumerate(zip(times, data, strict=True)):
+        plan = json.loads(d)
+        traj = plan.pop("trajectory")
+        rows.append({"log_time_ns": t, "plan": index, **flatten(plan)})
+        for k in range(len(traj["t_s"])):
+            samples.append({"plan": index, **flatten({key: traj[key][k] for key in traj})})
+    path = folder / "plan_trajectory.csv"
+    _write_rows(path, samples)
+    written.append(path)
+    return rows
+
+
+def export_tlog(rec: Recording, out_file: str | Path,
+                topics: tuple[str, ...] = ("/mavlink/in", "/mavlink/out")) -> int:
+    """Write the raw frames of ``topics`` merged in log-time order; returns the frame count."""
+    times, frames = [], []
+    for topic in topics:
+        m = rec.raw(topic)
+        times.append(m.log_time_ns)
+        frames.extend(m.data)
+    t = np.concatenate(times) if times else np.zeros(0, np.int64)
+    order = np.argsort(t, kind="stable")
+    pack = struct.Struct(">Q").pack
+    try:
+        with Path(out_file).open("wb") as f:
+            for i in order.tolist():
+                f.write(pack(int(t[i]) // 1000))
+                f.write(frames[i])
+    except OSError as exc:
+        raise LogError(f"{out_file}: cannot write ({exc.strerror or exc})") from exc
+    return len(order)

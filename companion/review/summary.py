@@ -1,0 +1,208 @@
+"""The one-screen summary of a session: computed as a JSON-ready dict, rendered as text."""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from companion.review.reader import Recording, utc_text
+from companion.review.session_data import SessionData
+
+OUTCOMES = ("docked", "missed", "collision", "timeout", "aborted", "failed")
+_LINK_WORDS = {"bad_packets": ("bad packet", "crc"), "rejected_signatures": ("signature",),
+               "blackouts": ("blackout", "link lost")}
+
+
+def _r(x: float | None, nd: int = 3) -> float | None:
+    if x is None or not math.isfinite(x):
+        return None
+    return round(float(x), nd)
+
+
+def tracking_error(data: SessionData) -> tuple[np.ndarray, np.ndarray]:
+    """Vehicle position against the setpoint nearest in vehicle time, while setpoints flow.
+
+    Returns ``t_boot_s`` (K,) and the error norm in metres (K,)."""
+    st, sp = data.states, data.setpoints
+    if len(sp.t_boot_s) == 0 or len(st.t_boot_s) == 0:
+        return np.zeros(0), np.zeros(0)
+    order = np.argsort(sp.t_boot_s, kind="stable")
+    ts, ps = sp.t_boot_s[order], sp.position_ned_m[order]
+    t = st.t_boot_s
+    i = np.clip(np.searchsorted(ts, t), 1, len(ts) - 1) if len(ts) > 1 else np.zeros(len(t), int)
+    if len(ts) > 1:
+        left_closer = np.abs(t - ts[i - 1]) <= np.abs(ts[i] - t)
+        i = np.where(left_closer, i - 1, i)
+    gap = np.median(np.diff(ts)) if len(ts) > 1 else 1.0
+    active = (t >= ts[0] - gap) & (t <= ts[-1] + gap)
+    err = np.linalg.norm(st.position_ned_m[active] - ps[i[active]], axis=1)
+    return t[active], err
+
+
+def clearances(data: SessionData) -> list[dict[str, Any]]:
+    """Minimum distance from the flown path to each no-fly sphere's surface."""
+    if data.scenario is None or len(data.states.t_boot_s) == 0:
+        return []
+    p = data.states.position_ned_m
+    out = []
+    for i, z in enumerate(data.scenario.no_fly):
+        d = np.linalg.norm(p - np.asarray(z.center_ned_m), axis=1) - z.radius_m
+        k = int(np.nanargmin(d))
+        out.append({"zone": i, "center_ned_m": list(z.center_ned_m), "radius_m": z.radius_m,
+                    "min_clearance_m": _r(float(d[k])),
+                    "min_clearance_hull_m": _r(float(d[k]) - data.scenario.vehicle.radius_m),
+                    "t_boot_s": _r(float(data.states.t_boot_s[k]))})
+    return out
+
+
+def mouth_crossing(data: SessionData) -> dict[str, Any]:
+    """Mouth offset and approach angle: the truth log's if given, else from the flown path
+    where it first crosses the mouth plane (inwards along the dock axis)."""
+    if data.truth is not None:
+        outs = data.truth.json("/truth/outcome")
+        if outs:
+            res = outs[-1]["result"]
+            return {"source": "truth", "mouth_offset_m": _r(res.get("mouth_offset_m")),
+                    "approach_angle_deg": _r(res.get("approach_angle_deg")),
+                    "speed_mps": _r(res.get("speed_mps"))}
+    if data.scenario is None or len(data.states.t_boot_s) < 2:
+        return {"source": "none", "mouth_offset_m": None, "approach_angle_deg": None,
+                "speed_mps": None}
+    dock = data.scenario.dock
+    axis = dock.axis_ned
+    rel = data.states.position_ned_m - np.asarray(dock.position_ned_m)
+    s = rel @ axis
+    crossing = np.nonzero((s[:-1] < 0.0) & (s[1:] >= 0.0))[0]
+    if crossing.size == 0:
+        return {"source": "flown path (never crossed the mouth plane)", "mouth_offset_m": None,
+                "approach_angle_deg": None, "speed_mps": None}
+    k = int(crossing[0])
+    f = -s[k] / (s[k + 1] - s[k])
+    at = rel[k] + f * (rel[k + 1] - rel[k])
+    offset = float(np.linalg.norm(at - (at @ axis) * axis))
+    v = data.states.velocity_ned_mps[k] + f * (data.states.velocity_ned_mps[k + 1]
+                                               - data.states.velocity_ned_mps[k])
+    speed = float(np.linalg.norm(v))
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, float(v @ axis) / speed)))) if speed else 0.0
+    return {"source": "flown path", "mouth_offset_m": _r(offset),
+            "approach_angle_deg": _r(angle), "speed_mps": _r(speed)}
+
+
+def outcome(data: SessionData) -> dict[str, Any]:
+    """From the truth log, else the last guidance state, else the /log messages."""
+    if data.truth is not None:
+        outs = data.truth.json("/truth/outcome")
+        if outs:
+            return {"outcome": str(outs[-1]["result"]["outcome"]), "source": "truth"}
+    if data.guidance:
+        last = str(data.guidance[-1]["state"]).lower()
+        for word in OUTCOMES:
+            if word in last:
+                return {"outcome": word, "source": "/guidance/state"}
+    for e in reversed(data.events):
+        if e.kind == "log":
+            for word in OUTCOMES:
+                if word in e.text.lower():
+                    return {"outcome": word, "source": "/log"}
+    return {"outcome": "unknown", "source": "none"}
+
+
+def link(data: SessionData) -> dict[str, Any]:
+    """Link statistics: the last /link/stats (cumulative counters), else counted /log words."""
+    if data.link_stats:
+        last = data.link_stats[-1]
+        return {"source": "/link/stats", **{k: int(last[k]) for k in
+                                            ("received", "bad_packets", "rejected_signatures",
+                                             "blackouts")}}
+    counts = dict.fromkeys(_LINK_WORDS, 0)
+    for e in data.events:
+        text = e.text.lower()
+        for key, words in _LINK_WORDS.items():
+            if any(w in text for w in words):
+                counts[key] += 1
+    return {"source": "/log", **counts}
+
+
+def summarize(data: SessionData) -> dict[str, Any]:
+    """The summary as plain data (what ``--json`` prints)."""
+    rec: Recording = data.recording
+    meta = rec.metadata.get("session", {})
+    duration = (rec.end_ns - rec.start_ns) * 1e-9 if rec.message_count else 0.0
+    triggers = collections.Counter(str(p["trigger"]) for p in data.plans)
+    sp_t = data.setpoints.t_boot_s
+    sp_span = float(sp_t[-1] - sp_t[0]) if len(sp_t) > 1 else 0.0
+    _, err = tracking_error(data)
+    topics = {t: {"count": m_count, "rate_hz": _r(m_count / duration if duration else 0.0, 2)}
+              for t, m_count in sorted((t, rec.count(t)) for t in rec.channels)}
+    return {
+        "file": rec.path.rsplit("/", 1)[-1],
+        "clean": rec.clean,
+        "banner": rec.banner,
+        "start_utc": utc_text(rec.start_ns) if rec.message_count else None,
+        "duration_s": _r(duration),
+        "scenario": meta.get("scenario", ""),
+        "version": meta.get("version", ""),
+        "identities": json.loads(meta.get("identities", "{}")),
+        "vehicle_time_s": [_r(float(np.nanmin(data.states.t_boot_s))),
+                           _r(float(np.nanmax(data.states.t_boot_s)))]
+        if len(data.states.t_boot_s) else None,
+        "outcome": outcome(data),
+        "final_guidance_state": str(data.guidance[-1]["state"]) if data.guidance else None,
+        "plans": {"count": len(data.plans), "replans": max(0, len(data.plans) - 1),
+                  "triggers": dict(sorted(triggers.items())),
+                  "list": [{"t_boot_s": _r(p["t_boot_s"]), "trigger": p["trigger"],
+                            "status": p["status"], "solver": p["solver"],
+                            "flight_time_s": _r(p["flight_time_s"]),
+                            "wall_time_s": _r(p["wall_time_s"], 4)} for p in data.plans]},
+        "setpoints": {"count": len(sp_t),
+                      "rate_hz": _r((len(sp_t) - 1) / sp_span if sp_span > 0 else 0.0, 2)},
+        "tracking_error_m": {"rms": _r(float(np.sqrt(np.mean(err ** 2)))) if err.size else None,
+                             "max": _r(float(err.max())) if err.size else None,
+                             "samples": int(err.size)},
+        "no_fly_clearance": clearances(data),
+        "scenario_error": data.scenario_error,
+        "mouth": mouth_crossing(data),
+        "link": link(data),
+        "guidance_states": [{"t_boot_s": _r(g["t_boot_s"]), "state": g["state"],
+                             "reason": g["reason"]} for g in data.guidance],
+        "topics": topics,
+    }
+
+
+def render(summary: dict[str, Any]) -> str:
+    """The summary as one screen of text."""
+    s = summary
+    lines = []
+    if s["banner"]:
+        lines.append(f"!! {s['banner']}")
+    lines.append(f"{s['file']}  scenario {s['scenario']!r}  version {s['version']}")
+    lines.append(f"start {s['start_utc']}  duration {s['duration_s']} s  vehicle time "
+                 f"{s['vehicle_time_s']}")
+    o = s["outcome"]
+    lines.append(f"outcome: {o['outcome']} (from {o['source']}); final guidance state "
+                 f"{s['final_guidance_state']}")
+    p = s["plans"]
+    trig = ", ".join(f"{k} x{v}" for k, v in p["triggers"].items()) or "none"
+    lines.append(f"plans: {p['count']} ({p['replans']} replans); triggers: {trig}")
+    sp = s["setpoints"]
+    te = s["tracking_error_m"]
+    lines.append(f"setpoints: {sp['count']} at {sp['rate_hz']} Hz; tracking error RMS "
+                 f"{te['rms']} m, max {te['max']} m")
+    for c in s["no_fly_clearance"]:
+        lines.append(f"no-fly {c['zone']}: min clearance {c['min_clearance_m']} m "
+                     f"(hull {c['min_clearance_hull_m']} m) at t={c['t_boot_s']} s")
+    if s["scenario_error"]:
+        lines.append(f"no-fly clearance unavailable: {s['scenario_error']}")
+    m = s["mouth"]
+    lines.append(f"mouth: offset {m['mouth_offset_m']} m, approach angle "
+                 f"{m['approach_angle_deg']} deg, speed {m['speed_mps']} m/s ({m['source']})")
+    lk = s["link"]
+    lines.append(f"link: bad packets {lk['bad_packets']}, rejected signatures "
+                 f"{lk['rejected_signatures']}, blackouts {lk['blackouts']} ({lk['source']})")
+    busy = [f"{t} {v['count']}" for t, v in s["topics"].items() if v["count"]]
+    lines.append("messages: " + ", ".join(busy))
+    return "\n".join(lines)
