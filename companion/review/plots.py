@@ -1,0 +1,206 @@
+"""Figures of a flown session (the paper's Figs. 3-5 and the tracking views).
+
+Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (no global
+figure state; the Agg canvas renders it), so tests can read the line data and labels.
+Times on the x axes are vehicle time (``t_boot_s``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from companion.errors import LogError
+from companion.geometry import ned_to_body
+from companion.review.session_data import SessionData
+from companion.review.summary import tracking_error
+
+_STATE_COLORS = ("#dde8f5", "#f5e6dd", "#e0f5dd", "#f5f0dd", "#eddff5", "#ddf5f2")
+
+
+def _shade_states(ax: Axes, data: SessionData) -> None:
+    """Guidance states as background spans, each name labelled once."""
+    colors: dict[str, str] = {}
+    for t0, t1, name in data.state_intervals():
+        first = name not in colors
+        c = colors.setdefault(name, _STATE_COLORS[len(colors) % len(_STATE_COLORS)])
+        ax.axvspan(t0, t1, color=c, alpha=0.6, lw=0, label=f"state {name}" if first else None)
+
+
+def _plans(data: SessionData) -> list[tuple[str, np.ndarray, dict[str, list[float]]]]:
+    out = []
+    for i, p in enumerate(data.plans):
+        traj = p["trajectory"]
+        pos = np.asarray(traj["position_ned_m"], dtype=float).reshape(-1, 3)
+        out.append((f"planned {i} ({p['trigger']})", pos, traj))
+    return out
+
+
+def plot_paths(data: SessionData) -> Figure:
+    """Planned against flown path: top view (east, north) and 3-D (depth down)."""
+    fig = Figure(figsize=(13, 6))
+    top = fig.add_subplot(1, 2, 1)
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    flown = data.states.position_ned_m
+    for label, pos, _traj in _plans(data):
+        top.plot(pos[:, 1], pos[:, 0], "--", label=label)
+        ax3.plot(pos[:, 1], pos[:, 0], pos[:, 2], "--", label=label)
+    top.plot(flown[:, 1], flown[:, 0], "-", color="k", label="flown")
+    ax3.plot(flown[:, 1], flown[:, 0], flown[:, 2], "-", color="k", label="flown")
+    sc = data.scenario
+    if sc is not None:
+        u, v = np.meshgrid(np.linspace(0, 2 * math.pi, 24), np.linspace(0, math.pi, 12))
+        for i, z in enumerate(sc.no_fly):
+            n, e, d = z.center_ned_m
+            top.add_patch(Circle((e, n), z.radius_m, color="r", alpha=0.3,
+                                 label="no-fly" if i == 0 else None))
+            ax3.plot_wireframe(e + z.radius_m * np.cos(u) * np.sin(v),
+                               n + z.radius_m * np.sin(u) * np.sin(v),
+                               d + z.radius_m * np.cos(v), color="r", alpha=0.25, lw=0.5)
+        dn, de, dd = sc.dock.position_ned_m
+        axis = sc.dock.axis_ned
+        top.plot([de], [dn], "s", color="orange", label="dock")
+        top.plot([de - 15 * axis[1], de], [dn - 15 * axis[0], dn], ":", color="orange",
+                 label="dock axis")
+        ax3.plot([de], [dn], [dd], "s", color="orange", label="dock")
+        sn, se, _sd = sc.start.position_ned_m
+        top.plot([se], [sn], "o", color="g", label="start")
+    top.set_xlabel("east [m]")
+    top.set_ylabel("north [m]")
+    top.set_aspect("equal", adjustable="datalim")
+    top.set_title("top view")
+    top.legend(fontsize=7)
+    ax3.set_xlabel("east [m]")
+    ax3.set_ylabel("north [m]")
+    ax3.set_zlabel("depth [m]")
+    ax3.invert_zaxis()
+    ax3.set_title("3-D")
+    return fig
+
+
+def _body_velocity(data: SessionData) -> np.ndarray:
+    st = data.states
+    pitch = np.nan_to_num(st.pitch_rad)
+    return ned_to_body(st.yaw_rad, pitch, st.velocity_ned_mps)
+
+
+def plot_speeds(data: SessionData) -> Figure:
+    """Surge and sway (flown over ground in the body frame, and planned) against bounds."""
+    fig = Figure(figsize=(10, 6))
+    ax_u, ax_v = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2, sharex=None)
+    t = data.states.t_boot_s
+    body = _body_velocity(data)
+    for ax in (ax_u, ax_v):
+        _shade_states(ax, data)
+    ax_u.plot(t, body[:, 0], "k-", label="surge flown")
+    ax_v.plot(t, body[:, 1], "k-", label="sway flown")
+    for label, _pos, traj in _plans(data):
+        b = np.asarray(traj["body_velocity_mps"], dtype=float).reshape(-1, 3)
+        ts = np.asarray(traj["t_s"], dtype=float)
+        ax_u.plot(ts, b[:, 0], "--", label=f"surge {label}")
+        ax_v.plot(ts, b[:, 1], "--", label=f"sway {label}")
+    if data.scenario is not None:
+        v = data.scenario.vehicle
+        ax_u.axhline(v.surge_max_mps, color="r", ls=":", label="surge_max")
+        ax_u.axhline(v.surge_min_mps, color="r", ls="-.", label="surge_min")
+        ax_v.axhline(v.sway_max_mps, color="r", ls=":", label="sway_max")
+        ax_v.axhline(-v.sway_max_mps, color="r", ls=":", label="-sway_max")
+    ax_u.set_ylabel("surge u [m/s]")
+    ax_v.set_ylabel("sway v [m/s]")
+    ax_v.set_xlabel("vehicle time [s]")
+    for ax in (ax_u, ax_v):
+        ax.legend(fontsize=7, loc="upper right")
+    return fig
+
+
+def plot_heading(data: SessionData) -> Figure:
+    """Heading and heading rate (flown and planned) against the yaw-rate bound."""
+    fig = Figure(figsize=(10, 6))
+    ax_h, ax_r = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
+    for ax in (ax_h, ax_r):
+        _shade_states(ax, data)
+    t = data.states.t_boot_s
+    ax_h.plot(t, np.degrees(data.states.yaw_rad), "k-", label="heading flown")
+    ax_r.plot(t, np.degrees(data.states.yaw_rate_rad_s), "k-", label="heading rate flown")
+    for label, _pos, traj in _plans(data):
+        ts = np.asarray(traj["t_s"], dtype=float)
+        ax_h.plot(ts, np.degrees(np.asarray(traj["yaw_rad"], dtype=float)), "--",
+                  label=f"heading {label}")
+        ax_r.plot(ts, np.degrees(np.asarray(traj["yaw_rate_rad_s"], dtype=float)), "--",
+                  label=f"heading rate {label}")
+    if data.scenario is not None:
+        bound = math.degrees(data.scenario.vehicle.yaw_rate_max_rad_s)
+        ax_r.axhline(bound, color="r", ls=":", label="yaw_rate_max")
+        ax_r.axhline(-bound, color="r", ls=":", label="-yaw_rate_max")
+    ax_h.set_ylabel("heading [deg]")
+    ax_r.set_ylabel("heading rate [deg/s]")
+    ax_r.set_xlabel("vehicle time [s]")
+    for ax in (ax_h, ax_r):
+        ax.legend(fontsize=7, loc="upper right")
+    return fig
+
+
+def plot_tracking(data: SessionData) -> Figure:
+    """Setpoint against actual per NED axis, and the tracking error, states shaded."""
+    fig = Figure(figsize=(10, 9))
+    axes = [fig.add_subplot(4, 1, k + 1) for k in range(4)]
+    st, sp = data.states, data.setpoints
+    for k, name in enumerate(("north", "east", "down")):
+        ax = axes[k]
+        _shade_states(ax, data)
+        ax.plot(sp.t_boot_s, sp.position_ned_m[:, k], "r.", ms=2, label=f"setpoint {name}")
+        ax.plot(st.t_boot_s, st.position_ned_m[:, k], "k-", lw=1, label=f"actual {name}")
+        ax.set_ylabel(f"{name} [m]")
+        ax.legend(fontsize=7, loc="upper right")
+    t_err, err = tracking_error(data)
+    _shade_states(axes[3], data)
+    axes[3].plot(t_err, err, "b-", label="tracking error")
+    axes[3].set_ylabel("error [m]")
+    axes[3].set_xlabel("vehicle time [s]")
+    axes[3].legend(fontsize=7, loc="upper right")
+    return fig
+
+
+def plot_timeline(data: SessionData) -> Figure:
+    """Events (``/log``) and guidance state changes against vehicle time."""
+    fig = Figure(figsize=(10, 4))
+    ax = fig.add_subplot(1, 1, 1)
+    _shade_states(ax, data)
+    for kind, y, marker in (("state", 1.0, "o"), ("log", 0.0, "^")):
+        evs = [e for e in data.events if e.kind == kind]
+        ax.plot([e.t_boot_s for e in evs], [y] * len(evs), marker, ls="none",
+                label="guidance state" if kind == "state" else "log event")
+        for e in evs:
+            ax.annotate(e.text, (e.t_boot_s, y), rotation=30, fontsize=6,
+                        xytext=(2, 4), textcoords="offset points")
+    ax.set_yticks([0.0, 1.0], ["log", "state"])
+    ax.set_ylim(-0.5, 2.5)
+    ax.set_xlabel("vehicle time [s]")
+    ax.legend(fontsize=7, loc="upper left")
+    return fig
+
+
+FIGURES = {"paths": plot_paths, "speeds": plot_speeds, "heading": plot_heading,
+           "tracking": plot_tracking, "timeline": plot_timeline}
+
+
+def save_plots(data: SessionData, out_dir: str | Path) -> list[Path]:
+    """Write every figure as ``<name>.png``; returns the files."""
+    folder = Path(out_dir)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LogError(f"{folder}: cannot create ({exc.strerror or exc})") from exc
+    paths = []
+    for name, build in FIGURES.items():
+        fig = build(data)
+        fig.tight_layout()
+        path = folder / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
