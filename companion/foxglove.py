@@ -107,8 +107,9 @@ def no_fly_entity(stamp_ns: int, index: int, center_ned_m: Sequence[float],
 
 def path_entity(stamp_ns: int, position_ned_m: np.ndarray,
                 entity_id: str = "planned_path") -> dict[str, Any]:
-    """A line strip through the points, shape (N, 3) NED."""
+    """A line strip through the finite points, shape (N, 3) NED."""
     points = _enu(np.asarray(position_ned_m, dtype=float).reshape(-1, 3))
+    points = points[np.all(np.isfinite(points), axis=1)]  # Foxglove needs numbers
     line = {"type": 0, "pose": pose((0.0, 0.0, 0.0)), "thickness": 0.15,
             "scale_invariant": False, "points": [vector3(p) for p in points.tolist()],
             "color": color(_PATH_COLOR), "colors": [], "indices": []}

@@ -17,6 +17,7 @@ import atexit
 import datetime as dt
 import json
 import logging
+import math
 import re
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -126,7 +127,8 @@ class SessionLog:
             self, t_boot_s: float, position_ned_m: Sequence[float],
             velocity_ned_mps: Sequence[float], roll_rad: float, pitch_rad: float,
             yaw_rad: float, yaw_rate_rad_s: float, mode: str, armed: bool) -> None:
-        """The telemetry the guidance used; also ``/vehicle/pose`` and ``/tf`` (ENU)."""
+        """The telemetry the guidance used; also ``/vehicle/pose`` and ``/tf`` (ENU) when the
+        position and attitude are finite."""
         now = self._clock_ns()
         p = _v3(position_ned_m)
         self._w.write_json(self._h["/vehicle/state"], {
@@ -135,6 +137,8 @@ class SessionLog:
             "pitch_rad": float(pitch_rad), "yaw_rad": float(yaw_rad),
             "yaw_rate_rad_s": float(yaw_rate_rad_s), "mode": str(mode), "armed": bool(armed)},
             now)
+        if not all(math.isfinite(x) for x in (*p, yaw_rad, pitch_rad)):
+            return  # Foxglove needs numbers: no pose without a position and an attitude
         self._w.write_json(self._h["/vehicle/pose"],
                            foxglove.pose_in_frame(now, p, yaw_rad, pitch_rad), now)
         self._w.write_json(self._h["/tf"], foxglove.frame_transform(now, p, yaw_rad, pitch_rad),

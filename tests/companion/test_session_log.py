@@ -1,0 +1,199 @@
+"""The session log writer: schemas, counts, NaN, crash recovery, repair."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import pytest
+from mcap.reader import make_reader
+
+from companion import foxglove
+from companion.mcap_json import McapJsonWriter, dumps_json
+from companion.review.reader import open_recording
+from companion.review.repair import repair
+from companion.session_log import SessionLog, session_file_name
+from tests.golden.make_golden import write_synthetic_session
+
+GOLDEN = Path(__file__).resolve().parents[1] / "golden"
+FOXGLOVE_TOPICS = {"/scene": "foxglove.SceneUpdate", "/tf": "foxglove.FrameTransform",
+                   "/vehicle/pose": "foxglove.PoseInFrame", "/log": "foxglove.Log"}
+
+
+def validate_all(path: Path) -> int:
+    """Validate every message of every JSON channel against its registered schema."""
+    rec = open_recording(path)
+    checked = 0
+    for topic, info in rec.channels.items():
+        if info.message_encoding != "json":
+            assert info.schema_name == "", topic
+            continue
+        assert info.schema_encoding == "jsonschema", topic
+        schema = json.loads(info.schema_data)
+        assert schema["type"] == "object"
+        validator = jsonschema.Draft202012Validator(schema)
+        for data in rec.raw(topic).data:
+            validator.validate(json.loads(data))
+            checked += 1
+    return checked
+
+
+@pytest.fixture(scope="module")
+def fresh(tmp_path_factory: pytest.TempPathFactory):
+    return write_synthetic_session(tmp_path_factory.mktemp("fresh"), flight_s=30.0,
+                                   telemetry_hz=20.0, setpoint_hz=10.0, deterministic=False)
+
+
+def test_every_message_of_a_fresh_session_validates_against_its_schema(fresh) -> None:
+    assert validate_all(fresh.session) == sum(
+        n for t, n in fresh.counters.items() if not t.startswith("/mavlink"))
+    assert validate_all(fresh.truth) > 0
+
+
+def test_every_message_of_the_golden_files_validates_against_its_schema() -> None:
+    assert validate_all(GOLDEN / "session.mcap") > 4000
+    assert validate_all(GOLDEN / "session.truth.mcap") > 1000
+
+
+def test_foxglove_topics_carry_foxglove_schema_names(fresh) -> None:
+    rec = open_recording(fresh.session)
+    for topic, name in FOXGLOVE_TOPICS.items():
+        assert rec.channels[topic].schema_name == name
+    assert rec.channels["/mavlink/in"].message_encoding == "mavlink"
+
+
+def test_plain_reader_summary_counts_equal_the_writer_counters(fresh) -> None:
+    with fresh.session.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    counts = summary.statistics.channel_message_counts
+    by_topic = {c.topic: counts.get(cid, 0) for cid, c in summary.channels.items()}
+    assert by_topic == fresh.counters
+    assert fresh.counters["/mavlink/in"] == fresh.frames_in
+
+
+def test_session_metadata_holds_config_version_and_identities(fresh) -> None:
+    meta = open_recording(fresh.session).metadata["session"]
+    assert meta["version"] == "0.1.0-golden"
+    assert "[vehicle]" in meta["config_text"]
+    assert json.loads(meta["identities"]) == {"vehicle": "1:1", "companion": "1:191"}
+
+
+def test_file_is_named_by_utc_time_and_scenario(tmp_path: Path) -> None:
+    utc = dt.datetime(2026, 3, 4, 5, 6, 7, tzinfo=dt.UTC)
+    assert session_file_name("paper", utc) == "20260304T050607Z_paper.mcap"
+    assert session_file_name("a b/../c", utc) == "20260304T050607Z_a-b-..-c.mcap"
+    log = SessionLog.open(tmp_path / "logs", "paper", "", "v", {}, now_utc=utc)
+    again = SessionLog.open(tmp_path / "logs", "paper", "", "v", {}, now_utc=utc)
+    log.close()
+    again.close()
+    assert log.path.name == "20260304T050607Z_paper.mcap"
+    assert again.path != log.path and again.path.exists()
+
+
+def test_nan_is_written_as_null_and_close_is_idempotent(tmp_path: Path) -> None:
+    log = SessionLog.open(tmp_path, "nan", "", "v", {})
+    log.vehicle_state(1.0, [1.0, math.nan, 3.0], [0, 0, math.inf], 0, 0, 0, 0, "GUIDED", True)
+    log.setpoint(1.0, [0, 0, 5], [1, 0, 0], None, math.nan, None, 2496, 1)
+    log.close()
+    log.close()
+    log.event(2.0, "info", "after close")  # dropped, never raised
+    rec = open_recording(log.path)
+    state = rec.json("/vehicle/state")[0]
+    assert state["position_ned_m"] == [1.0, None, 3.0]
+    assert state["velocity_ned_mps"][2] is None
+    assert rec.json("/setpoint")[0]["yaw_rad"] is None
+    assert rec.count("/log") == 0 and log.dropped() == {"/log": 1}
+    assert rec.count("/vehicle/pose") == 0 and rec.count("/tf") == 0  # no place to draw
+    assert validate_all(log.path) == 2  # state, setpoint
+
+
+def test_dumps_json_never_emits_nan() -> None:
+    text = dumps_json({"a": [math.nan, 1.0], "b": {"c": -math.inf}})
+    assert json.loads(text) == {"a": [None, 1.0], "b": {"c": None}}
+
+
+def test_every_write_is_either_written_or_counted_as_dropped(tmp_path: Path) -> None:
+    w = McapJsonWriter(tmp_path / "q.mcap", queue_limit=50)
+    h = w.register_raw("/raw")
+    for i in range(5000):
+        w.write_raw(h, i.to_bytes(4, "little"))
+    w.finish()
+    assert w.counters()["/raw"] + w.dropped().get("/raw", 0) == 5000
+    assert open_recording(tmp_path / "q.mcap").count("/raw") == w.counters()["/raw"]
+
+
+def test_pose_and_transform_are_enu() -> None:
+    msg = foxglove.pose_in_frame(1_500_000_000, [10.0, 20.0, 5.0], 0.0, 0.0)
+    assert msg["timestamp"] == {"sec": 1, "nsec": 500_000_000}
+    assert msg["pose"]["position"] == {"x": 20.0, "y": 10.0, "z": -5.0}
+    tf = foxglove.frame_transform(0, [10.0, 20.0, 5.0], math.pi / 2, 0.0)
+    q = tf["rotation"]
+    forward = foxglove.rotate((q["x"], q["y"], q["z"], q["w"]), (1.0, 0.0, 0.0))
+    assert forward == pytest.approx([1.0, 0.0, 0.0], abs=1e-12)  # NED east is ENU x
+
+
+def test_dock_cone_points_along_the_dock_axis_and_narrows_to_the_throat() -> None:
+    yaw, pitch = math.radians(30.0), math.radians(10.0)
+    ent = foxglove.dock_entity(0, [150.0, 75.0, 10.0], yaw_rad=yaw, pitch_rad=pitch,
+                               length_m=1.2, mouth_radius_m=0.6, throat_radius_m=0.15)
+    cyl = ent["cylinders"][0]
+    o = cyl["pose"]["orientation"]
+    z_axis = foxglove.rotate((o["x"], o["y"], o["z"], o["w"]), (0.0, 0.0, 1.0))
+    axis_ned = [math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw),
+                -math.sin(pitch)]
+    assert z_axis == pytest.approx([axis_ned[1], axis_ned[0], -axis_ned[2]], abs=1e-12)
+    c = cyl["pose"]["position"]
+    mouth_enu = [75.0, 150.0, -10.0]
+    assert [c["x"], c["y"], c["z"]] == pytest.approx(
+        [m + 0.6 * a for m, a in zip(mouth_enu, z_axis, strict=True)], abs=1e-12)
+    assert cyl["top_scale"] == pytest.approx(0.25) and cyl["bottom_scale"] == 1.0
+
+
+def test_killed_writer_leaves_everything_older_than_two_seconds(tmp_path: Path) -> None:
+    child = Path(__file__).with_name("kill_writer_child.py")
+    proc = subprocess.Popen([sys.executable, str(child), str(tmp_path)], stdout=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        deadline = time.monotonic() + 20.0
+        log_path = None
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            _, elapsed, log_path = line.split()
+            if float(elapsed) >= 3.5 or time.monotonic() > deadline:
+                break
+        assert log_path is not None and time.monotonic() <= deadline, "child too slow"
+        kill_ns = time.time_ns()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        if proc.stdout is not None:
+            proc.stdout.close()
+    rec = open_recording(log_path)
+    assert not rec.clean
+    assert rec.banner.startswith(f"not closed cleanly: {rec.message_count} messages recovered")
+    states = rec.json("/vehicle/state")
+    index = [round(s["t_boot_s"] / 0.005) for s in states]
+    assert index == list(range(len(index))), "recovered states must be a gap-free prefix"
+    last_ns = int(rec.raw("/vehicle/state").log_time_ns[-1])
+    assert last_ns >= kill_ns - 2_000_000_000, (
+        f"lost {(kill_ns - last_ns) / 1e9:.2f} s before the kill (want < 2 s)")
+    # repair: a cleanly finished copy that the plain reader opens with a summary
+    out = tmp_path / "repaired.mcap"
+    assert repair(rec, out) == rec.message_count
+    with out.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count == rec.message_count
+    assert open_recording(out).metadata["session"]["scenario"] == "kill"
