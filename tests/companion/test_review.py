@@ -1,0 +1,199 @@
+"""The review against the checked-in golden session (nothing is regenerated here)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ["MAVLINK20"] = "1"
+
+import argparse
+import contextlib
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from companion.review.cli_review import add_review_arguments, review_main, run_review
+from companion.review.export import export_csv, export_tlog
+from companion.review.reader import open_recording
+from companion.review.session_data import load_session
+from companion.review.summary import summarize
+
+GOLDEN = Path(__file__).resolve().parents[1] / "golden"
+SESSION, TRUTH = GOLDEN / "session.mcap", GOLDEN / "session.truth.mcap"
+
+
+def assert_same(got: Any, want: Any, where: str = "") -> None:
+    """Equal, floats to 1e-9 relative."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and set(got) == set(want), where
+        for k in want:
+            assert_same(got[k], want[k], f"{where}.{k}")
+    elif isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), where
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            assert_same(g, w, f"{where}[{i}]")
+    elif isinstance(want, float):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12), where
+    else:
+        assert got == want, where
+
+
+@pytest.fixture(scope="module")
+def rec():
+    return open_recording(SESSION)
+
+
+@pytest.fixture(scope="module")
+def data(rec):
+    return load_session(rec, open_recording(TRUTH))
+
+
+def test_golden_summary_equals_the_checked_in_review(data) -> None:
+    want = json.loads((GOLDEN / "session.review.json").read_text(encoding="utf-8"))
+    assert_same(summarize(data), want)
+
+
+def test_golden_summary_says_what_happened(data) -> None:
+    s = summarize(data)
+    assert s["clean"] and s["banner"] == ""
+    assert s["outcome"] == {"outcome": "docked", "source": "truth"}
+    assert s["plans"]["count"] == 2 and s["plans"]["replans"] == 1
+    assert s["plans"]["triggers"] == {"start": 1, "tracking error": 1}
+    assert s["setpoints"]["rate_hz"] == pytest.approx(5.0)
+    assert 0.0 < s["tracking_error_m"]["rms"] < s["tracking_error_m"]["max"] < 1.0
+    assert [c["min_clearance_m"] > 0 for c in s["no_fly_clearance"]] == [True] * 3
+    assert s["link"]["bad_packets"] == 1 and s["link"]["blackouts"] == 1
+
+
+def test_clean_file_counts_agree_with_its_summary(rec) -> None:
+    assert rec.clean
+    assert rec.summary_counts == {t: rec.count(t) for t in rec.channels}
+
+
+def test_without_truth_the_mouth_is_estimated_from_the_flown_path(rec, data) -> None:
+    alone = summarize(load_session(rec))
+    truth = summarize(data)["mouth"]
+    assert alone["mouth"]["source"] == "flown path"
+    assert alone["mouth"]["mouth_offset_m"] == pytest.approx(truth["mouth_offset_m"], abs=0.01)
+    assert alone["outcome"] == {"outcome": "docked", "source": "/guidance/state"}
+
+
+def test_tracking_error_is_zero_when_the_vehicle_sits_on_its_setpoints(tmp_path) -> None:
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+    for k in range(50):
+        t = 10.0 + 0.1 * k
+        log.setpoint(t, [k, 2 * k, 5.0], [1, 2, 0], None, 0.0, None, 2496, 1)
+        log.vehicle_state(t + 0.01, [k, 2 * k, 5.0], [1, 2, 0], 0, 0, 0, 0, "GUIDED", True)
+    log.vehicle_state(20.0, [0, 0, 5.0], [0, 0, 0], 0, 0, 0, 0, "GUIDED", True)  # after: ignored
+    log.close()
+    s = summarize(load_session(open_recording(log.path)))
+    assert s["tracking_error_m"] == {"rms": 0.0, "max": 0.0, "samples": 50}
+    assert s["setpoints"]["rate_hz"] == pytest.approx(10.0)
+
+
+def test_tlog_reads_back_with_pymavlink_with_the_same_messages(rec, tmp_path) -> None:
+    path = tmp_path / "session.tlog"
+    n = export_tlog(rec, path)
+    parser = mavlink2.MAVLink(None)
+    want = []
+    for topic in ("/mavlink/in", "/mavlink/out"):
+        for frame in rec.raw(topic).data:
+            want += [m.get_type() for m in parser.parse_buffer(frame) or []]
+    conn = mavutil.mavlink_connection(str(path))
+    got, stamps = [], []
+    try:
+        while (m := conn.recv_match()) is not None:
+            if m.get_type() != "BAD_DATA":
+                got.append(m.get_type())
+                stamps.append(m._timestamp)
+    finally:
+        conn.close()
+    assert n == len(want) == len(got) == rec.count("/mavlink/in") + rec.count("/mavlink/out")
+    assert sorted(got) == sorted(want)
+    assert {"HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE",
+            "SET_POSITION_TARGET_LOCAL_NED"} == set(got)
+    assert stamps[0] == pytest.approx(rec.raw("/mavlink/in").log_time_ns[0] / 1e9, abs=1e-6)
+    assert all(np.diff(stamps) >= 0)
+
+
+def test_csv_has_one_file_per_topic_with_flat_columns(rec, tmp_path) -> None:
+    files = {p.name: p for p in export_csv(rec, tmp_path)}
+    topics = [t for t in rec.channels if rec.count(t)]
+    assert len(files) == len(topics) + 1  # plus plan_trajectory.csv
+    with files["vehicle_state.csv"].open(encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == rec.count("/vehicle/state")
+    first = rec.json("/vehicle/state")[0]
+    assert float(rows[0]["position_ned_m.1"]) == first["position_ned_m"][1]
+    assert rows[0]["mode"] == first["mode"]
+    with files["plan_trajectory.csv"].open(encoding="utf-8") as f:
+        samples = list(csv.DictReader(f))
+    plans = rec.json("/plan")
+    assert len(samples) == sum(len(p["trajectory"]["t_s"]) for p in plans)
+    assert "body_velocity_mps.0" in samples[0]
+    with files["mavlink_out.csv"].open(encoding="utf-8") as f:
+        out_rows = list(csv.DictReader(f))
+    assert {r["msgid"] for r in out_rows} == {"0", "84"}  # HEARTBEAT, SET_POSITION_TARGET
+
+
+def _run(*args: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = review_main(list(args))
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_json_matches_the_summary_and_does_the_exports(data, tmp_path) -> None:
+    code, out, err = _run(str(SESSION), "--truth", str(TRUTH), "--json", "--tlog",
+                          str(tmp_path / "x.tlog"), "--repair", str(tmp_path / "r.mcap"))
+    assert code == 0 and err == ""
+    got = json.loads(out)
+    assert len(got.pop("exports")) == 2
+    assert_same(got, summarize(data))
+    repaired = open_recording(tmp_path / "r.mcap")
+    assert repaired.clean and repaired.message_count == data.recording.message_count
+
+
+def test_cli_text_summary_is_one_screen(tmp_path) -> None:
+    code, out, _ = _run(str(SESSION))
+    assert code == 0
+    assert "outcome: docked" in out and len(out.splitlines()) <= 24
+
+
+@pytest.mark.parametrize("content", [None, b"", b"not an mcap file at all"])
+def test_cli_bad_or_missing_file_is_one_line_exit_2(tmp_path, content) -> None:
+    path = tmp_path / "bad.mcap"
+    if content is not None:
+        path.write_bytes(content)
+    code, out, err = _run(str(path))
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "bad.mcap" in err
+
+
+def test_run_review_takes_a_namespace_from_add_review_arguments(tmp_path) -> None:
+    parser = argparse.ArgumentParser()
+    add_review_arguments(parser)
+    ns = parser.parse_args([str(SESSION), "--csv", str(tmp_path / "csv")])
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert run_review(ns) == 0
+    assert (tmp_path / "csv" / "setpoint.csv").exists()
+
+
+def test_review_of_a_cut_file_shows_the_banner(tmp_path) -> None:
+    blob = SESSION.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(blob[: len(blob) // 2])
+    code, out, _ = _run(str(cut))
+    assert code == 0
+    assert out.startswith("!! not closed cleanly: ")
+    rec = open_recording(cut)
+    assert 0 < rec.message_count < open_recording(SESSION).message_count

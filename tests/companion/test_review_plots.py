@@ -1,0 +1,109 @@
+"""The review's figures, checked by their data and labels (not pixels)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion.review.plots import (
+    plot_heading,
+    plot_paths,
+    plot_speeds,
+    plot_timeline,
+    plot_tracking,
+    save_plots,
+)
+from companion.review.reader import open_recording
+from companion.review.session_data import load_session
+from companion.review.summary import summarize
+
+SESSION = Path(__file__).resolve().parents[1] / "golden" / "session.mcap"
+
+
+@pytest.fixture(scope="module")
+def data():
+    return load_session(open_recording(SESSION))
+
+
+def lines(ax) -> dict[str, object]:
+    return {ln.get_label(): ln for ln in ax.get_lines()}
+
+
+def test_paths_top_view_shows_flown_planned_dock_and_zones(data) -> None:
+    fig = plot_paths(data)
+    top = fig.axes[0]
+    got = lines(top)
+    flown = got["flown"]
+    assert np.array_equal(flown.get_xdata(), data.states.position_ned_m[:, 1])  # east
+    assert np.array_equal(flown.get_ydata(), data.states.position_ned_m[:, 0])  # north
+    plan0 = np.asarray(data.plans[0]["trajectory"]["position_ned_m"])
+    assert np.array_equal(got["planned 0 (start)"].get_ydata(), plan0[:, 0])
+    assert "planned 1 (tracking error)" in got
+    assert list(got["dock"].get_xdata()) == [75.0] and list(got["dock"].get_ydata()) == [150.0]
+    circles = [(p.center, p.radius) for p in top.patches]
+    assert circles == [((55.0, 80.0), 8.0), ((68.0, 105.0), 6.0), ((62.0, 125.0), 7.0)]
+    assert fig.axes[1].name == "3d"
+
+
+def test_speeds_against_the_vehicle_bounds(data) -> None:
+    fig = plot_speeds(data)
+    surge, sway = lines(fig.axes[0]), lines(fig.axes[1])
+    assert surge["surge_max"].get_ydata()[0] == 2.0
+    assert surge["surge_min"].get_ydata()[0] == 0.5
+    assert sway["sway_max"].get_ydata()[0] == 0.3
+    u = np.asarray(surge["surge flown"].get_ydata())
+    t = data.states.t_boot_s
+    moving = (t > 104.0) & (t < data.guidance[-1]["t_boot_s"] - 1.0)
+    assert np.allclose(u[moving], 1.0, atol=0.15)  # the golden flight is 1 m/s
+    assert np.all(np.abs(u[t < 102.0]) < 1e-9)  # before the flight it holds still
+
+
+def test_heading_rate_against_the_yaw_rate_bound(data) -> None:
+    fig = plot_heading(data)
+    rate = lines(fig.axes[1])
+    assert rate["yaw_rate_max"].get_ydata()[0] == pytest.approx(10.0)
+    assert np.allclose(rate["heading rate flown"].get_ydata(),
+                       np.degrees(data.states.yaw_rate_rad_s))
+    heading = lines(fig.axes[0])["heading flown"].get_ydata()
+    assert np.nanmax(np.abs(heading)) <= 180.0
+
+
+def test_tracking_figure_axes_and_error(data) -> None:
+    fig = plot_tracking(data)
+    assert len(fig.axes) == 4
+    for k, name in enumerate(("north", "east", "down")):
+        got = lines(fig.axes[k])
+        assert np.array_equal(got[f"setpoint {name}"].get_ydata(),
+                              data.setpoints.position_ned_m[:, k])
+        assert np.array_equal(got[f"actual {name}"].get_ydata(),
+                              data.states.position_ned_m[:, k])
+    err = lines(fig.axes[3])["tracking error"].get_ydata()
+    assert float(np.max(err)) == pytest.approx(summarize(data)["tracking_error_m"]["max"],
+                                               abs=1e-3)
+    shaded = [p.get_label() for p in fig.axes[3].patches
+              if p.get_label() and not p.get_label().startswith("_")]
+    assert shaded == ["state waiting", "state planning", "state tracking", "state replanning",
+                      "state terminal", "state docked"]
+
+
+def test_timeline_places_every_event(data) -> None:
+    fig = plot_timeline(data)
+    got = lines(fig.axes[0])
+    logs = got["log event"].get_xdata()
+    states = got["guidance state"].get_xdata()
+    assert len(logs) == 5 and len(states) == 7
+    assert all(math.isfinite(t) for t in logs)
+    # the last log event ("outcome: docked") is placed on the vehicle clock at docking
+    assert logs[-1] == pytest.approx(data.guidance[-1]["t_boot_s"], abs=0.05)
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert "terminal -> docked: dock judge: docked" in texts and "outcome: docked" in texts
+
+
+def test_save_plots_writes_every_figure(data, tmp_path) -> None:
+    paths = save_plots(data, tmp_path)
+    assert [p.name for p in paths] == ["paths.png", "speeds.png", "heading.png",
+                                       "tracking.png", "timeline.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
