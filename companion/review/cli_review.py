@@ -16,7 +16,7 @@ from companion.errors import CompanionError
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
 from companion.review.repair import repair
-from companion.review.session_data import load_session
+from companion.review.session_data import SESSION_TOPICS, load_session
 from companion.review.summary import render, summarize
 
 
@@ -37,7 +37,8 @@ def run_review(ns: argparse.Namespace) -> int:
     """Run a parsed review command; returns the exit code."""
     out, err = sys.stdout, sys.stderr
     try:
-        rec = open_recording(ns.log)
+        exports = bool(ns.csv or ns.tlog or ns.repair)
+        rec = open_recording(ns.log, None if exports else SESSION_TOPICS)
         truth = open_recording(ns.truth) if ns.truth else None
         data = load_session(rec, truth)
         summary = summarize(data)

@@ -1,10 +1,11 @@
 """Open a session (or truth) log, closed cleanly or not, into per-topic arrays.
 
 One front-to-back scan serves both cases: the file's records are read in order (chunks
-decompressed here and their message records parsed with ``struct``, which is several times
-faster than building a record object per message). A clean file ends with its footer and its
-summary is read for the per-channel counts; a file whose writer died raises somewhere in the
-last chunk: everything read before the cut is kept and :attr:`Recording.banner` says so.
+decompressed here and their message records parsed with ``struct``, index records skipped,
+which is several times faster than building a record object per message). A clean file
+ends with its footer and its summary is read for the per-channel counts; a file whose writer
+died ends inside a record or without a footer: everything read before the cut is kept and
+:attr:`Recording.banner` says so.
 """
 
 from __future__ import annotations
@@ -22,15 +23,17 @@ import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Header, Metadata, Schema
 
 from companion.errors import LogError
 
 _LOG = logging.getLogger(__name__)
 
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+_OP_CHUNK, _OP_METADATA = 0x06, 0x0C
+_SKIPPED = {0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0D, 0x0E, 0x0F}  # indexes, attachments, summary
 _RECORD_HEAD = struct.Struct("<BQ")
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, name length
 _MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -74,21 +77,14 @@ class Recording:
     channels: dict[str, ChannelInfo]
     messages: dict[str, TopicMessages]
     metadata: dict[str, dict[str, str]]
+    counts: dict[str, int]  # messages read per topic, kept or not
+    start_ns: int  # first and last log time read (0 when there are no messages)
+    end_ns: int
     summary_counts: dict[str, int] = field(default_factory=dict)  # from the summary, if clean
 
     @property
     def message_count(self) -> int:
-        return sum(len(m) for m in self.messages.values())
-
-    @property
-    def start_ns(self) -> int:
-        firsts = [int(m.log_time_ns[0]) for m in self.messages.values() if len(m)]
-        return min(firsts) if firsts else 0
-
-    @property
-    def end_ns(self) -> int:
-        lasts = [int(m.log_time_ns[-1]) for m in self.messages.values() if len(m)]
-        return max(lasts) if lasts else 0
+        return sum(self.counts.values())
 
     @property
     def banner(self) -> str:
@@ -99,8 +95,7 @@ class Recording:
         return (f"not closed cleanly: {self.message_count} messages recovered up to {end}")
 
     def count(self, topic: str) -> int:
-        m = self.messages.get(topic)
-        return len(m) if m is not None else 0
+        return self.counts.get(topic, 0)
 
     def json(self, topic: str) -> list[dict[str, Any]]:
         """The decoded JSON messages of a topic (empty if absent)."""
@@ -114,21 +109,6 @@ class Recording:
         return self.messages.get(topic) or TopicMessages(np.zeros(0, np.int64), [])
 
 
-def _decompress(chunk: Chunk) -> bytes:
-    if chunk.compression == "zstd":
-        import zstandard  # noqa: PLC0415 (a dependency of mcap)
-
-        return zstandard.ZstdDecompressor().decompress(chunk.data,
-                                                       max_output_size=chunk.uncompressed_size)
-    if chunk.compression == "lz4":
-        import lz4.frame  # noqa: PLC0415 (a dependency of mcap)
-
-        return lz4.frame.decompress(chunk.data)
-    if chunk.compression == "":
-        return chunk.data
-    raise LogError(f"unsupported chunk compression {chunk.compression!r}")
-
-
 class _Scan:
     """Mutable accumulator of one scan (local to :func:`open_recording`)."""
 
@@ -139,6 +119,13 @@ class _Scan:
         self.wanted: dict[int, tuple[list[int], list[bytes]]] = {}
         self.by_topic: dict[str, tuple[list[int], list[bytes]]] = {}
         self.metadata: dict[str, dict[str, str]] = {}
+        self.counts: dict[int, int] = {}
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+
+    def span(self, start_ns: int, end_ns: int) -> None:
+        self.start_ns = start_ns if self.start_ns is None else min(self.start_ns, start_ns)
+        self.end_ns = end_ns if self.end_ns is None else max(self.end_ns, end_ns)
 
     def schema(self, s: Schema) -> None:
         self.schemas[s.id] = s
@@ -150,6 +137,7 @@ class _Scan:
         info = ChannelInfo(c.topic, c.message_encoding, s.name if s else "",
                            s.encoding if s else "", bytes(s.data) if s else b"")
         self.channels[c.id] = info
+        self.counts[c.id] = 0
         if self.topics is None or c.topic in self.topics:
             slot = self.by_topic.setdefault(c.topic, ([], []))
             self.wanted[c.id] = slot
@@ -157,13 +145,14 @@ class _Scan:
     def chunk(self, data: bytes) -> None:
         pos, end = 0, len(data)
         head, msg_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
-        wanted = self.wanted
+        wanted, counts = self.wanted, self.counts
         while pos < end:
             op, length = head(data, pos)
             body = pos + 9
             pos = body + length
             if op == _OP_MESSAGE:
                 cid, _seq, log_time, _pub = msg_head(data, body)
+                counts[cid] += 1
                 slot = wanted.get(cid)
                 if slot is not None:
                     slot[0].append(log_time)
@@ -173,11 +162,15 @@ class _Scan:
             elif op == _OP_CHANNEL:
                 self.channel(Channel.read(ReadDataStream(io.BytesIO(data[body:pos]))))
 
-    def message(self, m: Message) -> None:
-        slot = self.wanted.get(m.channel_id)
+    def message(self, body: bytes) -> None:
+        """A Message record outside chunks (an unchunked file)."""
+        cid, _seq, log_time, _pub = _MESSAGE_HEAD.unpack_from(body, 0)
+        self.counts[cid] += 1
+        self.span(log_time, log_time)
+        slot = self.wanted.get(cid)
         if slot is not None:
-            slot[0].append(m.log_time)
-            slot[1].append(bytes(m.data))
+            slot[0].append(log_time)
+            slot[1].append(body[22:])
 
 
 def _finish_topic(times: list[int], data: list[bytes]) -> TopicMessages:
@@ -187,6 +180,85 @@ def _finish_topic(times: list[int], data: list[bytes]) -> TopicMessages:
         t = t[order]
         data = [data[i] for i in order]
     return TopicMessages(t, data)
+
+
+class _CutError(Exception):
+    """The file ends inside a record (a writer that died)."""
+
+
+def _read_exact(f: Any, n: int, where: str) -> bytes:
+    data = f.read(n)
+    if len(data) != n:
+        raise _CutError(f"file ends inside {where} (wanted {n} bytes, got {len(data)})")
+    return data
+
+
+def _chunk_payload(body: bytes, scan: _Scan) -> bytes:
+    """Decompressed records of a Chunk record body (its time span goes to ``scan``)."""
+    start, end, size, _crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
+    pos = _CHUNK_HEAD.size
+    compression = body[pos:pos + name_len].decode()
+    pos += name_len
+    (data_len,) = struct.unpack_from("<Q", body, pos)
+    data = body[pos + 8:pos + 8 + data_len]
+    if len(data) != data_len:
+        raise _CutError("chunk shorter than declared")
+    scan.span(start, end)
+    if compression == "zstd":
+        return _zstd().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame  # noqa: PLC0415 (a dependency of mcap)
+
+        return lz4.frame.decompress(data)
+    if compression == "":
+        return data
+    raise LogError(f"unsupported chunk compression {compression!r}")
+
+
+def _zstd() -> Any:
+    import zstandard  # noqa: PLC0415 (a dependency of mcap)
+
+    return zstandard.ZstdDecompressor()
+
+
+def _stream(body: bytes) -> ReadDataStream:
+    return ReadDataStream(io.BytesIO(body))
+
+
+def _scan_file(f: Any, scan: _Scan) -> tuple[bool, str, str]:
+    """Read records front to back; returns (footer reached, error, profile)."""
+    profile = ""
+    f.seek(len(MAGIC))
+    try:
+        while True:
+            head = f.read(9)
+            if not head:
+                return False, "file ends without a footer", profile
+            if len(head) != 9:
+                raise _CutError("file ends inside a record header")
+            op, length = _RECORD_HEAD.unpack(head)
+            if op in _SKIPPED:
+                if len(f.read(length)) != length:  # a seek would not notice the end
+                    raise _CutError("file ends inside an index record")
+                continue
+            body = _read_exact(f, length, f"record 0x{op:02x}")
+            if op == _OP_CHUNK:
+                scan.chunk(_chunk_payload(body, scan))
+            elif op == _OP_MESSAGE:
+                scan.message(body)
+            elif op == _OP_SCHEMA:
+                scan.schema(Schema.read(_stream(body)))
+            elif op == _OP_CHANNEL:
+                scan.channel(Channel.read(_stream(body)))
+            elif op == _OP_METADATA:
+                m = Metadata.read(_stream(body))
+                scan.metadata[m.name] = dict(m.metadata)
+            elif op == _OP_HEADER:
+                profile = str(Header.read(_stream(body)).profile)
+            elif op == _OP_FOOTER:
+                return True, "", profile
+    except Exception as exc:  # the cut of a killed writer: any parse error; keep the rest
+        return False, f"{type(exc).__name__}: {exc}", profile
 
 
 def open_recording(path: str | Path, topics: set[str] | None = None) -> Recording:
@@ -202,28 +274,8 @@ def open_recording(path: str | Path, topics: set[str] | None = None) -> Recordin
     with f:
         if f.read(len(MAGIC)) != MAGIC:
             raise LogError(f"{p}: not an MCAP file")
-        f.seek(0)
         scan = _Scan(topics)
-        clean, error, profile = False, "", ""
-        try:
-            for record in StreamReader(f, emit_chunks=True).records:
-                if isinstance(record, Chunk):
-                    scan.chunk(_decompress(record))
-                elif isinstance(record, Message):
-                    scan.message(record)
-                elif isinstance(record, Schema):
-                    scan.schema(record)
-                elif isinstance(record, Channel):
-                    scan.channel(record)
-                elif isinstance(record, Metadata):
-                    scan.metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Footer):
-                    clean = True
-                elif hasattr(record, "profile"):
-                    profile = str(record.profile)
-        except Exception as exc:  # the cut of a killed writer: any parse error; keep the rest
-            error = f"{type(exc).__name__}: {exc}"
-            clean = False
+        clean, error, profile = _scan_file(f, scan)
         summary_counts: dict[str, int] = {}
         if clean:
             f.seek(0)
@@ -233,7 +285,9 @@ def open_recording(path: str | Path, topics: set[str] | None = None) -> Recordin
         path=str(p), clean=clean, error=error, profile=profile,
         channels={c.topic: c for c in scan.channels.values()},
         messages={t: _finish_topic(*slot) for t, slot in scan.by_topic.items()},
-        metadata=scan.metadata, summary_counts=summary_counts)
+        metadata=scan.metadata,
+        counts={c.topic: scan.counts[cid] for cid, c in scan.channels.items()},
+        start_ns=scan.start_ns or 0, end_ns=scan.end_ns or 0, summary_counts=summary_counts)
 
 
 def _summary_counts(f: Any) -> dict[str, int]:

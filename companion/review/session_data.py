@@ -111,13 +111,14 @@ def _scenario(rec: Recording) -> tuple[Scenario | None, str]:
         return None, str(exc)
 
 
-def vehicle_clock(rec: Recording, log_time_ns: np.ndarray) -> np.ndarray:
-    """Host log times to vehicle time by interpolation over ``/vehicle/state``."""
-    states = rec.raw("/vehicle/state")
-    if len(states) < 1:
+def vehicle_clock(states_log_time_ns: np.ndarray, t_boot_s: np.ndarray,
+                  log_time_ns: np.ndarray) -> np.ndarray:
+    """Host log times (K,) to vehicle time by interpolating the (log time, ``t_boot_s``)
+    pairs of ``/vehicle/state`` (N,)."""
+    if len(states_log_time_ns) < 1:
         return np.full(len(log_time_ns), np.nan)
-    t_boot = _floats(rec.json("/vehicle/state"), "t_boot_s")
-    x = states.log_time_ns.astype(float)
+    t_boot = t_boot_s
+    x = states_log_time_ns.astype(float)
     if len(x) == 1:
         return t_boot[0] + (np.asarray(log_time_ns, float) - x[0]) * 1e-9
     return np.interp(np.asarray(log_time_ns, float), x, t_boot)
@@ -126,12 +127,15 @@ def vehicle_clock(rec: Recording, log_time_ns: np.ndarray) -> np.ndarray:
 def load_session(rec: Recording, truth: Recording | None = None) -> SessionData:
     """Decode the topics of a session recording."""
     rows = rec.json("/vehicle/state")
+    # one pass into an (N, 11) table; None (JSON null) becomes NaN
+    table = np.array([(r["t_boot_s"], *r["position_ned_m"], *r["velocity_ned_mps"],
+                       r["roll_rad"], r["pitch_rad"], r["yaw_rad"], r["yaw_rate_rad_s"])
+                      for r in rows], dtype=float).reshape(-1, 11)
     states = States(
         log_time_ns=rec.raw("/vehicle/state").log_time_ns,
-        t_boot_s=_floats(rows, "t_boot_s"), position_ned_m=_vectors(rows, "position_ned_m"),
-        velocity_ned_mps=_vectors(rows, "velocity_ned_mps"), roll_rad=_floats(rows, "roll_rad"),
-        pitch_rad=_floats(rows, "pitch_rad"), yaw_rad=_floats(rows, "yaw_rad"),
-        yaw_rate_rad_s=_floats(rows, "yaw_rate_rad_s"), mode=[str(r["mode"]) for r in rows],
+        t_boot_s=table[:, 0], position_ned_m=table[:, 1:4], velocity_ned_mps=table[:, 4:7],
+        roll_rad=table[:, 7], pitch_rad=table[:, 8], yaw_rad=table[:, 9],
+        yaw_rate_rad_s=table[:, 10], mode=[str(r["mode"]) for r in rows],
         armed=np.array([bool(r["armed"]) for r in rows], dtype=bool))
     sp = rec.json("/setpoint")
     setpoints = Setpoints(t_boot_s=_floats(sp, "t_boot_s"),
@@ -140,7 +144,7 @@ def load_session(rec: Recording, truth: Recording | None = None) -> SessionData:
                           yaw_rad=_floats(sp, "yaw_rad"))
     guidance = rec.json("/guidance/state")
     logs = rec.json("/log")
-    log_t = vehicle_clock(rec, rec.raw("/log").log_time_ns)
+    log_t = vehicle_clock(states.log_time_ns, states.t_boot_s, rec.raw("/log").log_time_ns)
     events = [Event(float(t), "log", int(m["level"]), str(m["message"]))
               for t, m in zip(log_t, logs, strict=True)]
     events += [Event(float(g["t_boot_s"]), "state", 2,

@@ -197,3 +197,11 @@ def test_review_of_a_cut_file_shows_the_banner(tmp_path) -> None:
     assert out.startswith("!! not closed cleanly: ")
     rec = open_recording(cut)
     assert 0 < rec.message_count < open_recording(SESSION).message_count
+
+
+def test_reading_only_the_session_topics_gives_the_same_summary(data) -> None:
+    from companion.review.session_data import SESSION_TOPICS  # noqa: PLC0415
+
+    rec = open_recording(SESSION, SESSION_TOPICS)
+    assert "/tf" in rec.channels and "/tf" not in rec.messages  # counted, not kept
+    assert_same(summarize(load_session(rec, open_recording(TRUTH))), summarize(data))

@@ -81,7 +81,9 @@ def write_synthetic_session(out_dir: str | Path, *, flight_s: float | None = Non
     def at(t_boot_s: float, offset_us: int = 0) -> int:
         return epoch_ns + round((t_boot_s - BOOT_AT_START_S) * 1e9) + offset_us * 1000
 
-    opts = DETERMINISTIC if deterministic else {}
+    opts: dict[str, float] = {"queue_limit": 10_000_000}  # generated faster than real time
+    if deterministic:
+        opts.update(DETERMINISTIC)
     log = SessionLog.open(out, "paper", scenario_text, "0.1.0-golden",
                           {"vehicle": "1:1", "companion": "1:191"}, now_utc=START_UTC,
                           clock_ns=lambda: now[0], **opts)
