@@ -19,6 +19,8 @@ import os
 os.environ["MAVLINK20"] = "1"
 
 import argparse
+import contextlib
+import io
 import sys
 import tempfile
 import time
@@ -29,6 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from companion.review.cli_review import review_main  # noqa: E402
 from companion.review.reader import open_recording  # noqa: E402
 from companion.review.session_data import load_session  # noqa: E402
 from companion.review.summary import summarize  # noqa: E402
@@ -118,7 +121,12 @@ def bench_review(hours: float) -> None:
         t_decode = time.monotonic() - t0 - t_open
         summary = summarize(data)
         t_all = time.monotonic() - t0
-    print(f"review of {hours:g} h synthetic session ({total} messages, {size / 1e6:.1f} MB; "
+        t0 = time.monotonic()
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = review_main([str(w.session)])
+        t_cli = time.monotonic() - t0
+    print(f"companion review LOG (session topics only, exit {code}): {t_cli:.2f} s")
+    print(f"all topics kept, {hours:g} h synthetic session ({total} messages, {size / 1e6:.1f} MB; "
           f"written in {t_write:.1f} s): {t_all:.2f} s total (read {t_open:.2f} s, decode "
           f"{t_decode:.2f} s, summary {t_all - t_open - t_decode:.2f} s); outcome "
           f"{summary['outcome']['outcome']}")

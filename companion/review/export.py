@@ -75,7 +75,7 @@ def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise LogError(f"{folder}: cannot create ({exc.strerror or exc})") from exc
-    written = []
+    written: list[Path] = []
     for topic, info in sorted(rec.channels.items()):
         msgs = rec.raw(topic)
         if not len(msgs):

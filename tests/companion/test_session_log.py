@@ -197,3 +197,30 @@ def test_killed_writer_leaves_everything_older_than_two_seconds(tmp_path: Path) 
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count == rec.message_count
     assert open_recording(out).metadata["session"]["scenario"] == "kill"
+
+
+def test_unusable_log_dir_is_a_log_error(tmp_path: Path) -> None:
+    from companion.errors import LogError  # noqa: PLC0415
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(LogError, match="cannot create the log directory"):
+        SessionLog.open(blocker / "logs", "paper", "", "v", {})
+
+
+def test_truth_log_round_trip_and_outcome_needs_its_key(tmp_path: Path) -> None:
+    from sitl_sim.truth_log import TruthLog  # noqa: PLC0415
+
+    log = TruthLog.open(tmp_path / "t.mcap", "name = 'x'")
+    log.state(1.0, [1, 2, 3], [0, 0, 0], 0, 0, 0, [0.1, 0, 0], yaw_rate_rad_s=0.5)
+    log.current(1.0, [0.1, 0.0, 0.0])
+    with pytest.raises(ValueError, match="outcome"):
+        log.outcome({"sim_time_s": 3.0})
+    log.outcome({"outcome": "missed", "sim_time_s": 3.0, "mouth_offset_m": 0.9})
+    log.close()
+    rec = open_recording(tmp_path / "t.mcap")
+    assert rec.clean and rec.metadata["truth"]["scenario_text"] == "name = 'x'"
+    assert rec.json("/truth/state")[0]["yaw_rate_rad_s"] == 0.5
+    assert rec.json("/truth/outcome") == [{"time_s": 3.0, "result": {
+        "outcome": "missed", "sim_time_s": 3.0, "mouth_offset_m": 0.9}}]
+    assert validate_all(tmp_path / "t.mcap") == 3
