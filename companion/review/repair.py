@@ -16,6 +16,8 @@ def repair(rec: Recording, out_file: str | Path, chunk_size: int = 1024 * 1024) 
     """Stream the recording's schemas, channels, metadata and messages (in log-time order)
     into ``out_file`` and finish it; returns the number of messages written."""
     out = Path(out_file)
+    if sum(len(rec.raw(t)) for t in rec.channels) != rec.message_count:
+        raise LogError(f"{rec.path}: opened with a topic filter; open every topic to repair")
     if out.resolve() == Path(rec.path).resolve():
         raise LogError(f"{out}: the repaired file must not overwrite the log being read")
     try:
