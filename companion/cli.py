@@ -1,0 +1,46 @@
+"""The ``companion`` command: a thin shell that parses, calls pure code and renders.
+
+Subcommands live in their own modules, each with ``add_arguments(parser)`` and
+``run(namespace) -> int``. Exit codes: 0 success, 2 bad input (one line on stderr, no
+traceback), 3 no feasible plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from companion import __version__, plan_cli
+from companion.review import cli_review
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="companion", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"companion {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("plan", help="plan a docking trajectory offline from a scenario")
+    plan_cli.add_arguments(p)
+    p.set_defaults(run=plan_cli.run)
+    r = sub.add_parser("review", help="summarise, plot and export a session log")
+    cli_review.add_review_arguments(r)
+    r.set_defaults(run=cli_review.run_review)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ns = build_parser().parse_args(argv)
+    try:
+        return int(ns.run(ns))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
