@@ -1,0 +1,165 @@
+"""The dock judge: decides docked / missed / collision where the vehicle crosses the mouth.
+
+The mouth plane passes through the true mouth centre, normal to the dock axis (the entry
+direction). A crossing counts when the vehicle goes through it in the entry direction; the
+crossing point and velocity are interpolated between two physics steps. There:
+
+- offset from the mouth centre > mouth radius + hull radius: ``missed`` (clear of the rim);
+- offset > mouth radius - hull radius: ``collision`` (the hull strikes the rim);
+- course against the axis > half the entrance angle: ``collision`` (hits the funnel wall);
+- speed over ground relative to the dock > the maximum entry speed: ``collision``;
+- otherwise ``docked``.
+
+Without a crossing, :meth:`DockJudge.timeout` gives ``timeout`` with the closest approach.
+The true dock is the scenario's ``[dock]`` moved by ``[sim.dock_truth]`` (offset, yaw
+offset, constant drift), so it can differ from what the companion was told.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+from companion.config import Dock
+from sitl_sim.sim_config import DockTruthConfig
+
+
+class Outcome(StrEnum):
+    DOCKED = "docked"
+    MISSED = "missed"
+    COLLISION = "collision"
+    TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True, slots=True)
+class DockResult:
+    """The emulator's verdict; :meth:`to_dict` is the result JSON's core."""
+
+    outcome: Outcome
+    sim_time_s: float
+    mouth_offset_m: float
+    approach_angle_deg: float
+    speed_mps: float
+    reason: str
+    crossing_position_ned_m: tuple[float, float, float] | None
+    closest_approach_m: float
+    mouth_radius_m: float
+    hull_radius_m: float
+    max_approach_angle_deg: float
+    max_entry_speed_mps: float
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["outcome"] = str(self.outcome)
+        for k, v in d.items():  # JSON has no NaN: unknown figures are null
+            if isinstance(v, float) and not math.isfinite(v):
+                d[k] = None
+        return d
+
+
+@dataclass(frozen=True, slots=True)
+class DockPose:
+    mouth_ned_m: np.ndarray  # shape (3,)
+    axis_ned: np.ndarray  # unit entry direction, shape (3,)
+    velocity_ned_mps: np.ndarray  # the dock's own drift, shape (3,)
+
+
+def true_dock_pose(dock: Dock, truth: DockTruthConfig, t_s: float) -> DockPose:
+    """Where the dock really is at simulated time ``t_s``."""
+    drift = np.asarray(truth.drift_mps, dtype=float)
+    mouth = np.asarray(dock.position_ned_m, float) + np.asarray(truth.offset_m) + drift * t_s
+    yaw = dock.yaw_rad + truth.yaw_offset_rad
+    cp = math.cos(dock.pitch_rad)
+    axis = np.array([cp * math.cos(yaw), cp * math.sin(yaw), -math.sin(dock.pitch_rad)])
+    return DockPose(mouth, axis, drift)
+
+
+class DockJudge:
+    """Feed it every physics step with :meth:`update`; it returns a result once."""
+
+    def __init__(self, dock: Dock, truth: DockTruthConfig, hull_radius_m: float,
+                 max_entry_speed_mps: float) -> None:
+        self.dock = dock
+        self.truth = truth
+        self.hull_radius_m = hull_radius_m
+        self.max_entry_speed_mps = max_entry_speed_mps
+        self.max_angle_rad = 0.5 * dock.entrance_angle_rad
+        self._prev: tuple[float, np.ndarray, np.ndarray, float] | None = None
+        self._closest_m = math.inf
+        self.result: DockResult | None = None
+
+    def pose(self, t_s: float) -> DockPose:
+        return true_dock_pose(self.dock, self.truth, t_s)
+
+    def update(self, t_s: float, position_ned_m: tuple[float, float, float],
+               velocity_ned_mps: tuple[float, float, float]) -> DockResult | None:
+        """The verdict if the vehicle crossed the mouth plane since the last call."""
+        if self.result is not None:
+            return None
+        pose = self.pose(t_s)
+        p = np.asarray(position_ned_m, dtype=float)
+        v = np.asarray(velocity_ned_mps, dtype=float) - pose.velocity_ned_mps
+        rel = p - pose.mouth_ned_m
+        s = float(rel @ pose.axis_ned)
+        self._closest_m = min(self._closest_m, float(np.linalg.norm(rel)))
+        prev, self._prev = self._prev, (t_s, rel, v, s)
+        if prev is None or not (prev[3] < 0.0 <= s):
+            return None
+        t0, rel0, v0, s0 = prev
+        f = -s0 / (s - s0) if s != s0 else 1.0
+        rel_x = rel0 + f * (rel - rel0)
+        v_x = v0 + f * (v - v0)
+        t_x = t0 + f * (t_s - t0)
+        self.result = self._verdict(t_x, rel_x, v_x, pose)
+        return self.result
+
+    def _verdict(self, t_s: float, rel: np.ndarray, v: np.ndarray, pose: DockPose) -> DockResult:
+        radial = rel - float(rel @ pose.axis_ned) * pose.axis_ned
+        offset = float(np.linalg.norm(radial))
+        speed = float(np.linalg.norm(v))
+        cos_a = float(v @ pose.axis_ned) / speed if speed > 1e-9 else 1.0
+        angle = math.acos(max(-1.0, min(1.0, cos_a)))
+        R, rh = self.dock.mouth_radius_m, self.hull_radius_m
+        if offset > R + rh:
+            outcome, reason = Outcome.MISSED, "passed outside the mouth"
+        elif offset > R - rh:
+            outcome, reason = Outcome.COLLISION, "hull struck the mouth rim"
+        elif angle > self.max_angle_rad:
+            outcome, reason = Outcome.COLLISION, "approach steeper than the funnel"
+        elif speed > self.max_entry_speed_mps:
+            outcome, reason = Outcome.COLLISION, "entry faster than the maximum"
+        else:
+            outcome, reason = Outcome.DOCKED, "entered the funnel"
+        crossing = pose.mouth_ned_m + rel
+        return self._result(outcome, t_s, offset, math.degrees(angle), speed=speed,
+                            reason=reason, crossing=(float(crossing[0]), float(crossing[1]),
+                                                     float(crossing[2])))
+
+    def _result(self, outcome: Outcome, t_s: float, offset: float, angle_deg: float, *,
+                speed: float, reason: str,
+                crossing: tuple[float, float, float] | None) -> DockResult:
+        return DockResult(outcome, t_s, offset, angle_deg, speed, reason, crossing,
+                          self._closest_m, self.dock.mouth_radius_m, self.hull_radius_m,
+                          math.degrees(self.max_angle_rad), self.max_entry_speed_mps)
+
+    def timeout(self, t_s: float) -> DockResult:
+        """The verdict when time runs out before any crossing."""
+        if self.result is not None:
+            return self.result
+        offset = angle = speed = math.nan
+        if self._prev is not None:
+            _, rel, v, _ = self._prev
+            pose = self.pose(t_s)
+            offset = float(np.linalg.norm(rel - float(rel @ pose.axis_ned) * pose.axis_ned))
+            speed = float(np.linalg.norm(v))
+            if speed > 1e-9:
+                angle = math.degrees(math.acos(max(-1.0, min(1.0, float(
+                    v @ pose.axis_ned) / speed))))
+        self.result = self._result(Outcome.TIMEOUT, t_s, offset, angle, speed=speed,
+                                   reason="no crossing of the mouth plane in time",
+                                   crossing=None)
+        return self.result
