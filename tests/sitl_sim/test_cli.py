@@ -1,0 +1,75 @@
+"""Bad input to sitl-sim: one line naming what was wrong, exit code 2, no traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sitl_sim.cli import main
+from tests.sitl.emulator_harness import ROOT, free_udp_port, scenario_text
+
+
+def one_line_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
+    with pytest.raises(SystemExit) as info:
+        code = main(argv)
+        raise SystemExit(code)
+    err = capsys.readouterr().err
+    assert info.value.code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+def test_unknown_sim_key_names_file_and_key(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text(sim="warp_drive = true"))
+    err = one_line_error(capsys, [str(cfg), "--mavlink", "udpin:127.0.0.1:14550"])
+    assert str(cfg) in err and "[sim].warp_drive" in err
+
+
+def test_missing_config_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    err = one_line_error(capsys, [str(tmp_path / "nope.toml"), "--mavlink",
+                                  "udpin:127.0.0.1:14550"])
+    assert "nope.toml" in err
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["--mavlink", "127.0.0.1:14550"], "--mavlink"),
+    (["--mavlink", "udpin:127.0.0.1:1", "--speedup", "0"], "--speedup"),
+    (["--mavlink", "udpin:127.0.0.1:1", "--max-time", "nan"], "--max-time"),
+    ([], "--mavlink"),
+])
+def test_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str],
+                     fragment: str) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    assert fragment in one_line_error(capsys, [str(cfg), *args])
+
+
+def test_signing_key_file_missing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text(sim=f'signing_key_file = "{tmp_path / "k"}"'))
+    err = one_line_error(capsys, [str(cfg), "--mavlink", "udpin:127.0.0.1:14550"])
+    assert "signing_key_file" in err
+
+
+def test_max_time_writes_a_timeout_result_atomically(tmp_path: Path) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    result = tmp_path / "r.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl_sim", str(cfg), "--mavlink",
+         f"udpin:127.0.0.1:{free_udp_port()}", "--free-run", "--max-time", "30",
+         "--result", str(result)], cwd=ROOT, capture_output=True, text=True, timeout=60,
+        check=False)
+    assert proc.returncode == 0, proc.stderr
+    import json  # noqa: PLC0415
+
+    data = json.loads(result.read_text())
+    assert data["outcome"] == "timeout"
+    assert data["sim_time_s"] == pytest.approx(30.0, abs=0.05)
+    assert {"mouth_offset_m", "approach_angle_deg", "speed_mps"} <= set(data)
+    assert not list(tmp_path.glob(".*.tmp")), "no temporary file left behind"

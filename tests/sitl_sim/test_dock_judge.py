@@ -1,0 +1,134 @@
+"""The dock judge on synthetic crossing paths, and the beacon's reports."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from companion.config import Dock
+from sitl_sim.beacon import Beacon, axis_quaternion_ned
+from sitl_sim.dock_judge import DockJudge, Outcome, true_dock_pose
+from sitl_sim.sim_config import BeaconConfig, DockTruthConfig
+
+DOCK = Dock(position_ned_m=(100.0, 50.0, 10.0), yaw_rad=math.radians(30.0), pitch_rad=0.0,
+            length_m=1.2, mouth_radius_m=0.6, throat_radius_m=0.15,
+            entrance_angle_rad=math.radians(40.0), approach_speed_mps=1.0,
+            approach_length_m=15.0)
+HULL = 0.095
+
+
+def fly(judge: DockJudge, start: np.ndarray, velocity: np.ndarray, seconds: float,
+        dt: float = 0.05):
+    """Straight-line flight, one judge update per step; the first verdict."""
+    for k in range(int(seconds / dt) + 1):
+        t = k * dt
+        p = start + velocity * t
+        r = judge.update(t, tuple(p), tuple(velocity))
+        if r is not None:
+            return r
+    return None
+
+
+def along_axis(offset_lateral: float = 0.0, angle_deg: float = 0.0, speed: float = 1.0,
+               truth: DockTruthConfig | None = None):
+    judge = DockJudge(DOCK, truth or DockTruthConfig(), HULL, max_entry_speed_mps=1.5)
+    axis = DOCK.axis_ned
+    lateral = np.array([-axis[1], axis[0], 0.0])
+    a = math.radians(angle_deg)
+    direction = math.cos(a) * axis + math.sin(a) * lateral
+    mouth = np.asarray(DOCK.position_ned_m) + offset_lateral * lateral
+    start = mouth - 10.0 * direction
+    return fly(judge, start, speed * direction, 30.0)
+
+
+def test_straight_down_the_axis_docks_with_exact_figures() -> None:
+    r = along_axis()
+    assert r is not None and r.outcome == Outcome.DOCKED
+    assert r.mouth_offset_m == pytest.approx(0.0, abs=1e-9)
+    assert r.approach_angle_deg == pytest.approx(0.0, abs=1e-6)
+    assert r.speed_mps == pytest.approx(1.0)
+    assert r.sim_time_s == pytest.approx(10.0)  # 10 m at 1 m/s, interpolated between steps
+    assert r.crossing_position_ned_m == pytest.approx(DOCK.position_ned_m)
+
+
+def test_inside_the_mouth_less_hull_radius_docks_and_beyond_collides() -> None:
+    inside = along_axis(offset_lateral=0.6 - HULL - 0.01)
+    assert inside is not None and inside.outcome == Outcome.DOCKED
+    rim = along_axis(offset_lateral=0.6 - HULL + 0.01)
+    assert rim is not None and rim.outcome == Outcome.COLLISION
+    assert rim.mouth_offset_m == pytest.approx(0.6 - HULL + 0.01)
+
+
+def test_clear_of_the_mouth_is_missed() -> None:
+    r = along_axis(offset_lateral=2.0)
+    assert r is not None and r.outcome == Outcome.MISSED
+    assert r.mouth_offset_m == pytest.approx(2.0)
+
+
+def test_steeper_than_half_the_entrance_angle_collides() -> None:
+    ok = along_axis(angle_deg=19.0)
+    assert ok is not None and ok.outcome == Outcome.DOCKED
+    assert ok.approach_angle_deg == pytest.approx(19.0)
+    steep = along_axis(angle_deg=21.0)
+    assert steep is not None and steep.outcome == Outcome.COLLISION
+    assert steep.approach_angle_deg == pytest.approx(21.0)
+
+
+def test_too_fast_collides() -> None:
+    r = along_axis(speed=1.6)
+    assert r is not None and r.outcome == Outcome.COLLISION and "faster" in r.reason
+
+
+def test_crossing_backwards_does_not_count_and_timeout_reports_closest_approach() -> None:
+    judge = DockJudge(DOCK, DockTruthConfig(), HULL, 1.5)
+    start = np.asarray(DOCK.position_ned_m) + 5.0 * DOCK.axis_ned
+    assert fly(judge, start, -DOCK.axis_ned, 10.0) is None
+    r = judge.timeout(10.0)
+    assert r.outcome == Outcome.TIMEOUT
+    assert r.closest_approach_m == pytest.approx(0.0, abs=0.06)
+    d = r.to_dict()
+    assert d["outcome"] == "timeout" and d["crossing_position_ned_m"] is None
+
+
+def test_the_true_dock_is_offset_from_the_scenario_dock() -> None:
+    truth = DockTruthConfig(offset_m=(0.0, 0.0, 1.0))  # one metre deeper than believed
+    r = along_axis(truth=truth)  # flown at the believed dock
+    assert r is not None and r.outcome == Outcome.MISSED
+    assert r.mouth_offset_m == pytest.approx(1.0)
+
+
+def test_dock_drift_moves_the_mouth() -> None:
+    pose = true_dock_pose(DOCK, DockTruthConfig(drift_mps=(0.1, 0.0, 0.0)), 10.0)
+    assert pose.mouth_ned_m == pytest.approx((101.0, 50.0, 10.0))
+
+
+def test_beacon_rate_bias_noise_and_dropout() -> None:
+    pose = true_dock_pose(DOCK, DockTruthConfig(), 0.0)
+    cfg = BeaconConfig(rate_hz=2.0, noise_m=0.5, bias_m=(1.0, 0.0, 0.0), dropout=0.25)
+    beacon = Beacon(cfg, np.random.default_rng(3))
+    reports = [r for k in range(20000) if (r := beacon.report(k * 0.1, pose, (0.0, 0.0, 10.0)))]
+    attempts = beacon.sent + beacon.dropped
+    assert attempts == 4000  # 2 Hz over 2000 s
+    assert beacon.dropped / attempts == pytest.approx(0.25, abs=0.03)
+    err = np.array([r.position_ned_m for r in reports]) - pose.mouth_ned_m
+    assert err.mean(axis=0) == pytest.approx((1.0, 0.0, 0.0), abs=0.05)
+    assert err.std(axis=0) == pytest.approx((0.5, 0.5, 0.5), rel=0.1)
+
+
+def test_beacon_out_of_range_is_silent() -> None:
+    pose = true_dock_pose(DOCK, DockTruthConfig(), 0.0)
+    beacon = Beacon(BeaconConfig(max_range_m=50.0), np.random.default_rng(0))
+    assert beacon.report(0.0, pose, (0.0, 0.0, 10.0)) is None
+    r = beacon.report(1.0, pose, (90.0, 50.0, 10.0))
+    assert r is not None and r.distance_m == pytest.approx(10.0)
+
+
+def test_axis_quaternion_rotates_north_onto_the_axis() -> None:
+    axis = np.array([math.cos(0.3) * math.cos(1.0), math.cos(0.3) * math.sin(1.0),
+                     -math.sin(0.3)])
+    w, x, y, z = axis_quaternion_ned(axis)
+    # rotate (1, 0, 0) by q
+    rot = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
+    assert rot == pytest.approx(axis)
