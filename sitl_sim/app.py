@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from companion.config import Scenario
+from companion.errors import ConfigError
 from sitl_sim import __version__
 from sitl_sim.autopilot import (
     MAV_CMD_REQUEST_MESSAGE,
@@ -73,13 +74,27 @@ def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
 
 def ocean_params(scenario: Scenario, sim: SimConfig) -> OceanParams:
     """The scenario's ``[current]`` with the variability of ``[sim.current]``."""
-    return OceanParams(speed_mps=scenario.current.speed_mps,
-                       direction_rad=scenario.current.direction_rad)
+    v = sim.current
+    try:
+        return OceanParams(
+            speed_mps=scenario.current.speed_mps, direction_rad=scenario.current.direction_rad,
+            mu_speed=v.speed_mu, noise_speed=v.speed_noise, speed_min_mps=v.speed_min_mps,
+            speed_max_mps=v.speed_max_mps if v.speed_max_mps > 0.0 else math.inf,
+            mu_direction=v.direction_mu, noise_direction=v.direction_noise,
+            direction_dev_max_rad=v.direction_dev_max_rad,
+            change_time_s=v.change_time_s if v.change_time_s >= 0.0 else None,
+            change_speed_mps=v.change_speed_mps, change_direction_rad=v.change_direction_rad,
+            change_ramp_s=v.change_ramp_s)
+    except ValueError as exc:
+        raise ConfigError(scenario.source_path, "[sim.current]", str(exc)) from exc
 
 
 def make_vehicle(scenario: Scenario, sim: SimConfig) -> VehicleSim:
     """The physics facade for this scenario (start pose, ocean, vehicle parameters)."""
-    params = load_vehicle_params(sim.vehicle_file or None)
+    vehicle_file = None
+    if sim.vehicle_file:  # relative to the scenario file
+        vehicle_file = Path(scenario.source_path).parent / sim.vehicle_file
+    params = load_vehicle_params(vehicle_file)
     ocean = Ocean(ocean_params(scenario, sim), seed=sim.seed)
     s = scenario.start
     return VehicleSim(params, ocean, s.position_ned_m, s.yaw_rad, pitch_rad=s.pitch_rad,
@@ -292,6 +307,7 @@ class Emulator:
 
     def _command(self, link: Link, msg: Any, cmd: CommandLong, now: float,
                  truth: TruthState) -> None:
+        log.debug("t=%.2f %s: command %d %s", now, link.url, cmd.command, cmd.params[:2])
         follow_up = None
         if cmd.command == MAV_CMD_SET_MESSAGE_INTERVAL:
             result = link.schedule.set_interval_us(int(cmd.params[0]), cmd.params[1], now)

@@ -63,12 +63,14 @@ class CurrentVariation:
     speed_mu: float = 0.0  # 1/s, 0: constant speed
     speed_noise: float = 0.0  # white-noise amplitude of the speed process
     speed_min_mps: float = 0.0
-    speed_max_mps: float = 2.0
+    speed_max_mps: float = 0.0  # 0: no upper limit
     direction_mu: float = 0.0
     direction_noise: float = 0.0  # rad amplitude
+    direction_dev_max_rad: float = math.pi
     change_time_s: float = -1.0  # < 0: no scheduled change
     change_speed_mps: float = 0.0
     change_direction_rad: float = 0.0
+    change_ramp_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,15 +153,18 @@ def _current(r: TableReader) -> CurrentVariation:
         speed_mu=r.get_float("speed_mu", d.speed_mu, non_negative=True),
         speed_noise=r.get_float("speed_noise", d.speed_noise, non_negative=True),
         speed_min_mps=r.get_float("speed_min", d.speed_min_mps, non_negative=True),
-        speed_max_mps=r.get_float("speed_max", d.speed_max_mps, positive=True),
+        speed_max_mps=r.get_float("speed_max", d.speed_max_mps, non_negative=True),
         direction_mu=r.get_float("direction_mu", d.direction_mu, non_negative=True),
         direction_noise=r.get_float("direction_noise", d.direction_noise, non_negative=True),
+        direction_dev_max_rad=math.radians(r.get_float("direction_dev_max_deg", 180.0,
+                                                       non_negative=True, high=180.0)),
         change_time_s=r.get_float("change_time_s", d.change_time_s),
         change_speed_mps=r.get_float("change_speed", d.change_speed_mps, non_negative=True),
         change_direction_rad=math.radians(r.get_float("change_direction_deg", 0.0)),
+        change_ramp_s=r.get_float("change_ramp_s", d.change_ramp_s, non_negative=True),
     )
     r.done()
-    if c.speed_min_mps > c.speed_max_mps:
+    if c.speed_max_mps > 0.0 and c.speed_min_mps > c.speed_max_mps:
         raise r.error("speed_min", f"must not exceed speed_max ({c.speed_max_mps}), "
                                    f"got {c.speed_min_mps}")
     return c

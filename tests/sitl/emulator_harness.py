@@ -99,6 +99,9 @@ class Client:
     def __init__(self, url: str, signing_key: bytes | None = None) -> None:
         self.conn: Any = mavutil.mavlink_connection(
             url, source_system=CLIENT_SYSTEM, source_component=CLIENT_COMPONENT)
+        # a sped-up emulator sends hundreds of frames per wall second: a deep socket buffer
+        # keeps a briefly descheduled test process from losing an ACK
+        self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         if signing_key is not None:
             self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.vehicle_s = 0.0
@@ -155,12 +158,20 @@ class Client:
                          and m.get_srcComponent() == 1 and m.autopilot != 8
                          and predicate(m), **kw)
 
-    def command(self, command: int, *params: float, **kw: Any) -> Any:
+    def command(self, command: int, *params: float, retries: int = 3, **kw: Any) -> Any:
+        """COMMAND_LONG until its ACK, resent (confirmation + 1) after 1.5 s of vehicle time
+        without one, as a ground station does."""
         p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
-        self.mav.command_long_send(1, 1, command, 0, *p)
-        return self.wait(f"COMMAND_ACK for {command}",
-                         lambda m: m.get_type() == "COMMAND_ACK" and m.command == command,
-                         vehicle_s=kw.pop("vehicle_s", 5.0), **kw)
+        for confirmation in range(retries + 1):
+            self.mav.command_long_send(1, 1, command, confirmation, *p)
+            try:
+                return self.wait(f"COMMAND_ACK for {command}",
+                                 lambda m: m.get_type() == "COMMAND_ACK" and m.command == command,
+                                 vehicle_s=1.5, **kw)
+            except AssertionError:
+                if confirmation == retries:
+                    raise
+        raise AssertionError("unreachable")
 
     def run_for(self, vehicle_s: float, each: Callable[[], None] | None = None,
                 wall_s: float = 20.0) -> list[Any]:
