@@ -19,6 +19,7 @@ os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: MAVLink 2 from th
 import contextlib
 import hashlib
 import logging
+import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,6 +64,20 @@ def load_signing_key(path: str) -> bytes:
     return hashlib.sha256(text.encode("utf-8")).digest()
 
 
+def _probe_bind(url: str) -> None:
+    """Fail cleanly (``LinkError``) on an address a listening URL cannot bind."""
+    scheme, _, rest = url.partition(":")
+    if scheme not in ("udpin", "udp", "tcpin"):
+        return
+    host, _, port = rest.rpartition(":")
+    kind = socket.SOCK_STREAM if scheme == "tcpin" else socket.SOCK_DGRAM
+    with socket.socket(socket.AF_INET, kind) as probe:
+        try:
+            probe.bind((host, int(port)))
+        except OSError as exc:
+            raise LinkError(f"cannot open {url}: {exc.strerror or exc}") from exc
+
+
 @dataclass(slots=True)
 class LinkCounters:
     received: int = 0
@@ -81,6 +96,7 @@ class Link:
     def __init__(self, url: str, *, system_id: int, component_id: int, faults: Faults,
                  signing_key: bytes | None = None) -> None:
         self.url = check_url(url)
+        _probe_bind(url)
         try:
             self.conn: Any = mavutil.mavlink_connection(
                 url, source_system=system_id, source_component=component_id,

@@ -73,3 +73,38 @@ def test_max_time_writes_a_timeout_result_atomically(tmp_path: Path) -> None:
     assert data["sim_time_s"] == pytest.approx(30.0, abs=0.05)
     assert {"mouth_offset_m", "approach_angle_deg", "speed_mps"} <= set(data)
     assert not list(tmp_path.glob(".*.tmp")), "no temporary file left behind"
+
+
+def test_sigterm_stops_cleanly(tmp_path: Path) -> None:
+    import signal  # noqa: PLC0415
+
+    from tests.sitl.emulator_harness import Client  # noqa: PLC0415
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    port = free_udp_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl_sim", str(cfg), "--mavlink", f"udpin:127.0.0.1:{port}",
+         "--speedup", "10"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True)
+    c = Client(f"udpout:127.0.0.1:{port}")
+    try:
+        c.autopilot_heartbeat(wall_s=15.0)  # it runs
+        proc.send_signal(signal.SIGTERM)
+        _out, err = proc.communicate(timeout=10)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+    finally:
+        c.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+
+
+def test_an_address_that_cannot_be_bound_is_one_line(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    assert main([str(cfg), "--mavlink", "udpin:192.0.2.1:14550"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "udpin:192.0.2.1:14550" in err
