@@ -37,20 +37,21 @@ def wait_exit(proc: subprocess.Popen[bytes], wall_s: float = 10.0) -> int:
 
 def test_docks_straight_down_the_axis_and_reports_it(tmp_path: Path) -> None:
     result = tmp_path / "result.json"
-    text = scenario_text(start=(185.0, 0.0, 10.0), speed=1.0, dock=(200.0, 0.0, 10.0),
+    text = scenario_text(start=(170.0, 0.0, 10.0), speed=0.0, dock=(200.0, 0.0, 10.0),
                          sim="[sim.beacon]\nrate_hz = 2.0")
     with emulator(tmp_path, text, "--exit-on-dock", "--result", str(result),
                   "--max-time", "120") as (proc, ports), client(ports[0]) as c:
         assert c.command(176, 1, 4).result == 0
         assert c.command(400, 1).result == 0
-        each = stream_along_north(c, 185.0, 1.0, 10.0)
+        here = c.wait("LOCAL_POSITION_NED", lambda m: m.get_type() == "LOCAL_POSITION_NED")
+        each = stream_along_north(c, here.x, 1.0, 10.0)
         beacon = c.wait("LANDING_TARGET", lambda m: m.get_type() == "LANDING_TARGET",
                         vehicle_s=3.0, each=each)
         assert beacon.position_valid == 1 and beacon.frame == 1
         assert (beacon.x, beacon.y, beacon.z) == pytest.approx((200.0, 0.0, 10.0))
         text_msg = c.wait("STATUSTEXT with the dock outcome",
                           lambda m: m.get_type() == "STATUSTEXT" and "Dock:" in m.text,
-                          vehicle_s=40.0, each=each)
+                          vehicle_s=60.0, each=each)
         assert "docked" in text_msg.text, text_msg.text
         assert wait_exit(proc) == 0
     data = json.loads(result.read_text())
