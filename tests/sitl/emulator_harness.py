@@ -133,6 +133,17 @@ class Client:
             self.heartbeat()
         return msg
 
+    def drain(self, wall_s: float = 2.0) -> None:
+        """Read whatever piled up while the test was not listening (keeps vehicle time)."""
+        deadline = time.monotonic() + wall_s
+        while time.monotonic() < deadline:
+            msg = self.conn.recv_msg()
+            if msg is None:
+                return
+            t = getattr(msg, "time_boot_ms", None)
+            if t is not None and msg.get_srcComponent() == 1:
+                self.vehicle_s = max(self.vehicle_s, t / 1000.0)
+
     def wait(self, want: str, predicate: Callable[[Any], bool], *, vehicle_s: float = 30.0,
              wall_s: float = 20.0, each: Callable[[], None] | None = None) -> Any:
         """The first message satisfying ``predicate`` within ``vehicle_s`` of vehicle time
@@ -162,6 +173,7 @@ class Client:
         """COMMAND_LONG until its ACK, resent (confirmation + 1) after 1.5 s of vehicle time
         without one, as a ground station does."""
         p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
+        self.drain()
         for confirmation in range(retries + 1):
             self.mav.command_long_send(1, 1, command, confirmation, *p)
             try:

@@ -85,3 +85,27 @@ def test_guided_is_refused_without_a_position_estimate(tmp_path: Path) -> None:
         kinds = {m.get_type() for m in msgs}
         assert "LOCAL_POSITION_NED" not in kinds, "no local position before the EKF origin"
         assert "ATTITUDE" in kinds
+
+
+def test_request_message_sends_it_once_and_refuses_unknown_ids(vehicle: Client) -> None:
+    assert vehicle.command(MAV_CMD_SET_MESSAGE_INTERVAL, 2, -1).result == 0  # SYSTEM_TIME off
+    vehicle.run_for(1.0)
+    ack = vehicle.command(512, 2)  # MAV_CMD_REQUEST_MESSAGE, SYSTEM_TIME
+    assert ack.result == 0, f"want ACCEPTED, got {ack.result}"
+    got = [m for m in vehicle.run_for(3.0) if m.get_type() == "SYSTEM_TIME"]
+    assert len(got) == 1, f"want SYSTEM_TIME exactly once, got {len(got)}"
+    assert vehicle.command(MAV_CMD_SET_MESSAGE_INTERVAL, 2, 0).result == 0  # default again
+    ack = vehicle.command(512, 9999)
+    assert ack.result == 4, f"want FAILED (4) for an unknown message id, got {ack.result}"
+
+
+def test_set_mode_message_is_acked_with_its_message_id(vehicle: Client) -> None:
+    vehicle.drain()
+    vehicle.mav.set_mode_send(1, 1, 2)  # SET_MODE: ALT_HOLD
+    ack = vehicle.wait("COMMAND_ACK for SET_MODE (11)",
+                       lambda m: m.get_type() == "COMMAND_ACK" and m.command == 11,
+                       vehicle_s=3.0)
+    assert ack.result == 0
+    hb = vehicle.autopilot_heartbeat(lambda m: m.custom_mode == 2, want="ALT_HOLD",
+                                     vehicle_s=3.0)
+    assert not hb.base_mode & 8, "ALT_HOLD is not a guided mode"

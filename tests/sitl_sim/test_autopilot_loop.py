@@ -1,0 +1,38 @@
+"""The emulator's main loop in-process (no links): hooks, timeout, result file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from companion.config import load_scenario
+from sitl_sim.app import Emulator, RunOptions
+from sitl_sim.autopilot import AutopilotStatus, CommandLong
+from sitl_sim.physics import TruthState
+from sitl_sim.sim_config import sim_config_of
+from tests.sitl.emulator_harness import scenario_text
+
+
+def test_hooks_see_every_step_and_max_time_gives_a_timeout(tmp_path: Path) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    sc = load_scenario(cfg)
+    result = tmp_path / "r.json"
+    emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=None, max_time_s=5.0,
+                                                         result_path=result))
+    seen: list[tuple[float, bool]] = []
+
+    def hook(truth: TruthState, status: AutopilotStatus) -> None:
+        seen.append((truth.time_s, status.armed))
+
+    emu.on_step.append(hook)
+    emu.autopilot.handle_command(CommandLong(400, (1.0, 0, 0, 0, 0, 0, 0)), 0.0,
+                                 emu.vehicle.state)
+    out = emu.run()
+    assert out is not None and out.outcome == "timeout"
+    assert len(seen) == round(5.0 / emu.vehicle.dt_s)
+    assert seen[-1][0] == pytest.approx(5.0) and all(armed for _t, armed in seen)
+    data = json.loads(result.read_text())
+    assert data["outcome"] == "timeout" and data["armed"] is True
