@@ -9,12 +9,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-from companion.config import Scenario  # noqa: E402
-from companion.planner import PlanResult  # noqa: E402
+from companion.config import Scenario
+from companion.planner import PlanResult
 
 
 def plan_figure(sc: Scenario, result: PlanResult) -> Figure:
