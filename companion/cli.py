@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from companion import __version__, plan_cli
+from companion.montecarlo import cli as montecarlo_cli
 from companion.review import cli_review
 
 
@@ -30,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("review", help="summarise, plot and export a session log")
     cli_review.add_review_arguments(r)
     r.set_defaults(run=cli_review.run_review)
+    m = sub.add_parser("montecarlo", help="Monte Carlo campaigns of the paper's experiments")
+    montecarlo_cli.add_arguments(m)
+    m.set_defaults(run=montecarlo_cli.run)
     return parser
 
 

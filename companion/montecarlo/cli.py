@@ -1,0 +1,142 @@
+"""``companion montecarlo CONFIG --experiment {standard,1,2,3,all} --runs N [--seed S]
+[--workers N] [--closed-loop [--udp]] [--solver NAME] [--dask ADDRESS] [--out DIR]``.
+
+Writes ``rows.csv``, ``rows.json``, ``summary.json`` and ``fig6.png`` into ``--out`` and
+prints the summary table. Exit codes: 0 the campaign ran (whatever its success rate),
+2 bad input or an unavailable mode (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+
+from companion.config import SOLVERS, load_scenario
+from companion.errors import CompanionError
+from companion.montecarlo.campaign import CampaignSpec, run_campaign
+from companion.montecarlo.draws import EXPERIMENTS
+from companion.montecarlo.output import FIGURE_PNG, write_campaign
+from companion.montecarlo.progress import ProgressBar
+from companion.montecarlo.summary import render_table, summarise
+
+PROG = "companion montecarlo"
+
+
+def _count(low: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
+        return value
+
+    return parse
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", metavar="CONFIG", help="scenario TOML file (the nominal case)")
+    p.add_argument("--experiment", choices=(*EXPERIMENTS, "all"), default="all",
+                   help="which experiment (planner.md, Monte Carlo); default all")
+    p.add_argument("--runs", type=_count(1), default=100, help="runs per experiment (100)")
+    p.add_argument("--seed", type=_count(0), default=0, help="campaign seed (0)")
+    p.add_argument("--workers", type=_count(1), default=None,
+                   help="local worker processes (default: the core count)")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="fly every plan: emulator and guidance in lockstep in one process")
+    p.add_argument("--udp", action="store_true",
+                   help="with --closed-loop: the real two-process loop over 127.0.0.1")
+    p.add_argument("--solver", choices=SOLVERS, help="override the config's [planner].solver")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="run on a Dask distributed scheduler (needs the 'dask' extra)")
+    p.add_argument("--out", metavar="DIR", default="montecarlo-out",
+                   help="output folder (created if missing; default montecarlo-out)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def closed_loop_unavailable(udp: bool) -> str:
+    """Why the closed loop cannot run in this build ('' when it can)."""
+    if importlib.util.find_spec("companion.guidance") is None or importlib.util.find_spec(
+            "companion.montecarlo.closed_loop") is None:
+        return "--closed-loop is not available yet (the companion's guidance is not built)"
+    if udp:
+        from companion.montecarlo.closed_loop import udp_unavailable  # noqa: PLC0415
+
+        return udp_unavailable()
+    return ""
+
+
+def _check(ns: argparse.Namespace) -> str:
+    if ns.udp and not ns.closed_loop:
+        return "--udp needs --closed-loop"
+    if ns.closed_loop:
+        why = closed_loop_unavailable(ns.udp)
+        if why:
+            return why
+    if ns.dask and importlib.util.find_spec("distributed") is None:
+        return "--dask needs the optional extra: pip install 'idvd-companion[dask]'"
+    out = Path(ns.out)
+    if out.exists() and not out.is_dir():
+        return f"--out {ns.out}: exists and is not a folder"
+    return ""
+
+
+def run(ns: argparse.Namespace) -> int:
+    err = sys.stderr
+    try:
+        sc = load_scenario(ns.config)
+    except CompanionError as exc:
+        err.write(f"{PROG}: {exc}\n")
+        return 2
+    why = _check(ns)
+    if why:
+        err.write(f"{PROG}: {why}\n")
+        return 2
+    out = Path(ns.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        err.write(f"{PROG}: --out {ns.out}: cannot create the folder ({exc.strerror})\n")
+        return 2
+    experiments = EXPERIMENTS if ns.experiment == "all" else (ns.experiment,)
+    spec = CampaignSpec(experiments=experiments, runs=ns.runs, seed=ns.seed,
+                        solver=ns.solver, closed_loop=ns.closed_loop, udp=ns.udp)
+    bar = None if ns.no_progress else ProgressBar(err)
+    t0 = time.perf_counter()
+    try:
+        rows = run_campaign(sc, spec, workers=ns.workers, dask_address=ns.dask, progress=bar)
+    except CompanionError as exc:
+        if bar:
+            bar.close()
+        err.write(f"{PROG}: {exc}\n")
+        return 2
+    if bar:
+        bar.close()
+    wall = time.perf_counter() - t0
+    summary = summarise(rows)
+    meta = {"scenario": sc.name, "config": os.fspath(ns.config), "experiments": experiments,
+            "runs": ns.runs, "seed": ns.seed, "solver": ns.solver or sc.planner.solver,
+            "closed_loop": ns.closed_loop, "udp": ns.udp,
+            "workers": ns.workers or os.cpu_count(), "dask": ns.dask, "wall_time_s": wall}
+    try:
+        paths = write_campaign(out, rows, spec.columns, summary, meta)
+        from companion.montecarlo.plots import save_fig6  # noqa: PLC0415 (slow import)
+
+        save_fig6(rows, out / FIGURE_PNG, title=f"{sc.name}: {ns.runs} runs per experiment"
+                  f"{' (closed loop)' if ns.closed_loop else ''}")
+    except OSError as exc:
+        err.write(f"{PROG}: cannot write output: {exc}\n")
+        return 2
+    sys.stdout.write(render_table(summary) + "\n")
+    for exp, s in summary.items():
+        if s["failures"]:
+            causes = ", ".join(f"{k} x{v}" for k, v in s["failures"].items())
+            sys.stdout.write(f"failures {exp}: {causes}\n")
+    sys.stdout.write(f"{len(rows)} runs in {wall:.1f} s; wrote {paths['rows_csv']}, "
+                     f"{paths['rows_json']}, {paths['summary_json']}, {out / FIGURE_PNG}\n")
+    return 0

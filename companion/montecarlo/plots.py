@@ -1,0 +1,78 @@
+"""Plots like the paper's Fig. 6: one panel per metric, the experiments side by side.
+
+Each panel has a box per experiment (median, quartiles, whiskers at 1.5 IQR) over the runs
+that have the metric, with every run drawn as a point on top (gid ``"METRIC/EXPERIMENT"``,
+so the figure's data can be read back). Off-screen (Agg) rendering only.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from companion.montecarlo.draws import EXPERIMENTS
+
+PANELS = (("flight_time_s", "flight time (s)"), ("path_length_m", "path length (m)"),
+          ("avg_speed_mps", "average speed (m/s)"), ("violation_pct", "violation (%)"),
+          ("rmsd_m", "terminal RMSD (m)"), ("plan_time_s", "plan time (s)"))
+CLOSED_LOOP_PANELS = (("flown_rmsd_m", "flown vs planned RMSD (m)"),
+                      ("mouth_offset_m", "mouth offset (m)"))
+LABELS = {"standard": "standard", "1": "exp. 1", "2": "exp. 2", "3": "exp. 3"}
+
+
+def panel_values(rows: list[dict[str, Any]], metric: str, experiment: str) -> np.ndarray:
+    """The finite values of ``metric`` over the runs of ``experiment``, in row order."""
+    vals = [r.get(metric) for r in rows if r["experiment"] == experiment]
+    return np.array([v for v in vals if isinstance(v, int | float) and not isinstance(v, bool)
+                     and math.isfinite(v)], dtype=float)
+
+
+def fig6(rows: list[dict[str, Any]], title: str = "") -> Figure:
+    """The figure for ``rows`` (a campaign's rows, any experiments)."""
+    panels = PANELS + tuple(p for p in CLOSED_LOOP_PANELS if rows and p[0] in rows[0])
+    exps = [e for e in EXPERIMENTS if any(r["experiment"] == e for r in rows)]
+    ncol = 3
+    nrow = math.ceil(len(panels) / ncol)
+    fig = Figure(figsize=(4.2 * ncol, 3.4 * nrow), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    jitter = np.random.default_rng(0)  # fixed: the figure is reproducible
+    for ax, (metric, label) in zip(axes, panels, strict=False):
+        data = [panel_values(rows, metric, e) for e in exps]
+        pos = np.arange(1, len(exps) + 1)
+        keep = [i for i, d in enumerate(data) if d.size]
+        if keep:
+            ax.boxplot([data[i] for i in keep], positions=pos[keep], widths=0.55,
+                       showfliers=False, medianprops={"color": "tab:red"})
+        for p, e, d in zip(pos, exps, data, strict=True):
+            (pts,) = ax.plot(p + jitter.uniform(-0.18, 0.18, d.size), d, "o", ms=2.5,
+                             alpha=0.45, color="tab:blue")
+            pts.set_gid(f"{metric}/{e}")
+        ax.set_xticks(pos, [LABELS[e] for e in exps])
+        ax.set_xlim(0.4, len(exps) + 0.6)
+        ax.set_title(label)
+        ax.grid(True, axis="y", alpha=0.3)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def save_fig6(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> Figure:
+    """Render to ``path`` (PNG) through a temporary file in the same folder."""
+    target = Path(path)
+    tmp = target.with_name(f".{target.stem}.tmp{target.suffix or '.png'}")
+    fig = fig6(rows, title)
+    try:
+        fig.savefig(tmp, dpi=110)
+        tmp.replace(target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return fig

@@ -1,0 +1,83 @@
+"""Per-experiment statistics of a campaign's rows.
+
+For each metric: the count of finite values, mean, standard deviation (sample, ``ddof=1``;
+0 for a single value), min and max, over every run that has the metric (``metrics``: all
+runs with a trajectory, feasible or not) and over the successful runs only
+(``metrics_success``). Besides: success rate, redraws, failures counted by cause and the
+mean violation percentage per constraint.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from companion.montecarlo.draws import EXPERIMENTS
+from companion.montecarlo.metrics import PLAN_METRICS
+from companion.planner import CONSTRAINTS
+
+CLOSED_LOOP_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps", "replans",
+                       "flown_rmsd_m", "flown_time_s")
+
+
+def stats(values: list[float]) -> dict[str, float | int | None]:
+    """n, mean, std (ddof=1), min, max of the finite values (None when there are none)."""
+    a = np.array([v for v in values if isinstance(v, int | float) and math.isfinite(v)],
+                 dtype=float)
+    if a.size == 0:
+        return {"n": 0, "mean": None, "std": None, "min": None, "max": None}
+    return {"n": int(a.size), "mean": float(a.mean()),
+            "std": float(a.std(ddof=1)) if a.size > 1 else 0.0,
+            "min": float(a.min()), "max": float(a.max())}
+
+
+def _metric_names(rows: list[dict[str, Any]]) -> tuple[str, ...]:
+    extra = tuple(m for m in CLOSED_LOOP_METRICS if rows and m in rows[0])
+    return PLAN_METRICS + extra
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The summary per experiment present in ``rows``, in the experiments' order."""
+    out: dict[str, dict[str, Any]] = {}
+    names = _metric_names(rows)
+    for exp in EXPERIMENTS:
+        group = [r for r in rows if r["experiment"] == exp]
+        if not group:
+            continue
+        ok = [r for r in group if r["success"]]
+        fails = Counter(r["failure"] or r["status"] for r in group if not r["success"])
+        out[exp] = {
+            "runs": len(group),
+            "successes": len(ok),
+            "success_rate": len(ok) / len(group),
+            "feasible_plans": sum(1 for r in group if r["feasible"]),
+            "redraws": int(sum(r["redraws"] for r in group)),
+            "failures": dict(sorted(fails.items(), key=lambda kv: (-kv[1], kv[0]))),
+            "metrics": {m: stats([r[m] for r in group]) for m in names},
+            "metrics_success": {m: stats([r[m] for r in ok]) for m in names},
+            "violation_pct_per_constraint": {
+                k: stats([r[f"viol_{k}_pct"] for r in group])["mean"] for k in CONSTRAINTS},
+        }
+    return out
+
+
+def render_table(summary: dict[str, dict[str, Any]]) -> str:
+    """A plain-text table: one line per experiment, mean +- std of the main metrics."""
+    cols = (("flight_time_s", "flight time s"), ("path_length_m", "path m"),
+            ("avg_speed_mps", "speed m/s"), ("violation_pct", "viol %"), ("rmsd_m", "RMSD m"),
+            ("plan_time_s", "plan s"))
+    head = f"{'experiment':<10} {'runs':>4} {'success':>8} {'redraws':>7} " + " ".join(
+        f"{label:>15}" for _, label in cols)
+    lines = [head]
+    for exp, s in summary.items():
+        cells = []
+        for key, _ in cols:
+            st = s["metrics"][key]
+            cells.append(f"{'-':>15}" if st["mean"] is None
+                         else f"{st['mean']:>7.3g} +-{st['std']:<6.2g}")
+        lines.append(f"{exp:<10} {s['runs']:>4} {100 * s['success_rate']:>7.1f}% "
+                     f"{s['redraws']:>7} " + " ".join(cells))
+    return "\n".join(lines)

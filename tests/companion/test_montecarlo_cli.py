@@ -1,0 +1,125 @@
+"""``companion montecarlo``: writes CSV, JSON and the Fig. 6 plot; bad input exits 2 with
+one line; the figure's data are the rows' values."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion.cli import main
+from companion.montecarlo.cli import closed_loop_unavailable
+from companion.montecarlo.plots import PANELS, fig6, panel_values
+
+PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
+
+
+@pytest.fixture
+def fast_config(tmp_path: Path) -> Path:
+    text = PAPER.read_text(encoding="utf-8").replace("[planner]\n",
+                                                     "[planner]\nmax_evaluations = 400\n")
+    path = tmp_path / "fast.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_cli_writes_rows_summary_and_figure(fast_config: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "out"
+    code = main(["montecarlo", str(fast_config), "--experiment", "all", "--runs", "2",
+                 "--seed", "3", "--workers", "2", "--out", str(out)])
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "standard" in captured.out and "8 runs" in captured.out
+    assert "8/8" in captured.err  # the progress bar ended at the total
+    with (out / "rows.csv").open(encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["experiment"], r["run"]) for r in rows] == [
+        (e, str(i)) for e in ("standard", "1", "2", "3") for i in range(2)]
+    js = json.loads((out / "rows.json").read_text(encoding="utf-8"))
+    assert len(js) == 8 and js[0]["status"] == "feasible"
+    for r_csv, r_js in zip(rows, js, strict=True):
+        if r_js["flight_time_s"] is not None:
+            assert float(r_csv["flight_time_s"]) == r_js["flight_time_s"]
+        else:
+            assert r_csv["flight_time_s"] == ""
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert set(summary["experiments"]) == {"standard", "1", "2", "3"}
+    assert summary["meta"]["seed"] == 3 and summary["meta"]["runs"] == 2
+    assert summary["experiments"]["standard"]["success_rate"] == 1.0
+    assert (out / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*tmp*"))  # atomic writes leave no temporary files
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--runs", "0"], "--runs"),
+    (["--runs", "many"], "--runs"),
+    (["--experiment", "4"], "--experiment"),
+    (["--workers", "0"], "--workers"),
+    (["--solver", "magic"], "--solver"),
+])
+def test_bad_arguments_exit_2_with_one_line(fast_config: Path, capsys, args, needle) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["montecarlo", str(fast_config), *args])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--udp"], "--udp needs --closed-loop"),
+    (["--closed-loop"], "--closed-loop"),
+])
+def test_unavailable_modes_exit_2(fast_config: Path, tmp_path: Path, capsys, extra,
+                                  needle) -> None:
+    if "--closed-loop" in extra and not closed_loop_unavailable(udp=False):
+        pytest.skip("the closed loop is available in this build")
+    code = main(["montecarlo", str(fast_config), "--out", str(tmp_path / "o"), *extra])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+
+
+def test_bad_config_and_out_exit_2(tmp_path: Path, fast_config: Path, capsys) -> None:
+    assert main(["montecarlo", str(tmp_path / "missing.toml")]) == 2
+    assert "missing.toml" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x", encoding="utf-8")
+    assert main(["montecarlo", str(fast_config), "--out", str(blocker)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a folder" in err
+
+
+def _rows() -> list[dict]:
+    rng = np.random.default_rng(1)
+    rows = []
+    for e in ("standard", "1", "3"):
+        for i in range(5):
+            t = float(rng.uniform(40, 60))
+            rows.append({"experiment": e, "run": i, "flight_time_s": t,
+                         "path_length_m": 2 * t, "avg_speed_mps": 2.0,
+                         "violation_pct": 0.0, "rmsd_m": 1e-12, "plan_time_s": 0.5})
+    rows[-1]["flight_time_s"] = math.nan  # a run with no plan: not drawn
+    return rows
+
+
+def test_figure_panels_hold_the_rows_values() -> None:
+    rows = _rows()
+    fig = fig6(rows)
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in axes] == [label for _, label in PANELS]
+    ax_t = axes[0]
+    assert [t.get_text() for t in ax_t.get_xticklabels()] == ["standard", "exp. 1", "exp. 3"]
+    for e in ("standard", "1", "3"):
+        (pts,) = [ln for ln in ax_t.lines if ln.get_gid() == f"flight_time_s/{e}"]
+        np.testing.assert_array_equal(pts.get_ydata(), panel_values(rows, "flight_time_s", e))
+    assert panel_values(rows, "flight_time_s", "3").size == 4
+    # the box medians (red lines) are the medians of each experiment's values
+    medians = [ln for ln in ax_t.lines if ln.get_color() == "tab:red"]
+    got = sorted(float(np.mean(m.get_ydata())) for m in medians)
+    want = sorted(float(np.median(panel_values(rows, "flight_time_s", e)))
+                  for e in ("standard", "1", "3"))
+    np.testing.assert_allclose(got, want)
