@@ -245,6 +245,8 @@ class CompanionConfig:
     signing_required: bool = False
     send_acceleration: bool = False
     terminal_distance_m: float = 0.0  # 0 means: the dock's approach_length
+    plan_lead_s: float = 3.0  # first guess of the planning latency (vehicle s); then learnt
+    setpoint_lead_s: float = 0.0  # setpoints sample the plan this far ahead of vehicle time
 
 
 @dataclass(frozen=True, slots=True)
@@ -375,6 +377,9 @@ def _companion(r: TableReader) -> CompanionConfig:
         send_acceleration=r.get_bool("send_acceleration", d.send_acceleration),
         terminal_distance_m=r.get_float("terminal_distance_m", d.terminal_distance_m,
                                         non_negative=True),
+        plan_lead_s=r.get_float("plan_lead_s", d.plan_lead_s, non_negative=True, high=600.0),
+        setpoint_lead_s=r.get_float("setpoint_lead_s", d.setpoint_lead_s, non_negative=True,
+                                    high=10.0),
     )
     r.done()
     if c.replan_error_m >= c.abort_error_m:

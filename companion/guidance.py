@@ -1,0 +1,420 @@
+"""The docking guidance: a pure state machine (no sockets, no clocks, no files).
+
+API (also used in-process by closed-loop simulations)::
+
+    g = Guidance(GuidanceConfig.from_scenario(scenario, auto_start=True))
+    memory = g.initial()
+    memory, actions = g.step(memory, wall_s, inputs)   # call often (every loop turn)
+
+``inputs`` are :class:`Telemetry` (a fused ``VehicleState``), :class:`DockSeen`
+(LANDING_TARGET), :class:`StatusSeen` (STATUSTEXT) and :class:`PlanDone` (the answer to a
+:class:`RequestPlan`). ``wall_s`` is a monotonic host clock: it only extrapolates vehicle
+time between telemetry samples (at the observed rate, so a sped-up emulator needs no
+flag) and notices a dead link. Every other timer runs on vehicle time. ``actions`` are
+executed by the caller in order: :class:`SendSetpoint`, :class:`RequestPlan` (plan it
+anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`SetMode`,
+:class:`Arm`, :class:`StateChanged` (every change, with its reason), :class:`LogEvent`,
+:class:`DockEstimate`. ``memory.exit_code`` is set once a final state is reached
+(``docked`` 0, ``failed``: 3 no feasible plan, 4 gave up after the retries).
+
+States (``GuidanceState``): waiting_link -> waiting_guided (a preflight plan checks the
+scenario is feasible before anything is streamed; with ``auto_start`` it then asks for
+GUIDED and arms) -> planning (streams the "coast" line: straight on at cruise speed,
+while the first plan is computed from the state predicted one planning latency ahead)
+-> tracking (the plan sampled at vehicle time; replans on tracking error, dock moved,
+period) -> terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan,
+then down the dock axis through the funnel) -> docked (the dock's report
+``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock latch --
+or the vehicle past the throat inside the funnel radius). Side states: paused (left
+GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
+stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
+error past ``abort_error_m`` or the approach lost near the mouth: back off to the stand-off
+point on the dock axis, then plan again, at most ``max_retries`` times, then hold and
+fail), failed (no feasible plan: nothing streamed, the reason said).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from companion.guidance_clock import clock_at, clock_on_telemetry
+from companion.guidance_reference import (
+    axis_line,
+    coast_line,
+    dock_frame,
+    sample,
+    start_of,
+)
+from companion.guidance_types import (
+    EXIT_DOCKED,
+    EXIT_GAVE_UP,
+    EXIT_NO_PLAN,
+    FINAL_STATES,
+    GUIDED_MODE,
+    STREAMING_STATES,
+    Action,
+    Arm,
+    DockEstimate,
+    DockSeen,
+    GuidanceConfig,
+    GuidanceInput,
+    GuidanceState,
+    LogEvent,
+    Memory,
+    PendingPlan,
+    PlanDone,
+    Reference,
+    RequestPlan,
+    SendSetpoint,
+    SetMode,
+    StateChanged,
+    StatusSeen,
+    Telemetry,
+)
+from companion.setpoint import Setpoint
+from companion.telemetry import VehicleState
+
+__all__ = ["Guidance", "GuidanceConfig", "GuidanceState", "Memory"]
+
+S = GuidanceState
+_DOCK_FILTER = 0.5
+_ARRIVED_M = 3.0
+_CONE_CHECK_M = 3.0
+
+
+class _Step:
+    """The scratch state of one :meth:`Guidance.step` (not kept between calls)."""
+
+    __slots__ = ("actions", "m")
+
+    def __init__(self, m: Memory) -> None:
+        self.m = m
+        self.actions: list[Action] = []
+
+    def set(self, **changes: object) -> None:
+        self.m = dataclasses.replace(self.m, **changes)  # type: ignore[arg-type]
+
+    @property
+    def now(self) -> float:
+        return self.m.clock.now_t_boot_s
+
+    def go(self, state: GuidanceState, reason: str, **changes: object) -> None:
+        prev = self.m.state
+        self.set(state=state, reason=reason, **changes)
+        self.actions.append(StateChanged(max(self.now, 0.0), state, prev, reason))
+        if state in STREAMING_STATES and prev not in STREAMING_STATES:
+            self.set(next_setpoint_t_s=self.now)
+
+    def event(self, level: str, message: str) -> None:
+        self.actions.append(LogEvent(max(self.now, 0.0), level, message))
+
+
+def _guided(v: VehicleState) -> bool:
+    return v.custom_mode == GUIDED_MODE and v.armed
+
+
+class Guidance:
+    """The state machine's rules for one configuration; keeps no state between calls."""
+
+    def __init__(self, config: GuidanceConfig) -> None:
+        self.config = config
+        self._half_angle = 0.5 * config.problem.dock.entrance_angle_rad
+
+    def initial(self) -> Memory:
+        return Memory()
+
+    # ------------------------------------------------------------------ the step
+    def step(self, memory: Memory, wall_s: float,
+             inputs: Iterable[GuidanceInput] = ()) -> tuple[Memory, list[Action]]:
+        st = _Step(memory)
+        if memory.state in FINAL_STATES:
+            return memory, []
+        for item in inputs:
+            if isinstance(item, Telemetry):
+                self._telemetry(st, item.state, wall_s)
+            elif isinstance(item, DockSeen):
+                self._dock_seen(st, item)
+            elif isinstance(item, StatusSeen):
+                self._status(st, item.text)
+            elif isinstance(item, PlanDone):
+                self._plan_done(st, item)
+            if st.m.state in FINAL_STATES:
+                return st.m, st.actions
+        st.set(clock=clock_at(st.m.clock, wall_s))
+        if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and self._stale(st.m):
+            st.go(S.LINK_LOST, f"no telemetry for {st.now - st.m.clock.last_t_boot_s:.1f} s "
+                               "of vehicle time: stop streaming, the autopilot holds")
+        self._timed(st)
+        return st.m, st.actions
+
+    # ------------------------------------------------------------------ clock
+    def _telemetry(self, st: _Step, v: VehicleState, wall_s: float) -> None:
+        st.set(clock=clock_on_telemetry(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
+        state = st.m.state
+        if state == S.WAITING_LINK:
+            st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "
+                                    f"{'armed' if v.armed else 'disarmed'})")
+        elif state == S.LINK_LOST:
+            if st.m.preflight_ok and _guided(v):
+                self._start_planning(st, "link return", "telemetry back in GUIDED: replan")
+            elif st.m.reference is None:
+                st.go(S.WAITING_GUIDED, "telemetry back")
+            else:
+                st.go(S.PAUSED, f"telemetry back, vehicle in {v.mode_name}")
+        elif state in STREAMING_STATES and not _guided(v):
+            why = "disarmed" if not v.armed else f"mode {v.mode_name}"
+            st.go(S.PAUSED, f"operator took over ({why}): stop streaming")
+        elif state == S.PAUSED and _guided(v):
+            self._start_planning(st, "mode return", "GUIDED and armed again: replan")
+        elif state == S.WAITING_GUIDED and st.m.preflight_ok and _guided(v):
+            self._start_planning(st, "start", "vehicle in GUIDED and armed")
+        elif state in (S.TRACKING, S.TERMINAL, S.ABORT):
+            self._check_progress(st, v)
+
+    def _stale(self, m: Memory) -> bool:
+        return m.clock.now_t_boot_s - m.clock.last_t_boot_s > self.config.link_timeout_s
+
+    # ------------------------------------------------------------------ inputs
+    def _dock_seen(self, st: _Step, d: DockSeen) -> None:
+        old = st.m.dock_ned_m
+        new = d.position_ned_m if old is None else tuple(
+            o + _DOCK_FILTER * (n - o) for o, n in zip(old, d.position_ned_m, strict=True))
+        pos = (float(new[0]), float(new[1]), float(new[2]))
+        st.set(dock_ned_m=pos)
+        st.actions.append(DockEstimate(max(st.now, 0.0), pos, "landing_target"))
+
+    def _status(self, st: _Step, text: str) -> None:
+        if not text.startswith("Dock:"):
+            return
+        words = text.split()
+        outcome = words[1] if len(words) > 1 else ""
+        if outcome == "docked":
+            st.go(S.DOCKED, f"dock reports: {text}", exit_code=EXIT_DOCKED)
+        elif st.m.state in (S.TRACKING, S.TERMINAL):
+            self._abort(st, f"dock reports: {text}")
+
+    def _plan_done(self, st: _Step, done: PlanDone) -> None:
+        p = st.m.pending
+        if p is None or p.request_id != done.request_id:
+            st.event("debug", f"plan {done.request_id} no longer wanted")
+            return
+        latency = max(st.now - p.t_request_s, 0.0)
+        st.set(pending=None, latencies_s=(*st.m.latencies_s[-4:], latency))
+        r = done.result
+        why = r.message or r.status.value
+        if p.preflight:
+            if not r.feasible:
+                st.go(S.FAILED, f"no feasible plan for this scenario: {why}",
+                      exit_code=EXIT_NO_PLAN)
+            else:
+                st.set(preflight_ok=True)
+                st.event("info", f"preflight plan feasible ({r.flight_time_s:.1f} s, "
+                                 f"{r.path_length_m:.0f} m, planned in {latency:.1f} s)")
+                v = st.m.vehicle
+                if v is not None and st.m.state == S.WAITING_GUIDED and _guided(v):
+                    self._start_planning(st, "start", "vehicle in GUIDED and armed")
+            return
+        if st.m.state == S.PLANNING:
+            if not r.feasible:
+                code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
+                st.go(S.FAILED, f"no feasible plan ({p.trigger}): {why}", exit_code=code)
+                return
+            st.set(reference=Reference("plan", p.t_start_s, plan=r), plan_dock_ned_m=p.dock_ned_m)
+            st.go(S.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
+                              f"mouth, planned in {latency:.1f} s")
+        elif st.m.state == S.TRACKING:
+            if r.feasible:
+                st.set(reference=Reference("plan", p.t_start_s, plan=r),
+                       plan_dock_ned_m=p.dock_ned_m)
+                st.event("info", f"replanned ({p.trigger}) in {latency:.1f} s")
+            else:
+                st.event("warning", f"replan ({p.trigger}) infeasible, keeping the plan: {why}")
+
+    # ------------------------------------------------------------------ planning
+    def lead_s(self, m: Memory) -> float:
+        """The planning latency to plan ahead for (vehicle seconds)."""
+        if not m.latencies_s:
+            return self.config.plan_lead_s
+        return 1.25 * max(m.latencies_s[-3:]) + self.config.setpoint_period_s
+
+    def _request(self, st: _Step, trigger: str, ref: Reference, *, preflight: bool = False,
+                 use_config_dock: bool = False) -> None:
+        cfg = self.config
+        t_start = st.now + self.lead_s(st.m)
+        problem = cfg.problem.with_start(start_of(ref, t_start))
+        dock = cfg.problem.dock.position_ned_m
+        if st.m.dock_ned_m is not None and not use_config_dock:
+            dock = st.m.dock_ned_m
+            problem = problem.with_dock_position(dock)
+        rid = st.m.next_request_id
+        warm = ref.plan if ref.kind == "plan" else None
+        st.actions.append(RequestPlan(rid, problem, warm, trigger, t_start))
+        st.set(next_request_id=rid + 1, last_plan_t_s=st.now, pending=PendingPlan(
+            rid, trigger, st.now, t_start, dock, preflight))
+
+    def _coast(self, v: VehicleState) -> Reference:
+        p = self.config.problem
+        return coast_line(v, p.current_ned_mps, self.config.cruise_speed_mps,
+                          p.limits.surge_max_mps)
+
+    def _start_planning(self, st: _Step, trigger: str, reason: str) -> None:
+        v = st.m.vehicle
+        assert v is not None
+        ref = self._coast(v)
+        st.set(reference=ref)
+        st.go(S.PLANNING, reason)
+        self._request(st, trigger, ref)
+
+    # ------------------------------------------------------------------ progress
+    def _dock(self, m: Memory) -> tuple[float, float, float]:
+        return m.plan_dock_ned_m or m.dock_ned_m or self.config.problem.dock.position_ned_m
+
+    def _check_progress(self, st: _Step, v: VehicleState) -> None:
+        cfg, m = self.config, st.m
+        ref = m.reference
+        if ref is None:
+            return
+        if m.state == S.ABORT:
+            along, _ = dock_frame(cfg.problem, self._dock(m), v.position_ned_m)
+            gap = math.dist(v.position_ned_m, ref.origin_ned_m)
+            away = float(np.asarray(v.velocity_ned_mps) @ cfg.problem.dock.axis_ned) < 0.0
+            if gap < _ARRIVED_M or (along < -cfg.standoff_m and away):
+                self._start_planning(st, f"retry {m.retries}",
+                                     f"at the stand-off point: retry {m.retries} of "
+                                     f"{cfg.max_retries}")
+            return
+        want = sample(ref, v.position_t_boot_s)
+        error = math.dist(v.position_ned_m, want.position_ned_m)
+        if error > cfg.abort_error_m:
+            self._abort(st, f"tracking error {error:.1f} m > {cfg.abort_error_m:g} m")
+            return
+        dock = self._dock(m)
+        along, radial = dock_frame(cfg.problem, dock, v.position_ned_m)
+        if along >= 0.0:
+            if radial > cfg.mouth_radius_m:
+                self._abort(st, f"crossed the mouth plane {radial:.2f} m off the axis")
+            elif along > cfg.dock_length_m:
+                st.go(S.DOCKED, f"past the throat ({along:.2f} m inside, {radial:.2f} m off "
+                                "the axis): assumed docked", exit_code=EXIT_DOCKED)
+            return
+        if m.state == S.TERMINAL:
+            limit = cfg.mouth_radius_m - cfg.hull_radius_m + -along * math.tan(self._half_angle)
+            if -along < _CONE_CHECK_M and radial > limit:
+                self._abort(st, f"approach lost: {radial:.2f} m off the axis {-along:.1f} m "
+                                f"before the mouth (limit {limit:.2f} m)")
+            return
+        if m.state == S.TRACKING and math.dist(v.position_ned_m, dock) < cfg.terminal_distance_m:
+            st.go(S.TERMINAL, f"{math.dist(v.position_ned_m, dock):.1f} m from the mouth: "
+                              "terminal run down the dock axis")
+            return
+        if m.state == S.TRACKING and m.pending is None:
+            self._maybe_replan(st, error)
+
+    def _maybe_replan(self, st: _Step, error: float) -> None:
+        cfg, m = self.config, st.m
+        ref = m.reference
+        assert ref is not None
+        since = st.now - m.last_plan_t_s
+        trigger = ""
+        moved = 0.0
+        if m.dock_ned_m is not None and m.plan_dock_ned_m is not None:
+            moved = math.dist(m.dock_ned_m, m.plan_dock_ned_m)
+        if moved > cfg.dock_moved_m:
+            trigger = f"dock moved {moved:.1f} m"
+        elif error > cfg.replan_error_m and since >= cfg.min_replan_gap_s:
+            trigger = f"tracking error {error:.1f} m"
+        elif since >= cfg.replan_period_s:
+            trigger = "period"
+        if not trigger:
+            return
+        t_start = st.now + self.lead_s(m)
+        if error > cfg.replan_error_m and m.vehicle is not None:
+            ref = self._coast(m.vehicle)  # off the plan: start from where the vehicle is
+        start = sample(ref, t_start).position_ned_m
+        if math.dist(start, self._dock(m)) < cfg.terminal_distance_m + 1.0:
+            st.set(last_plan_t_s=st.now)  # too near the dock to plan: the terminal run
+            return
+        self._request(st, trigger, ref)
+
+    def _abort(self, st: _Step, reason: str) -> None:
+        cfg, m = self.config, st.m
+        if m.retries >= cfg.max_retries:
+            v = m.vehicle
+            if v is not None:
+                st.actions.append(SendSetpoint(Setpoint.hold(v.position_ned_m, v.yaw_rad,
+                                                             max(st.now, 0.0)), hold=True))
+            st.go(S.FAILED, f"{reason}; gave up after {m.retries} retries: holding",
+                  exit_code=EXIT_GAVE_UP)
+            return
+        axis = cfg.problem.dock.axis_ned
+        standoff = np.asarray(self._dock(m)) - cfg.standoff_m * axis
+        point = Reference("point", st.now, origin_ned_m=(float(standoff[0]),
+                                                          float(standoff[1]),
+                                                          float(standoff[2])))
+        st.go(S.ABORT, f"{reason}: back off to the stand-off point", reference=point,
+              retries=m.retries + 1, pending=None)
+
+    # ------------------------------------------------------------------ timers
+    def _timed(self, st: _Step) -> None:
+        cfg, m = self.config, st.m
+        if m.state == S.WAITING_GUIDED:
+            self._waiting(st)
+            return
+        if m.state not in STREAMING_STATES or m.reference is None:
+            return
+        if m.state == S.TERMINAL and m.reference.kind == "plan":
+            traj = m.reference.plan.trajectory if m.reference.plan else None
+            end = m.reference.t0_s + (traj.duration_s if traj is not None else 0.0)
+            dock = self._dock(m)
+            if m.dock_ned_m is not None and math.dist(m.dock_ned_m, dock) > cfg.dock_moved_m:
+                dock = m.dock_ned_m
+            if st.now >= end or dock != self._dock(m):
+                here = sample(m.reference, st.now).position_ned_m
+                st.set(reference=axis_line(cfg.problem, dock, here, st.now),
+                       plan_dock_ned_m=dock)
+                st.event("info", "plan ended at the mouth: down the dock axis")
+        if st.now + 1e-9 < m.next_setpoint_t_s:
+            return
+        self._send(st)
+
+    def _send(self, st: _Step) -> None:
+        cfg, m = self.config, st.m
+        assert m.reference is not None
+        t = st.now
+        here = m.vehicle.position_ned_m if m.vehicle is not None else None
+        s = sample(m.reference, t + cfg.setpoint_lead_s, here, cfg.cruise_speed_mps)
+        sp = Setpoint(t_boot_s=max(t, 0.0), position_ned_m=s.position_ned_m,
+                      velocity_ned_mps=s.velocity_ned_mps,
+                      accel_ned_mps2=s.accel_ned_mps2 if cfg.send_acceleration else None,
+                      yaw_rad=s.yaw_rad)
+        st.actions.append(SendSetpoint(sp))
+        nxt = m.next_setpoint_t_s + cfg.setpoint_period_s
+        if nxt <= t:
+            nxt = t + cfg.setpoint_period_s
+        st.set(next_setpoint_t_s=nxt, setpoints=m.setpoints + 1)
+
+    def _waiting(self, st: _Step) -> None:
+        cfg, m = self.config, st.m
+        v = m.vehicle
+        if v is None:
+            return
+        if not m.preflight_ok:
+            if m.pending is None:
+                self._request(st, "preflight", self._coast(v), preflight=True,
+                              use_config_dock=True)
+            return
+        if not cfg.auto_start:
+            return
+        if v.custom_mode != GUIDED_MODE:
+            if st.now - m.last_mode_request_t_s >= cfg.mode_request_period_s:
+                st.actions.append(SetMode(GUIDED_MODE))
+                st.event("info", "auto-start: asking for GUIDED")
+                st.set(last_mode_request_t_s=st.now)
+        elif not v.armed and st.now - m.last_arm_request_t_s >= cfg.mode_request_period_s:
+            st.actions.append(Arm())
+            st.event("info", "auto-start: arming")
+            st.set(last_arm_request_t_s=st.now)

@@ -1,0 +1,45 @@
+"""Vehicle time between telemetry samples: extrapolated on the wall clock at the rate the
+vehicle's clock is seen to run (1 in real time, K under an emulator's speed-up K).
+
+Pure functions over :class:`companion.guidance_types.VehicleClock`. The estimate never runs
+backwards; a telemetry sample more than a second older than the newest seen means the
+autopilot rebooted, and the clock starts again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from companion.guidance_types import VehicleClock
+
+RATE_WINDOW_WALL_S = 0.25
+RATE_MIN = 0.05
+RATE_MAX = 1000.0
+RATE_SMOOTHING = 0.3
+
+
+def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
+    """The clock after a telemetry sample of vehicle time ``t_boot_s`` at ``wall_s``."""
+    if t_boot_s < c.last_t_boot_s - 1.0:
+        c = VehicleClock()
+    if c.anchor_wall_s == -math.inf:
+        c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
+    elif wall_s - c.anchor_wall_s >= RATE_WINDOW_WALL_S:
+        r = (t_boot_s - c.anchor_t_boot_s) / (wall_s - c.anchor_wall_s)
+        if r > 0.0:
+            r = min(max(r, RATE_MIN), RATE_MAX)
+            rate = r if not c.rate_known else (1.0 - RATE_SMOOTHING) * c.rate + RATE_SMOOTHING * r
+            c = dataclasses.replace(c, rate=rate, rate_known=True)
+        c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
+    if t_boot_s >= c.last_t_boot_s:
+        c = dataclasses.replace(c, last_t_boot_s=t_boot_s, last_wall_s=wall_s)
+    return dataclasses.replace(c, now_t_boot_s=max(c.now_t_boot_s, t_boot_s))
+
+
+def clock_at(c: VehicleClock, wall_s: float) -> VehicleClock:
+    """The clock extrapolated to ``wall_s`` (unchanged before any telemetry)."""
+    if c.last_wall_s == -math.inf:
+        return c
+    guess = c.last_t_boot_s + max(wall_s - c.last_wall_s, 0.0) * c.rate
+    return dataclasses.replace(c, now_t_boot_s=guess) if guess > c.now_t_boot_s else c

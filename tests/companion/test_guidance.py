@@ -1,0 +1,319 @@
+"""The pure guidance state machine: every state change with its reason, streaming rules,
+pause, link loss, abort and retries, infeasible scenarios, the vehicle clock."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pytest
+
+from companion.config import parse_scenario
+from companion.guidance import Guidance
+from companion.guidance_clock import clock_at, clock_on_telemetry
+from companion.guidance_types import (
+    Action,
+    Arm,
+    DockEstimate,
+    DockSeen,
+    GuidanceConfig,
+    GuidanceInput,
+    GuidanceState,
+    Memory,
+    PlanDone,
+    RequestPlan,
+    SendSetpoint,
+    SetMode,
+    StateChanged,
+    StatusSeen,
+    Telemetry,
+    VehicleClock,
+)
+from companion.planner import PlanResult, PlanStatus, Trajectory
+from companion.telemetry import VehicleState
+
+S = GuidanceState
+SCENARIO = {
+    "name": "unit",
+    "vehicle": {"length": 1.6, "diameter": 0.19, "surge_min": 0.5, "surge_max": 2.0,
+                "sway_max": 0.3, "heave_max": 0.5, "pitch_max_deg": 20.0,
+                "yaw_rate_max_deg": 10.0, "accel_max": 0.25, "depth_min": 1.0,
+                "depth_max": 100.0},
+    "start": {"position": [0.0, 0.0, 10.0], "yaw_deg": 0.0, "speed": 1.0},
+    "dock": {"position": [100.0, 0.0, 10.0], "yaw_deg": 0.0, "length": 1.2,
+             "mouth_radius": 0.6, "throat_radius": 0.15, "entrance_angle_deg": 40.0,
+             "approach_speed": 1.0, "approach_length": 15.0},
+}
+
+
+def straight_plan(start_n: float, end_n: float = 100.0, speed: float = 1.0,
+                  ok: bool = True) -> PlanResult:
+    """A straight plan north at ``speed`` (what a feasible planner answer looks like)."""
+    n = 200
+    dur = (end_n - start_n) / speed
+    t = np.linspace(0.0, dur, n)
+    pos = np.column_stack([start_n + speed * t, np.zeros(n), np.full(n, 10.0)])
+    vel = np.tile([speed, 0.0, 0.0], (n, 1))
+    z = np.zeros(n)
+    traj = Trajectory(t, pos, vel, np.zeros((n, 3)), z, z, z, vel.copy())
+    if not ok:
+        return PlanResult(PlanStatus.INFEASIBLE, "test", None, {"no_fly": 1.0}, math.inf, 1, 1,
+                          0.1, message="violated: no_fly")
+    return PlanResult(PlanStatus.FEASIBLE, "test", traj, {}, 1.0, 1, 1, 0.1)
+
+
+@dataclass
+class Rig:
+    """Feeds the guidance like the daemon does: telemetry at 20 Hz of vehicle time."""
+
+    guidance: Guidance
+    memory: Memory = field(default_factory=Memory)
+    t: float = 10.0
+    wall: float = 100.0
+    speedup: float = 1.0
+    north: float = 0.0
+    mode: int = 19
+    armed: bool = False
+    log: list[Action] = field(default_factory=list)
+
+    def state(self) -> VehicleState:
+        return VehicleState(self.t, self.t, self.t, (self.north, 0.0, 10.0), (1.0, 0.0, 0.0),
+                            0.0, 0.0, 0.0, 0.0, self.mode, "GUIDED" if self.mode == 4
+                            else f"MODE_{self.mode}", self.armed)
+
+    def step(self, *inputs: GuidanceInput, telemetry: bool = True) -> list[Action]:
+        items = [Telemetry(self.state()), *inputs] if telemetry else list(inputs)
+        self.memory, actions = self.guidance.step(self.memory, self.wall, items)
+        self.log.extend(actions)
+        return actions
+
+    def advance(self, vehicle_s: float, *, telemetry: bool = True, move: bool = True
+                ) -> list[Action]:
+        out: list[Action] = []
+        for _ in range(round(vehicle_s / 0.05)):
+            self.t += 0.05
+            self.wall += 0.05 / self.speedup
+            if move:
+                self.north += 0.05
+            out += self.step(telemetry=telemetry)
+        return out
+
+    def request(self) -> RequestPlan:
+        reqs = [a for a in self.log if isinstance(a, RequestPlan)]
+        assert reqs, "want a plan request, got none"
+        return reqs[-1]
+
+    def answer(self, result: PlanResult) -> list[Action]:
+        return self.step(PlanDone(self.request().request_id, result))
+
+
+def changes(actions: list[Action]) -> list[tuple[S, str]]:
+    return [(a.state, a.reason) for a in actions if isinstance(a, StateChanged)]
+
+
+def setpoints(actions: list[Action]) -> list[SendSetpoint]:
+    return [a for a in actions if isinstance(a, SendSetpoint)]
+
+
+def make(auto_start: bool = True, **kw: object) -> Rig:
+    sc = parse_scenario(SCENARIO)
+    cfg = replace(GuidanceConfig.from_scenario(sc, auto_start=auto_start), **kw)
+    return Rig(Guidance(cfg))
+
+
+def tracking_rig(speedup: float = 1.0, **kw: object) -> Rig:
+    rig = make(**kw)
+    rig.speedup = speedup
+    rig.step()
+    rig.answer(straight_plan(0.0))
+    rig.mode, rig.armed = 4, True
+    rig.step()
+    req = rig.request()
+    rig.advance(req.t_start_s - rig.t)  # the planner takes the latency planned for
+    rig.answer(straight_plan(req.problem.start.position_ned_m[0]))
+    assert rig.memory.state == S.TRACKING, changes(rig.log)
+    return rig
+
+
+def test_first_telemetry_leaves_waiting_link_and_asks_for_a_preflight_plan() -> None:
+    rig = make()
+    acts = rig.step()
+    assert changes(acts) == [(S.WAITING_GUIDED, "telemetry received (mode MODE_19, disarmed)")]
+    req = [a for a in acts if isinstance(a, RequestPlan)]
+    assert len(req) == 1 and req[0].trigger == "preflight"
+    assert req[0].problem.dock.position_ned_m == (100.0, 0.0, 10.0)
+    assert not setpoints(acts)
+
+
+def test_infeasible_scenario_fails_with_the_reason_and_streams_nothing() -> None:
+    rig = make()
+    rig.step()
+    acts = rig.answer(straight_plan(0.0, ok=False))
+    assert changes(acts) == [(S.FAILED, "no feasible plan for this scenario: violated: no_fly")]
+    assert rig.memory.exit_code == 3
+    rig.mode, rig.armed = 4, True
+    rig.advance(5.0)
+    assert not setpoints(rig.log)
+    assert rig.memory.state == S.FAILED
+
+
+def test_auto_start_asks_for_guided_then_arms_then_plans_and_streams() -> None:
+    rig = make()
+    rig.step()
+    acts = rig.answer(straight_plan(0.0))
+    assert [a for a in acts if isinstance(a, SetMode)] == [SetMode(4)]
+    rig.mode = 4
+    acts = rig.advance(0.1)
+    assert [a for a in acts if isinstance(a, Arm)] == [Arm()]
+    assert not setpoints(rig.log), "nothing is streamed before GUIDED and armed"
+    rig.armed = True
+    acts = rig.step()
+    assert changes(acts) == [(S.PLANNING, "vehicle in GUIDED and armed")]
+    assert rig.request().trigger == "start"
+    sps = setpoints(acts)
+    assert len(sps) == 1 and sps[0].setpoint.type_mask == 2496
+    assert sps[0].setpoint.velocity_ned_mps == pytest.approx((1.0, 0.0, 0.0))
+
+
+def test_without_auto_start_it_waits_for_the_operator() -> None:
+    rig = make(auto_start=False)
+    rig.step()
+    rig.answer(straight_plan(0.0))
+    acts = rig.advance(10.0)
+    assert not [a for a in acts if isinstance(a, SetMode | Arm)]
+    assert rig.memory.state == S.WAITING_GUIDED
+    rig.mode, rig.armed = 4, True
+    assert changes(rig.step())[0][0] == S.PLANNING
+
+
+def test_plan_ready_starts_tracking_at_a_fixed_rate_on_vehicle_time() -> None:
+    rig = tracking_rig()
+    assert changes(rig.log)[-1][1].startswith("plan ready (start)")
+    req = rig.request()
+    rig.log.clear()
+    rig.advance(2.0)
+    sps = [a.setpoint for a in setpoints(rig.log)]
+    assert len(sps) == 20
+    gaps = np.diff([s.t_boot_s for s in sps])
+    assert gaps == pytest.approx(np.full(19, 0.1), abs=1e-6)
+    want = req.t_start_s
+    last = sps[-1]
+    assert last.position_ned_m[0] == pytest.approx(req.problem.start.position_ned_m[0] + (
+        last.t_boot_s - want), abs=1e-6)
+
+
+def test_setpoints_continue_during_a_telemetry_gap_on_the_extrapolated_clock() -> None:
+    rig = tracking_rig(speedup=20.0, link_timeout_s=2.0)
+    rig.advance(6.0)  # learn the rate
+    rig.log.clear()
+    rig.advance(1.0, telemetry=False)
+    assert len(setpoints(rig.log)) == 10
+    assert rig.memory.state == S.TRACKING
+
+
+def test_operator_leaving_guided_pauses_at_once_and_replans_on_return() -> None:
+    rig = tracking_rig()
+    rig.advance(1.0)
+    rig.mode = 2  # ALT_HOLD
+    acts = rig.step()
+    assert changes(acts) == [(S.PAUSED, "operator took over (mode MODE_2): stop streaming")]
+    assert not setpoints(acts)
+    acts = rig.advance(5.0)
+    assert not setpoints(acts)
+    rig.mode = 4
+    acts = rig.step()
+    assert changes(acts) == [(S.PLANNING, "GUIDED and armed again: replan")]
+    assert rig.request().trigger == "mode return"
+    assert setpoints(acts)
+
+
+def test_disarming_pauses_too() -> None:
+    rig = tracking_rig()
+    rig.armed = False
+    assert changes(rig.step()) == [(S.PAUSED, "operator took over (disarmed): stop streaming")]
+
+
+def test_stale_telemetry_is_link_loss_then_replan_when_it_returns() -> None:
+    rig = tracking_rig(link_timeout_s=1.0)
+    rig.advance(1.0)
+    rig.log.clear()
+    rig.advance(2.0, telemetry=False)
+    got = changes(rig.log)
+    assert got[0][0] == S.LINK_LOST and "no telemetry for 1.0" in got[0][1], got
+    lost_at = next(i for i, a in enumerate(rig.log) if isinstance(a, StateChanged))
+    assert not setpoints(rig.log[lost_at:]), "nothing streamed once the link is lost"
+    acts = rig.step()
+    assert changes(acts) == [(S.PLANNING, "telemetry back in GUIDED: replan")]
+    assert rig.request().trigger == "link return"
+
+
+def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
+    rig = tracking_rig(max_retries=1, abort_error_m=8.0, replan_error_m=3.0)
+    rig.north -= 9.0
+    acts = rig.step()
+    got = changes(acts)
+    assert got[0][0] == S.ABORT and got[0][1].startswith("tracking error 9.0 m > 8 m")
+    assert rig.memory.retries == 1
+    sp = setpoints(rig.advance(0.1, move=False))[-1].setpoint
+    assert sp.position_ned_m == pytest.approx((85.0, 0.0, 10.0))  # stand-off, 15 m out
+    rig.north = 84.0
+    acts = rig.step()
+    assert changes(acts) == [(S.PLANNING, "at the stand-off point: retry 1 of 1")]
+    rig.answer(straight_plan(rig.north))
+    rig.north -= 20.0
+    acts = rig.step()
+    got = changes(acts)
+    assert got[-1][0] == S.FAILED and "gave up after 1 retries" in got[-1][1]
+    assert rig.memory.exit_code == 4
+    assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
+
+
+def test_moderate_tracking_error_replans_from_the_vehicle() -> None:
+    rig = tracking_rig(min_replan_gap_s=0.0)
+    n_before = len([a for a in rig.log if isinstance(a, RequestPlan)])
+    rig.north -= 4.0
+    rig.step()
+    reqs = [a for a in rig.log if isinstance(a, RequestPlan)]
+    assert len(reqs) == n_before + 1 and reqs[-1].trigger.startswith("tracking error 4.0")
+    assert rig.memory.state == S.TRACKING
+
+
+def test_a_moved_dock_estimate_triggers_a_replan_to_the_new_dock() -> None:
+    rig = tracking_rig()
+    for _ in range(6):
+        acts = rig.step(DockSeen(rig.t, (100.0, 3.0, 10.0)))
+    assert any(isinstance(a, DockEstimate) for a in acts)
+    req = rig.request()
+    assert req.trigger.startswith("dock moved")
+    assert req.problem.dock.position_ned_m[1] > 2.0
+
+
+def test_periodic_replan_warm_starts_from_the_plan() -> None:
+    rig = tracking_rig(replan_period_s=5.0)
+    rig.advance(6.0)
+    req = rig.request()
+    assert req.trigger == "period" and req.warm_start is not None
+
+
+def test_terminal_run_then_docked_on_the_dock_report() -> None:
+    rig = tracking_rig()
+    rig.north = 86.0
+    rig.t = rig.request().t_start_s + 86.0 - rig.request().problem.start.position_ned_m[0]
+    acts = rig.step()
+    assert changes(acts)[0][0] == S.TERMINAL
+    acts = rig.step(StatusSeen("Dock: docked off 0.05m ang 2.0deg v 1.00"))
+    assert changes(acts) == [(S.DOCKED, "dock reports: Dock: docked off 0.05m ang 2.0deg v 1.00")]
+    assert rig.memory.exit_code == 0
+    assert rig.step() == []
+
+
+def test_clock_learns_the_speedup_and_never_runs_backwards() -> None:
+    c = VehicleClock()
+    for i in range(40):
+        c = clock_on_telemetry(c, 1.0 * i, 0.05 * i)  # 20x
+    assert c.rate == pytest.approx(20.0, rel=0.01)
+    ahead = clock_at(c, 0.05 * 39 + 0.01)
+    assert ahead.now_t_boot_s == pytest.approx(39.2)
+    back = clock_on_telemetry(ahead, 39.1, 0.05 * 39 + 0.011)
+    assert back.now_t_boot_s >= ahead.now_t_boot_s
