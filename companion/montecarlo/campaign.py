@@ -22,7 +22,7 @@ from companion.config import Scenario
 from companion.errors import CompanionError
 from companion.montecarlo.draws import EXPERIMENTS, Draw, DrawError, check_experiment, draw
 from companion.montecarlo.metrics import NAN, PLAN_METRICS, plan_metrics
-from companion.planner import CONSTRAINTS, plan, problem_from_scenario
+from companion.planner import CONSTRAINTS, PlanResult, plan, problem_from_scenario
 
 log = logging.getLogger(__name__)
 
@@ -79,14 +79,14 @@ def _blank(spec: CampaignSpec, experiment: str, run_index: int) -> dict[str, Any
                redraw_causes="", status="error", solver=spec.solver or "", feasible=False,
                success=False, failure="", evaluations=0)
     if spec.closed_loop:
-        row.update(outcome="", docked=False, replans=0)
+        row.update(outcome="not_flown", docked=False, replans=0)  # infeasible: never flown
     return row
 
 
-def _fly(d: Draw, spec: CampaignSpec) -> dict[str, Any]:
+def _fly(d: Draw, spec: CampaignSpec, result: PlanResult) -> dict[str, Any]:
     from companion.montecarlo.closed_loop import fly  # noqa: PLC0415 (optional mode)
 
-    return fly(d.scenario, solver=spec.solver, udp=spec.udp)
+    return fly(d.scenario, solver=spec.solver, udp=spec.udp, preflight=result)
 
 
 def run_one(base: Scenario, spec: CampaignSpec, experiment: str, run_index: int
@@ -105,12 +105,12 @@ def run_one(base: Scenario, spec: CampaignSpec, experiment: str, run_index: int
         result = plan(problem, solver=spec.solver)
         row.update(plan_metrics(problem, result))
         row["success"] = bool(result.feasible)
-        if spec.closed_loop:
-            flown = _fly(d, spec)
+        if spec.closed_loop and result.feasible:
+            flown = _fly(d, spec, result)
             row.update(flown)
-            row["success"] = bool(result.feasible and flown.get("docked", False))
-            if result.feasible and not row["success"]:
-                row["failure"] = f"flight:{flown.get('outcome', 'unknown')}"
+            row["success"] = bool(flown["docked"])
+            if not row["success"]:
+                row["failure"] = f"flight:{flown['outcome']}"
     except Exception as exc:
         log.debug("run %s/%d failed: %s", experiment, run_index, traceback.format_exc())
         row.update(status="error", success=False,

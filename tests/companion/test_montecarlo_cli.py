@@ -71,12 +71,12 @@ def test_bad_arguments_exit_2_with_one_line(fast_config: Path, capsys, args, nee
 
 @pytest.mark.parametrize("extra, needle", [
     (["--udp"], "--udp needs --closed-loop"),
-    (["--closed-loop"], "--closed-loop"),
+    (["--closed-loop", "--udp"], "--udp"),
 ])
 def test_unavailable_modes_exit_2(fast_config: Path, tmp_path: Path, capsys, extra,
                                   needle) -> None:
-    if "--closed-loop" in extra and not closed_loop_unavailable(udp=False):
-        pytest.skip("the closed loop is available in this build")
+    if "--closed-loop" in extra and not closed_loop_unavailable(udp=True):
+        pytest.skip("the two-process loop is available in this build")
     code = main(["montecarlo", str(fast_config), "--out", str(tmp_path / "o"), *extra])
     assert code == 2
     err = capsys.readouterr().err.strip()

@@ -1,0 +1,236 @@
+"""Closed loop in one process: the emulator's vehicle, autopilot, beacon and dock judge
+stepped in lockstep with the companion's guidance, as fast as the CPU allows.
+
+Each physics step (the vehicle file's ``step_s``, 100 Hz): the autopilot's target, one
+vehicle step, the judge. Every ``TELEMETRY_PERIOD_S`` of simulated time the guidance gets
+the fused state it would get over MAVLink (position, ground velocity, attitude, yaw rate,
+mode, arming) and every beacon report (LANDING_TARGET); it steps every
+``GUIDANCE_PERIOD_S`` with the simulated time as its wall clock (lockstep: rate 1). Its
+actions are executed in-process: setpoints, mode and arm commands go to the autopilot with
+the decoding the MAVLink server does; a plan request is planned synchronously and its
+answer is given at the next guidance step, so the run is deterministic (the plan latency
+the guidance sees is one guidance period, whatever the CPU). The guidance's preflight
+request (a feasibility check of the scenario, never flown) may be answered with the
+campaign's own plan of the scenario (``preflight``), which saves one plan per run.
+The run ends at the judge's verdict (docked, missed, collision), when the guidance fails,
+or at ``max_time_s`` (timeout).
+
+Metrics: outcome, mouth offset, approach angle and entry speed at the crossing, replans
+(plans after the first), RMSD of the flown positions against the plan being followed at
+the same vehicle time, flown time (s of simulated time to the verdict), wall time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from companion.config import Scenario
+from companion.guidance import Guidance
+from companion.guidance_types import (
+    Arm,
+    DockSeen,
+    GuidanceConfig,
+    GuidanceState,
+    PlanDone,
+    RequestPlan,
+    SendSetpoint,
+    SetMode,
+    Telemetry,
+)
+from companion.planner import PlanResult, plan
+from companion.telemetry import VehicleState
+from sitl_sim.app import make_vehicle
+from sitl_sim.autopilot import (
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    Autopilot,
+    AutopilotConfig,
+    CommandLong,
+    FailsafeAction,
+    PositionTarget,
+)
+from sitl_sim.beacon import Beacon
+from sitl_sim.dock_judge import DockJudge, DockResult, Outcome
+from sitl_sim.physics import TruthState
+from sitl_sim.sim_config import SimConfig, sim_config_of
+
+TELEMETRY_PERIOD_S = 0.1
+GUIDANCE_PERIOD_S = 0.05
+BASE_TIME_S = 120.0
+TIME_FACTOR = 3.0
+
+
+def default_max_time_s(sc: Scenario) -> float:
+    """Generous: three times the straight distance at the slowest approach, plus 2 min."""
+    dist = math.dist(sc.start.position_ned_m, sc.dock.position_ned_m)
+    slow = max(min(sc.dock.approach_speed_mps, sc.vehicle.surge_max_mps),
+               sc.vehicle.surge_min_mps, 0.1)
+    return BASE_TIME_S + TIME_FACTOR * dist / slow
+
+
+def _vehicle_state(truth: TruthState, mode: int, mode_name: str, armed: bool) -> VehicleState:
+    t = truth.time_s
+    return VehicleState(t_boot_s=t, position_t_boot_s=t, attitude_t_boot_s=t,
+                        position_ned_m=truth.position_ned_m,
+                        velocity_ned_mps=truth.velocity_ned_mps, roll_rad=truth.roll_rad,
+                        pitch_rad=truth.pitch_rad, yaw_rad=truth.yaw_rad,
+                        yaw_rate_rad_s=truth.rates_body_rad_s[2], custom_mode=mode,
+                        mode_name=mode_name, armed=armed)
+
+
+def _position_target(a: SendSetpoint) -> PositionTarget:
+    sp = a.setpoint
+    zero = (0.0, 0.0, 0.0)
+    return PositionTarget(sp.frame, sp.type_mask, sp.position_ned_m,
+                          sp.velocity_ned_mps or zero, sp.accel_ned_mps2 or zero,
+                          sp.yaw_rad if sp.yaw_rad is not None else 0.0,
+                          sp.yaw_rate_rad_s if sp.yaw_rate_rad_s is not None else 0.0)
+
+
+class _Tracker:
+    """Squared distances of the flown positions to the plan being followed."""
+
+    def __init__(self) -> None:
+        self.sq: list[float] = []
+
+    def add(self, memory: Any, t_s: float, position_ned_m: tuple[float, float, float]) -> None:
+        ref = memory.reference
+        if ref is None or ref.kind != "plan" or ref.plan is None or ref.plan.trajectory is None:
+            return
+        dt = t_s - ref.t0_s
+        traj = ref.plan.trajectory
+        if not 0.0 <= dt <= traj.duration_s:
+            return
+        p = traj.sample(dt).position_ned_m
+        self.sq.append(sum((a - b) ** 2 for a, b in zip(position_ned_m, p, strict=True)))
+
+    def rmsd(self) -> float:
+        return math.sqrt(float(np.mean(self.sq))) if self.sq else float("nan")
+
+
+class LockstepRun:
+    """One flight; :meth:`run` returns the row's closed-loop columns."""
+
+    def __init__(self, scenario: Scenario, *, solver: str | None = None,
+                 max_time_s: float | None = None, sim: SimConfig | None = None,
+                 preflight: PlanResult | None = None) -> None:
+        self.scenario = scenario
+        self.solver = solver
+        self.preflight = preflight
+        self.sim = sim or sim_config_of(scenario)
+        self.max_time_s = max_time_s if max_time_s is not None else default_max_time_s(
+            scenario)
+        self.vehicle = make_vehicle(scenario, self.sim)
+        rng = np.random.default_rng(self.sim.seed)
+        self.beacon = Beacon(self.sim.beacon, rng)
+        self.autopilot = Autopilot(AutopilotConfig(
+            accel_with_posvel=self.sim.accel_with_posvel,
+            ekf_origin_delay_s=self.sim.ekf_origin_delay_s,
+            failsafe_action=FailsafeAction.from_name(self.sim.failsafe_gcs),
+            failsafe_timeout_s=self.sim.failsafe_gcs_timeout_s,
+            gcs_system_id=self.sim.gcs_system_id))
+        max_entry = self.sim.max_entry_speed_mps or 1.5 * scenario.dock.approach_speed_mps
+        self.judge = DockJudge(scenario.dock, self.sim.dock_truth, scenario.vehicle.radius_m,
+                               max_entry)
+        self.guidance = Guidance(GuidanceConfig.from_scenario(scenario, auto_start=True))
+        self.plans: list[tuple[str, PlanResult]] = []
+
+    def _execute(self, actions: list[Any], now: float, truth: TruthState,
+                 answers: list[Any]) -> None:
+        ap = self.autopilot
+        for a in actions:
+            if isinstance(a, SendSetpoint):
+                ap.handle_setpoint(_position_target(a), now, truth)
+            elif isinstance(a, SetMode):
+                ap.set_mode(a.custom_mode, now, truth)
+            elif isinstance(a, Arm):
+                ap.handle_command(CommandLong(MAV_CMD_COMPONENT_ARM_DISARM,
+                                              (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)), now, truth)
+            elif isinstance(a, RequestPlan):
+                if a.trigger == "preflight" and self.preflight is not None:
+                    result = self.preflight
+                else:
+                    result = plan(a.problem, warm_start=a.warm_start, solver=self.solver)
+                self.plans.append((a.trigger, result))
+                answers.append(PlanDone(a.request_id, result))
+
+    def run(self) -> dict[str, Any]:
+        t_wall = time.perf_counter()
+        dt = self.vehicle.dt_s
+        tel_every = max(1, round(TELEMETRY_PERIOD_S / dt))
+        gui_every = max(1, round(GUIDANCE_PERIOD_S / dt))
+        memory = self.guidance.initial()
+        pending: list[Any] = []
+        tracker = _Tracker()
+        verdict: DockResult | None = None
+        truth = self.vehicle.state
+        k = 0
+        max_steps = math.ceil(self.max_time_s / dt)
+        while k < max_steps:
+            now = k * dt
+            if k % gui_every == 0:
+                if k % tel_every == 0:
+                    st = self.autopilot.status(now)
+                    pending.append(Telemetry(_vehicle_state(truth, int(st.mode), st.mode.name,
+                                                            st.armed)))
+                    report = self.beacon.report(now, self.judge.pose(now), truth.position_ned_m)
+                    if report is not None:
+                        pending.append(DockSeen(now, report.position_ned_m))
+                    tracker.add(memory, now, truth.position_ned_m)
+                inputs, pending = pending, []
+                memory, actions = self.guidance.step(memory, now, inputs)
+                self._execute(actions, now, truth, pending)
+                if memory.state is GuidanceState.FAILED:
+                    break
+            target = self.autopilot.update(now, truth)
+            armed = self.autopilot.status(now).armed
+            truth = self.vehicle.step(target, armed)
+            k += 1
+            verdict = self.judge.update(k * dt, truth.position_ned_m, truth.velocity_ned_mps)
+            if verdict is not None:
+                break
+        end = k * dt
+        if verdict is None and memory.state is GuidanceState.FAILED:
+            outcome = "no_plan" if memory.exit_code == 3 else "gave_up"
+            verdict = None
+        elif verdict is None:
+            verdict = self.judge.timeout(end)
+            outcome = str(verdict.outcome)
+        else:
+            outcome = str(verdict.outcome)
+        first = sum(1 for trig, _ in self.plans if trig != "preflight")
+        return {
+            "outcome": outcome,
+            "docked": verdict is not None and verdict.outcome == Outcome.DOCKED,
+            "mouth_offset_m": verdict.mouth_offset_m if verdict else float("nan"),
+            "approach_angle_deg": verdict.approach_angle_deg if verdict else float("nan"),
+            "entry_speed_mps": verdict.speed_mps if verdict else float("nan"),
+            "replans": max(first - 1, 0),
+            "flown_rmsd_m": tracker.rmsd(),
+            "flown_time_s": end,
+            "closed_loop_wall_s": time.perf_counter() - t_wall,
+        }
+
+
+def fly(scenario: Scenario, *, solver: str | None = None, udp: bool = False,
+        max_time_s: float | None = None, preflight: PlanResult | None = None
+        ) -> dict[str, Any]:
+    """Fly ``scenario`` closed loop; the row's closed-loop columns."""
+    if udp:
+        from companion.montecarlo.udp_loop import fly_udp  # noqa: PLC0415
+
+        return fly_udp(scenario, solver=solver, max_time_s=max_time_s)
+    return LockstepRun(scenario, solver=solver, max_time_s=max_time_s,
+                       preflight=preflight).run()
+
+
+def udp_unavailable() -> str:
+    """Why ``--udp`` cannot run here ('' when it can)."""
+    import importlib.util  # noqa: PLC0415
+
+    if importlib.util.find_spec("companion.montecarlo.udp_loop") is None:
+        return "--closed-loop --udp is not available yet (the companion daemon is not built)"
+    return ""

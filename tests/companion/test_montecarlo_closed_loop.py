@@ -1,0 +1,80 @@
+"""Closed-loop Monte Carlo runs: the emulator core and the guidance in lockstep, in one
+process: the vehicle follows the plan, the judge decides, the run is deterministic."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from companion.cli import main
+from companion.config import load_scenario
+from companion.montecarlo import CampaignSpec, run_campaign
+from companion.montecarlo.campaign import CLOSED_LOOP_COLUMNS, WALL_CLOCK_COLUMNS
+from companion.montecarlo.closed_loop import LockstepRun
+from companion.montecarlo.plots import CLOSED_LOOP_PANELS, fig6
+
+PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
+OUTCOMES = {"docked", "missed", "collision", "timeout", "no_plan", "gave_up"}
+
+
+@pytest.fixture(scope="module")
+def fast():
+    sc = load_scenario(PAPER)
+    return replace(sc, planner=replace(sc.planner, max_evaluations=400))
+
+
+@pytest.fixture(scope="module")
+def rows(fast):
+    spec = CampaignSpec(experiments=("standard",), runs=2, seed=0, closed_loop=True)
+    return run_campaign(fast, spec, workers=2)
+
+
+def test_flight_reaches_the_mouth_along_the_plan(rows) -> None:
+    for r in rows:
+        assert r["feasible"]
+        assert r["outcome"] in OUTCOMES - {"timeout", "no_plan", "gave_up"}
+        assert r["flown_rmsd_m"] < 5.0  # the vehicle followed the plan
+        assert r["mouth_offset_m"] < 1.0  # it crossed the mouth plane near the centre
+        assert 0.5 * r["flight_time_s"] < r["flown_time_s"] < 2.0 * r["flight_time_s"]
+        assert r["replans"] >= 0
+        assert r["success"] == (r["outcome"] == "docked") == r["docked"]
+        assert (r["failure"] == "") == r["success"]
+        if not r["success"]:
+            assert r["failure"] == f"flight:{r['outcome']}"
+
+
+def test_closed_loop_is_deterministic(rows) -> None:
+    a, b = rows  # the standard case twice, on two different workers
+    for c in CLOSED_LOOP_COLUMNS:
+        if c not in WALL_CLOCK_COLUMNS:
+            assert a[c] == b[c], c
+
+
+def test_a_short_time_limit_gives_a_timeout(fast) -> None:
+    row = LockstepRun(fast, max_time_s=5.0).run()
+    assert row["outcome"] == "timeout" and not row["docked"]
+    assert row["flown_time_s"] == pytest.approx(5.0)
+    assert math.isfinite(row["flown_rmsd_m"])
+
+
+def test_closed_loop_figure_has_the_extra_panels(rows) -> None:
+    titles = [ax.get_title() for ax in fig6(rows).axes if ax.get_visible()]
+    assert all(label in titles for _, label in CLOSED_LOOP_PANELS)
+
+
+def test_cli_closed_loop_columns(fast, tmp_path: Path, capsys) -> None:
+    cfg = tmp_path / "fast.toml"
+    cfg.write_text(PAPER.read_text(encoding="utf-8").replace(
+        "[planner]\n", "[planner]\nmax_evaluations = 400\n"), encoding="utf-8")
+    out = tmp_path / "o"
+    code = main(["montecarlo", str(cfg), "--experiment", "standard", "--runs", "1",
+                 "--closed-loop", "--workers", "1", "--out", str(out), "--no-progress"])
+    assert code == 0
+    with (out / "rows.csv").open(encoding="utf-8") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["outcome"] in OUTCOMES and float(row["flown_time_s"]) > 0.0
+    assert capsys.readouterr().err == ""
