@@ -21,8 +21,6 @@ CONSTRAINTS = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate", "surge_ac
                "approach_course", "approach_pitch", "approach_cone", "no_fly")
 
 TURN_FACTOR = 0.9
-SLACK_CAP = 5.0  # in units of each constraint's scale
-GEOMETRIC = ("depth", "pitch", "approach_cone", "no_fly")
 STATIC = ("approach_course", "approach_pitch")  # fixed by the boundary conditions
 
 # scale of each hinge in the penalty: a violation of this size costs about `weight` seconds
@@ -114,23 +112,6 @@ def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
             worst_sl = sl.min(axis=2) if sl.shape[2] else np.ones(sl.shape[:2])
         out[name] = np.maximum(-worst_sl, 0.0)
     return out
-
-
-def slack_vector(problem: DockingProblem, kin: Kinematics, margins: Margins) -> np.ndarray:
-    """Every node's slack of the geometric constraints, concatenated, (B, M): the
-    inequality constraints (>= 0) the gradient solver sees. Slacks are capped at
-    ``SLACK_CAP`` (the far side of a constraint carries no information). The speed-dependent
-    constraints are the speed profile's to keep; the approach angles are fixed by the
-    boundary conditions. The shaping limit on the turn per metre keeps every turn within
-    what the heading-rate limit allows at a speed the surge limits admit."""
-    cols = []
-    for name, sl in slacks(problem, kin, margins).items():
-        if name not in GEOMETRIC:
-            continue
-        cols.append((sl.min(axis=2) if name == "no_fly" and sl.shape[2] else sl)
-                    .reshape(sl.shape[0], -1) / SCALES[name])
-    cols.append(turn_slack(problem, kin) / SCALES["turn"])
-    return np.minimum(np.concatenate(cols, axis=1), SLACK_CAP)
 
 
 def penalty(h: dict[str, np.ndarray]) -> np.ndarray:

@@ -31,6 +31,7 @@ PROFILE_ACCEL = 0.96
 MIN_SPEED_MPS = 0.05
 REPAIR_PASSES = 4
 REPAIR_GAIN = 1.05
+MIN_ACCEL_FRACTION = 0.1
 
 
 def n_params(harmonics: int) -> int:
@@ -196,6 +197,30 @@ def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinemati
                       surge_accel=surge_accel, turn_per_m=g.yaw_per_m)
 
 
+def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_lim: float,
+                  rate_lim: float) -> np.ndarray:
+    """Tangential acceleration allowed on each segment (B, N - 1).
+
+    In a current the surge rate and the heading rate have a part driven by the turn alone
+    (``V^2 kappa`` seen from the water-relative velocity ``w``) and a part driven by the
+    tangential acceleration ``a_t``: ``du/dt = (a_t (w.T) + V^2 (w.kappa)) / |w|`` and
+    ``r = (a_t (w x T) + V^2 (w x kappa)) / |w_h|^2``. Bounding the turn part at the cap speed
+    (the most the profile will ever fly) leaves this budget for ``a_t``.
+    """
+    c = problem.current_ned_mps
+    w = cap[..., None] * g.tangent - c
+    wn = np.maximum(np.linalg.norm(w, axis=2), 1e-6)
+    wh2 = np.maximum(w[..., 0] ** 2 + w[..., 1] ** 2, 1e-6)
+    v2 = cap * cap
+    du_turn = v2 * np.abs(np.sum(w * g.kappa, axis=2)) / wn
+    du_gain = np.abs(np.sum(w * g.tangent, axis=2)) / wn
+    cross_t = np.abs(w[..., 0] * g.tangent[..., 1] - w[..., 1] * g.tangent[..., 0]) / wh2
+    a_surge = (acc_lim - du_turn) / np.maximum(du_gain, 1e-6)
+    a_rate = np.where(cross_t > 1e-9, 0.5 * rate_lim / np.maximum(cross_t, 1e-9), np.inf)
+    a_node = np.clip(np.minimum(a_surge, a_rate), MIN_ACCEL_FRACTION * acc_lim, acc_lim)
+    return np.minimum(a_node[:, 1:], a_node[:, :-1])
+
+
 def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
              repair_passes: int = REPAIR_PASSES) -> Kinematics:
     """Trajectories of a batch of decision vectors ``theta`` (B, P) at the basis' nodes.
@@ -212,7 +237,7 @@ def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
     lim = problem.limits
     rate_lim = lim.yaw_rate_max_rad_s * PROFILE_RATE
     acc_lim = lim.accel_max_mps2 * PROFILE_ACCEL
-    accel = np.full((theta.shape[0], basis.s.size - 1), acc_lim)
+    accel = _accel_budget(problem, g, cap, acc_lim, rate_lim)
     kin = _timed(problem, g, speed_profile(g.arc, cap, v_start, v_end, accel))
     for _ in range(repair_passes):
         r_ratio = np.abs(kin.yaw_rate) / rate_lim

@@ -21,13 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from companion.planner.constraints import (
-    OPTIMISE,
-    hinges,
-    penalty,
-    slack_vector,
-    turn_slack,
-)
+from companion.planner.constraints import OPTIMISE, hinges, penalty, turn_slack
 from companion.planner.fit import fit_to_points
 from companion.planner.kinematics import evaluate, n_params
 from companion.planner.problem import DockingProblem
@@ -41,7 +35,6 @@ OPT_REPAIR_PASSES = 0
 TRUST = 0.3  # SLSQP polishes within this box (in units of each variable's scale)
 MAX_CANDIDATES = 3
 PENALTY_ITER = 40
-SLSQP_ITER = 0  # SLSQP polish of a feasible plan: off by default (see README)
 
 
 @dataclass
@@ -100,42 +93,6 @@ def refine(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
     return np.asarray(res.x) * scale
 
 
-def refine_slsqp(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
-    """SLSQP from ``theta0`` (P,): minimise the flight time subject to the worst slack of
-    every constraint family (and of every no-fly zone) staying >= 0. The objective, the
-    constraints and both Jacobians come from one batched forward-difference evaluation."""
-    problem = search.problem
-    scale = scale_vector(problem, float(theta0[0]))
-    n = theta0.size
-    eye = np.eye(n) * FD_STEP
-    cache: dict[bytes, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
-
-    def at(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        key = x.tobytes()
-        if key not in cache:
-            pts = np.vstack([x, x + eye]) * scale
-            kin = evaluate(problem, search.basis, pts)
-            search.evaluations += pts.shape[0]
-            t = kin.flight_time_s
-            c = slack_vector(problem, kin, OPTIMISE)
-            cache.clear()
-            cache[key] = (float(t[0]), (t[1:] - t[0]) / FD_STEP, c[0],
-                          (c[1:] - c[0]).T / FD_STEP)
-        return cache[key]
-
-    x0 = theta0 / scale
-    lower = np.maximum(x0 - TRUST, -np.inf)
-    lower[0] = max(lower[0], 0.05 / scale[0])
-    res = minimize(lambda x: at(x)[0], x0, jac=lambda x: at(x)[1],
-                   method="SLSQP",
-                   bounds=list(zip(lower, x0 + TRUST, strict=True)),
-                   constraints=[{"type": "ineq", "fun": lambda x: at(x)[2],
-                                 "jac": lambda x: at(x)[3]}],
-                   options={"maxiter": max_iter, "ftol": 1e-6})
-    search.iterations += int(res.nit)
-    return np.asarray(res.x) * scale
-
-
 def cold_candidates(problem: DockingProblem) -> np.ndarray:
     """Fits of the reference functions to the initial route over a grid of tau_f, (T, P)."""
     route = initial_route(problem)
@@ -159,9 +116,8 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
     """The default solver. ``warm`` (T, P) replaces the cold candidates when given.
 
     Each candidate, best first: penalty descent (L-BFGS-B), the weight raised while the
-    dense check fails; a feasible plan is then polished by SLSQP on the flight time under
-    the geometric constraints, and the polish kept if it is feasible and faster. The first
-    feasible plan ends the search; otherwise the least-cost plan is returned.
+    dense check fails. The first feasible plan ends the search; otherwise the least-cost
+    plan is returned.
     """
     basis = uniform_basis(problem.options.nodes, problem.options.harmonics)
     search = Search(problem, basis, problem.options.penalty_weight)
@@ -176,11 +132,7 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
             search.weight *= 10.0
             theta = refine(search, theta, max_iter=PENALTY_ITER)
         search.weight = problem.options.penalty_weight
-        if is_feasible(theta) and SLSQP_ITER:
-            polished = refine_slsqp(search, theta, max_iter=SLSQP_ITER)
-            if is_feasible(polished) and search.costs(polished[None])[0] < search.costs(
-                    theta[None])[0]:
-                theta = polished
+        if is_feasible(theta):
             return theta, search
         cost = float(search.costs(theta[None])[0])
         if cost < best_cost:
