@@ -50,16 +50,18 @@ __all__ = [
 ]
 
 MAX_DENSE = 20000
+DENSE_SLACK = 1.1  # the coarse steps bound the dense ones only roughly
 TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
 
 
 def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
     coarse = evaluate(problem, uniform_basis(problem.options.nodes, problem.options.harmonics),
                       theta[None])
-    length = float(coarse.arc_m[0, -1])
-    duration = float(coarse.flight_time_s[0])
-    n = int(np.clip(max(problem.options.dense_per_m * length, 10.0 * duration, 200.0),
-                    200, MAX_DENSE))
+    # uniform in s is not uniform in arc length or time: scale by the widest coarse step
+    darc, dt = np.diff(coarse.arc_m[0]), np.diff(coarse.t_s[0])
+    per_m = problem.options.dense_per_m * float(darc.max()) * (darc.size) * DENSE_SLACK
+    per_s = 10.0 * float(dt.max()) * dt.size * DENSE_SLACK
+    n = int(np.clip(max(per_m, per_s, 200.0), 200, MAX_DENSE))
     return evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None])
 
 
@@ -138,14 +140,16 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
             time.perf_counter() - t0,
             message=(f"the current makes the final course {np.degrees(d_course):.1f} deg off "
                      f"the dock axis (limit {np.degrees(half):.1f} deg): approach_course"))
-    checked: dict[bytes, bool] = {}
+    checked: dict[bytes, tuple[dict[str, float], Kinematics]] = {}
 
-    def is_feasible(theta: np.ndarray) -> bool:
+    def checked_dense(theta: np.ndarray) -> tuple[dict[str, float], Kinematics]:
         key = theta.tobytes()
         if key not in checked:
-            v, _ = dense_check(problem, theta)
-            checked[key] = max(v.values()) <= 0.0
+            checked[key] = dense_check(problem, theta)
         return checked[key]
+
+    def is_feasible(theta: np.ndarray) -> bool:
+        return max(checked_dense(theta)[0].values()) <= 0.0
 
     warm = _warm_candidates(problem, warm_start) if warm_start is not None else None
     if name == "nelder-mead":
@@ -159,7 +163,7 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
             warm = None
     else:
         raise ValueError(f"unknown solver {name!r}")
-    violations, kin = dense_check(problem, theta)
+    violations, kin = checked_dense(theta)
     cost = float(search.costs(theta[None])[0])
     feasible = max(violations.values()) <= 0.0
     status = PlanStatus.FEASIBLE if feasible else PlanStatus.INFEASIBLE

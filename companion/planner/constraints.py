@@ -21,6 +21,7 @@ CONSTRAINTS = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate", "surge_ac
                "approach_course", "approach_pitch", "approach_cone", "no_fly")
 
 TURN_FACTOR = 0.9
+SPHERE_MARGIN_M = 0.05
 STATIC = ("approach_course", "approach_pitch")  # fixed by the boundary conditions
 
 # scale of each hinge in the penalty: a violation of this size costs about `weight` seconds
@@ -33,13 +34,25 @@ SCALES = {"depth": 0.5, "surge": 0.05, "sway": 0.05, "heave": 0.05, "pitch": 0.0
 class Margins:
     """How much the optimiser tightens the limits (the dense check uses ``EXACT``)."""
 
-    sphere_m: float = 0.0
+    sphere_m: float | np.ndarray = 0.0  # scalar or one per sphere, shape (K,)
     limit_factor: float = 1.0
     cone_factor: float = 1.0
 
 
 EXACT = Margins()
 OPTIMISE = Margins(sphere_m=0.25, limit_factor=0.97, cone_factor=0.8)
+
+
+def optimise_margins(problem: DockingProblem, nodes: int) -> Margins:
+    """The optimiser's margins for this problem: each sphere is grown by what a chord
+    between two nodes can cut into it (the sagitta ``(ds / 2)^2 / (2 R)`` for a node spacing
+    ``ds`` estimated from the straight distance), plus a little, so that the dense check
+    between the nodes still clears it."""
+    ds = 1.3 * problem.straight_distance_m / max(nodes - 1, 1)
+    radii = np.maximum(problem.sphere_radii_m, 0.5)
+    sphere = (0.5 * ds) ** 2 / (2.0 * radii) + SPHERE_MARGIN_M
+    return Margins(sphere_m=sphere, limit_factor=OPTIMISE.limit_factor,
+                   cone_factor=OPTIMISE.cone_factor)
 
 
 def final_approach_errors(problem: DockingProblem) -> tuple[float, float]:
@@ -114,15 +127,18 @@ def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
     return out
 
 
+def residuals(h: dict[str, np.ndarray]) -> np.ndarray:
+    """The scaled hinges of every constraint, concatenated, (B, M): ``penalty`` is their
+    sum of squares (each family weighted by 1 / N, so the penalty is a mean over the path)."""
+    n = max(arr.shape[1] for arr in h.values())
+    scale = 1.0 / np.sqrt(n)
+    return np.concatenate([arr * (scale / SCALES[name]) for name, arr in h.items()], axis=1)
+
+
 def penalty(h: dict[str, np.ndarray]) -> np.ndarray:
     """Sum over constraints of the mean squared scaled hinge, shape (B,)."""
-    n = next(iter(h.values())).shape[1]
-    total = np.zeros(next(iter(h.values())).shape[0])
-    for name, arr in h.items():
-        x = arr * (1.0 / SCALES[name])
-        total += np.einsum("bn,bn->b", x, x) * (1.0 / max(arr.shape[1], 1) if arr.shape[1] == n
-                                                  else 1.0 / n)
-    return total
+    r = residuals(h)
+    return np.einsum("bm,bm->b", r, r)
 
 
 def worst(h: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -167,6 +167,32 @@ def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray)
     return _Geometry(p, tangent, kappa, arc, yaw_q, yaw_per_m)
 
 
+def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarray,
+                     yaw: np.ndarray | None = None, yaw_rate: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Attitude and body velocities from the ground motion (paper eq. 1, 14-16).
+
+    ``velocity`` and ``accel`` are ground velocity and acceleration, shape (..., 3);
+    ``current`` shape (3,). Pitch is the flight-path angle of the ground velocity (eq. 14).
+    With ``yaw`` (and ``yaw_rate``) given, the heading is that (the paper's quintic);
+    otherwise the heading is the direction of the water-relative velocity (zero sway) and
+    its rate follows from the acceleration. Returns yaw, pitch, yaw rate (shape (...)) and
+    the body velocities through the water ``[u, v, w] = R^T (p_dot - c)`` (shape (..., 3)).
+    """
+    water = velocity - current
+    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
+    if yaw is None:
+        yaw = np.arctan2(water[..., 1], water[..., 0])
+        if yaw.ndim:
+            yaw = np.unwrap(yaw, axis=-1)
+        wh2 = np.maximum(water[..., 0] ** 2 + water[..., 1] ** 2, 1e-9)
+        yaw_rate = (water[..., 0] * accel[..., 1] - water[..., 1] * accel[..., 0]) / wh2
+    elif yaw_rate is None:
+        raise ValueError("a given heading needs its rate")
+    body = ned_to_body(yaw, pitch, water)
+    return yaw, pitch, yaw_rate, body
+
+
 def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinematics:
     """Time, derivatives, heading and body velocities of a path with a speed profile."""
     c = problem.current_ned_mps
@@ -181,16 +207,8 @@ def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinemati
     a_tan[:, 1:-1] = 0.5 * (seg[:, 1:] + seg[:, :-1])
     velocity = speed[..., None] * g.tangent
     accel = a_tan[..., None] * g.tangent + (speed * speed)[..., None] * g.kappa
-    water = velocity - c
-    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
-    if g.yaw_quintic is not None:
-        yaw = g.yaw_quintic
-        yaw_rate = speed * g.yaw_per_m
-    else:  # zero sway: the heading is the direction of the water-relative velocity
-        yaw = np.unwrap(np.arctan2(water[..., 1], water[..., 0]), axis=1)
-        wh2 = np.maximum(water[..., 0] ** 2 + water[..., 1] ** 2, 1e-9)
-        yaw_rate = (water[..., 0] * accel[..., 1] - water[..., 1] * accel[..., 0]) / wh2
-    body = ned_to_body(yaw, pitch, water)
+    yaw_rate_q = None if g.yaw_quintic is None else speed * g.yaw_per_m
+    yaw, pitch, yaw_rate, body = inverse_dynamics(velocity, accel, c, g.yaw_quintic, yaw_rate_q)
     surge_accel = np.diff(body[..., 0], axis=1) / np.maximum(dt, 1e-9)
     return Kinematics(position=g.position, velocity=velocity, accel=accel, speed=speed,
                       arc_m=g.arc, t_s=t, yaw=yaw, pitch=pitch, yaw_rate=yaw_rate, body=body,

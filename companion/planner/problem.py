@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -41,6 +42,12 @@ class DockTarget:
                          -math.sin(self.pitch_rad)])
 
 
+def _frozen(values: tuple[float, float, float]) -> np.ndarray:
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
 @dataclass(frozen=True)
 class DockingProblem:
     """Everything the planner needs, validated upstream (config load or telemetry decode).
@@ -57,31 +64,33 @@ class DockingProblem:
     sphere_radii_m: np.ndarray
     options: PlannerConfig = field(default_factory=PlannerConfig)
 
-    @property
+    @cached_property
     def start_position(self) -> np.ndarray:
-        return np.asarray(self.start.position_ned_m, dtype=float)
+        return _frozen(self.start.position_ned_m)
 
-    @property
+    @cached_property
     def start_velocity(self) -> np.ndarray:
-        return np.asarray(self.start.velocity_ned_mps, dtype=float)
+        return _frozen(self.start.velocity_ned_mps)
 
-    @property
+    @cached_property
     def end_position(self) -> np.ndarray:
-        return np.asarray(self.dock.position_ned_m, dtype=float)
+        return _frozen(self.dock.position_ned_m)
 
-    @property
+    @cached_property
     def end_velocity(self) -> np.ndarray:
         """Ground velocity at the mouth: ``R(psi_dock, theta_dock) [u_dock, 0, 0] + c``."""
         body = np.array([[self.dock.approach_speed_mps, 0.0, 0.0]])
-        return body_to_ned(np.array([self.dock.yaw_rad]), np.array([self.dock.pitch_rad]),
-                           body)[0] + self.current_ned_mps
+        v = body_to_ned(np.array([self.dock.yaw_rad]), np.array([self.dock.pitch_rad]),
+                        body)[0] + self.current_ned_mps
+        v.setflags(write=False)
+        return v
 
-    @property
+    @cached_property
     def end_yaw_unwrapped(self) -> float:
         """Dock heading taken the short way round from the start heading."""
         return self.start.yaw_rad + float(wrap_pi(self.dock.yaw_rad - self.start.yaw_rad))
 
-    @property
+    @cached_property
     def straight_distance_m(self) -> float:
         return float(np.linalg.norm(self.end_position - self.start_position))
 

@@ -9,14 +9,16 @@ gives the shortest polyline; the planner fits the reference functions to it.
 
 from __future__ import annotations
 
-import heapq
-
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from companion.planner.problem import DockingProblem
 
 RING_POINTS = 8
+RING_ELEVATIONS = np.radians([0.0, 30.0, -30.0, 60.0, -60.0])
 ROUTE_CLEARANCE_M = 0.3
+DEPTH_ROOM_M = 0.3
 TURN_RADIUS_FACTOR = 1.3
 MAX_CORNER = np.radians(60.0)
 STEP = np.radians(50.0)  # segments of the route clear every grown sphere by this much
@@ -28,60 +30,50 @@ def segment_clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.n
     if radii.size == 0:
         return np.ones(a.shape[0], dtype=bool)
     d = b - a
-    dd = np.maximum(np.sum(d * d, axis=1), 1e-12)
-    rel = centers[None, :, :] - a[:, None, :]
-    f = np.clip(np.sum(rel * d[:, None, :], axis=2) / dd[:, None], 0.0, 1.0)
-    closest = a[:, None, :] + f[..., None] * d[:, None, :]
-    dist = np.linalg.norm(closest - centers[None, :, :], axis=2)
-    return np.all(dist > radii[None, :], axis=1)
+    dd = np.maximum(np.einsum("md,md->m", d, d), 1e-12)[:, None]
+    rel = centers[None, :, :] - a[:, None, :]  # (M, K, 3)
+    rd = np.einsum("mkd,md->mk", rel, d)
+    f = np.clip(rd / dd, 0.0, 1.0)
+    dist2 = np.einsum("mkd,mkd->mk", rel, rel) - 2.0 * f * rd + f * f * dd
+    return np.all(dist2 > (radii * radii)[None, :], axis=1)
 
 
 def _waypoints(problem: DockingProblem) -> np.ndarray:
-    """Points around every sphere: a horizontal ring whose chords clear the sphere, rings
-    tilted 45 degrees up and down, and the points straight above and below."""
+    """Points around every sphere: rings whose chords clear the sphere, horizontal and
+    tilted 30 and 60 degrees up and down, and the points straight above and below."""
     lim = problem.limits
     pts = []
     angles = np.linspace(0.0, 2.0 * np.pi, RING_POINTS, endpoint=False)
     for c, r in zip(problem.sphere_centers_ned_m, problem.sphere_radii_m, strict=True):
         rr = (r + ROUTE_CLEARANCE_M) / np.cos(np.pi / RING_POINTS) + 0.2
-        for elevation in (0.0, np.pi / 4.0, -np.pi / 4.0):
+        for elevation in RING_ELEVATIONS:
             ce, se = np.cos(elevation), np.sin(elevation)
             pts.append(np.column_stack([c[0] + rr * ce * np.cos(angles),
                                         c[1] + rr * ce * np.sin(angles),
                                         np.full(RING_POINTS, c[2] - rr * se)]))
-        pts.extend(np.array([[c[0], c[1], c[2] + dz]]) for dz in (-rr, rr))
+        # straight above and below, squeezed towards the depth limits where the sphere
+        # leaves room between itself and the limit
+        top = max(c[2] - rr, lim.depth_min_m + DEPTH_ROOM_M)
+        bottom = min(c[2] + rr, lim.depth_max_m - DEPTH_ROOM_M)
+        pts.extend(np.array([[c[0], c[1], z]]) for z in (top, bottom)
+                   if abs(z - c[2]) >= r + ROUTE_CLEARANCE_M)
     if not pts:
         return np.zeros((0, 3))
     allp = np.vstack(pts)
-    ok = (allp[:, 2] >= lim.depth_min_m + 0.5) & (allp[:, 2] <= lim.depth_max_m - 0.5)
+    ok = (allp[:, 2] >= lim.depth_min_m + DEPTH_ROOM_M) & (
+        allp[:, 2] <= lim.depth_max_m - DEPTH_ROOM_M)
     return allp[ok]
 
 
 def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
               radii: np.ndarray) -> list[int] | None:
+    """Indices of the shortest clear polyline from ``src`` to ``dst`` over ``nodes``."""
     n = nodes.shape[0]
     ii, jj = np.triu_indices(n, 1)
     clear = segment_clear(nodes[ii], nodes[jj], centers, radii)
-    w = np.full((n, n), np.inf)
-    length = np.linalg.norm(nodes[ii] - nodes[jj], axis=1)
-    w[ii[clear], jj[clear]] = length[clear]
-    w[jj[clear], ii[clear]] = length[clear]
-    dist = np.full(n, np.inf)
-    prev = np.full(n, -1)
-    dist[src] = 0.0
-    heap = [(0.0, src)]
-    while heap:
-        d, k = heapq.heappop(heap)
-        if k == dst:
-            break
-        if d > dist[k]:
-            continue
-        nd = d + w[k]
-        better = nd < dist
-        for j in np.flatnonzero(better):
-            dist[j] = nd[j]
-            prev[j] = k
-            heapq.heappush(heap, (float(nd[j]), int(j)))
+    length = np.linalg.norm(nodes[ii[clear]] - nodes[jj[clear]], axis=1)
+    graph = csr_matrix((length, (ii[clear], jj[clear])), shape=(n, n))
+    dist, prev = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
     if not np.isfinite(dist[dst]):
         return None
     path = [dst]
@@ -100,7 +92,7 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
     v0 = problem.start_velocity
     axis = problem.dock.axis_ned
     lim = problem.limits
-    turn_radius = max(np.linalg.norm(v0), lim.surge_min_mps) / lim.yaw_rate_max_rad_s
+    turn_radius = max(float(np.linalg.norm(v0)), lim.surge_min_mps) / lim.yaw_rate_max_rad_s
     lead_out = p0 + v0 / max(np.linalg.norm(v0), 1e-6) * turn_radius
     approach = pf - axis * problem.dock.approach_length_m
     pre_approach = approach - axis * turn_radius

@@ -8,20 +8,26 @@ compare directly. They differ only in how they search:
   straight distance over the mean boundary speed) and restarts from its best point until it
   is feasible or the evaluation budget is spent, as fminsearch would be used;
 - ``route-refine`` fits the reference functions to a route around the no-fly zones over a
-  grid of ``tau_f`` (one batched evaluation), then refines the best fits with L-BFGS-B on
-  gradients from one batched forward-difference evaluation per iteration, raising the
-  penalty weight when the refined plan still violates a constraint.
+  grid of ``tau_f`` (one batched evaluation), then refines the best fits by
+  Levenberg-Marquardt on batched forward differences (L-BFGS-B as the fallback), raising
+  the penalty weight while the refined plan still violates a constraint.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize
 
-from companion.planner.constraints import OPTIMISE, hinges, penalty, turn_slack
+from companion.planner.constraints import (
+    Margins,
+    hinges,
+    optimise_margins,
+    residuals,
+    turn_slack,
+)
 from companion.planner.fit import fit_to_points
 from companion.planner.kinematics import evaluate, n_params
 from companion.planner.problem import DockingProblem
@@ -32,9 +38,14 @@ TAU_GRID = np.array([0.45, 0.6, 0.75, 0.9, 1.05, 1.25, 1.5])
 FIT_POINTS = 40
 FD_STEP = 1e-6
 OPT_REPAIR_PASSES = 0
+LM_STEP = 1e-6
+LM_DAMPING_START = 1e-2
+LM_FACTORS = (0.01, 0.1, 1.0, 10.0, 100.0)
+LM_TOL = 1e-6
 TRUST = 0.3  # SLSQP polishes within this box (in units of each variable's scale)
 MAX_CANDIDATES = 3
 PENALTY_ITER = 40
+WARM_ITER = 6  # a replan starts near its optimum: a few iterations polish it
 
 
 @dataclass
@@ -46,17 +57,29 @@ class Search:
     weight: float
     evaluations: int = 0
     iterations: int = 0
+    margins: Margins = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.margins = optimise_margins(self.problem, self.basis.s.size)
+
+    def terms(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flight time (B,) and penalty residuals (B, M) of a batch of decision vectors
+        (B, P); the cost is ``time + weight * sum(residuals**2)``."""
+        kin = evaluate(self.problem, self.basis, theta, OPT_REPAIR_PASSES)
+        self.evaluations += theta.shape[0]
+        h = hinges(self.problem, kin, self.margins)
+        h["turn"] = np.maximum(-turn_slack(self.problem, kin), 0.0)
+        r = residuals(h)
+        t = kin.flight_time_s
+        bad = (theta[:, 0] <= 0.0) | ~np.isfinite(t) | ~np.all(np.isfinite(r), axis=1)
+        t = np.where(bad, 1e9, t)
+        r[bad] = 0.0
+        return t, r
 
     def costs(self, theta: np.ndarray) -> np.ndarray:
         """Cost (B,) of a batch of decision vectors (B, P)."""
-        kin = evaluate(self.problem, self.basis, theta, OPT_REPAIR_PASSES)
-        self.evaluations += theta.shape[0]
-        h = hinges(self.problem, kin, OPTIMISE)
-        h["turn"] = np.maximum(-turn_slack(self.problem, kin), 0.0)
-        pen = penalty(h)
-        cost = kin.flight_time_s + self.weight * pen
-        bad = (theta[:, 0] <= 0.0) | ~np.isfinite(cost)
-        return np.where(bad, 1e9, cost)
+        t, r = self.terms(theta)
+        return t + self.weight * np.einsum("bm,bm->b", r, r)
 
 
 def nominal_tau(problem: DockingProblem, length_m: float) -> float:
@@ -93,6 +116,57 @@ def refine(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
     return np.asarray(res.x) * scale
 
 
+def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
+    """Levenberg-Marquardt on ``time + weight * |r|^2`` from ``theta0`` (P,).
+
+    The flight time enters through its gradient, the penalty as a least-squares residual
+    with its Jacobian: both come from one batched forward-difference evaluation, and each
+    iteration tries several damping factors in a second batched evaluation, keeping the
+    best. Two batched calls an iteration, no line search.
+    """
+    scale = scale_vector(search.problem, float(theta0[0]))
+    x = theta0 / scale
+    n = x.size
+    eye = np.eye(n) * LM_STEP
+    damping = LM_DAMPING_START
+    small = 0
+    for _ in range(max_iter):
+        t, r = search.terms(np.vstack([x, x + eye]) * scale)
+        w = search.weight
+        cost = t[0] + w * float(r[0] @ r[0])
+        g_t = (t[1:] - t[0]) / LM_STEP
+        jac = (r[1:] - r[0]).T / LM_STEP  # (M, P)
+        a = w * (jac.T @ jac)
+        b = -(w * (jac.T @ r[0]) + 0.5 * g_t)
+        diag = np.maximum(np.diag(a), 1e-9 * (1.0 + np.abs(b)).max())
+        trials = []
+        for f in LM_FACTORS:
+            try:
+                trials.append(x + np.linalg.solve(a + damping * f * np.diag(diag) + 1e-12
+                                                  * np.eye(n), b))
+            except np.linalg.LinAlgError:
+                continue
+        if not trials:
+            break
+        cand = np.array(trials)
+        cand[:, 0] = np.maximum(cand[:, 0], 0.05 / scale[0])
+        tc, rc = search.terms(cand * scale)
+        cc = tc + w * np.einsum("bm,bm->b", rc, rc)
+        k = int(np.argmin(cc))
+        search.iterations += 1
+        if cc[k] < cost:
+            x = cand[k]
+            damping = max(damping * LM_FACTORS[k] * 0.3, 1e-9)
+            small = small + 1 if cost - cc[k] < LM_TOL * max(cost, 1.0) else 0
+            if small >= 2:
+                break
+        else:
+            damping *= 100.0
+            if damping > 1e12:
+                break
+    return x * scale
+
+
 def cold_candidates(problem: DockingProblem) -> np.ndarray:
     """Fits of the reference functions to the initial route over a grid of tau_f, (T, P)."""
     route = initial_route(problem)
@@ -109,36 +183,59 @@ def naive_start(problem: DockingProblem) -> np.ndarray:
 
 
 FeasibleCheck = Callable[[np.ndarray], bool]
+Refiner = Callable[["Search", np.ndarray, int], np.ndarray]
+
+
+def _descend(search: Search, refiner: Refiner, theta: np.ndarray, first_iter: int,
+             is_feasible: FeasibleCheck, *, raises: int = 3) -> np.ndarray:
+    """Refine, raising the penalty weight (``raises`` times at most) while the dense check
+    still fails."""
+    theta = refiner(search, theta, first_iter)
+    for _ in range(raises):
+        if is_feasible(theta):
+            break
+        search.weight *= 10.0
+        theta = refiner(search, theta, PENALTY_ITER)
+    search.weight = search.problem.options.penalty_weight
+    return theta
 
 
 def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
                        warm: np.ndarray | None = None) -> tuple[np.ndarray, Search]:
     """The default solver. ``warm`` (T, P) replaces the cold candidates when given.
 
-    Each candidate, best first: penalty descent (L-BFGS-B), the weight raised while the
-    dense check fails. The first feasible plan ends the search; otherwise the least-cost
-    plan is returned.
+    A cold start refines two starts by Levenberg-Marquardt on the penalised cost (the
+    weight raised while the dense check fails): the best fit to the route around the no-fly
+    zones, and the straight naive start (another basin: over a sphere instead of around it,
+    say); the faster feasible plan wins. A warm start refines the best warm candidate only.
+    If none is feasible, the other route fits are tried, then L-BFGS-B (slower, but it
+    escapes where LM stalls); failing all, the least-cost plan is returned.
     """
     basis = uniform_basis(problem.options.nodes, problem.options.harmonics)
     search = Search(problem, basis, problem.options.penalty_weight)
     candidates = warm if warm is not None else cold_candidates(problem)
     order = np.argsort(search.costs(candidates))
-    best, best_cost = candidates[order[0]], np.inf
-    for idx in order[:MAX_CANDIDATES]:
-        theta = refine(search, candidates[idx], max_iter=PENALTY_ITER)
-        for _ in range(3):  # raise the weight while the plan still breaks a limit
+    starts = [candidates[order[0]]] if warm is not None else [
+        candidates[order[0]], naive_start(problem)]
+    first_iter = WARM_ITER if warm is not None else PENALTY_ITER
+    done = [_descend(search, refine_lm, th, first_iter, is_feasible, raises=3 - 2 * i)
+            for i, th in enumerate(starts)]  # the naive start gets one raise
+    feasible = [th for th in done if is_feasible(th)]
+    if feasible:
+        times = search.terms(np.array(feasible))[0]
+        return feasible[int(np.argmin(times))], search
+    best = min(done, key=lambda th: float(search.costs(th[None])[0]))
+    best_cost = float(search.costs(best[None])[0])
+    for refiner, idxs in ((refine_lm, order[1:MAX_CANDIDATES]), (refine, order[:2])):
+        for idx in idxs:
+            theta = _descend(search, refiner, candidates[idx], PENALTY_ITER, is_feasible)
             if is_feasible(theta):
-                break
-            search.weight *= 10.0
-            theta = refine(search, theta, max_iter=PENALTY_ITER)
-        search.weight = problem.options.penalty_weight
-        if is_feasible(theta):
-            return theta, search
-        cost = float(search.costs(theta[None])[0])
-        if cost < best_cost:
-            best, best_cost = theta, cost
-        if search.evaluations > problem.options.max_evaluations:
-            break
+                return theta, search
+            cost = float(search.costs(theta[None])[0])
+            if cost < best_cost:
+                best, best_cost = theta, cost
+            if search.evaluations > problem.options.max_evaluations:
+                return best, search
     return best, search
 
 

@@ -1,0 +1,167 @@
+"""The planner on the paper scenario, on random scenarios, and where no plan exists."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from companion.config import Current, NoFlyZone, PlannerConfig, Scenario
+from companion.geometry import body_to_ned
+from companion.planner import (
+    PlanResult,
+    PlanStatus,
+    VehicleStart,
+    dense_check,
+    plan,
+    problem_from_scenario,
+)
+from companion.planner.problem import DockingProblem
+from companion.scenarios import random_scenario
+
+
+def assert_trajectory_obeys_the_problem(problem: DockingProblem, result: PlanResult) -> None:
+    """Kinematics (eq. 1), boundary poses and every limit on the plan's own samples."""
+    tr = result.trajectory
+    assert tr is not None
+    ground = body_to_ned(tr.yaw_rad, tr.pitch_rad, tr.body_velocity_mps) + problem.current_ned_mps
+    np.testing.assert_allclose(ground, tr.velocity_ned_mps, atol=1e-9)
+    np.testing.assert_allclose(tr.position_ned_m[0], problem.start_position, atol=1e-6)
+    np.testing.assert_allclose(tr.position_ned_m[-1], problem.end_position, atol=1e-6)
+    np.testing.assert_allclose(tr.velocity_ned_mps[0], problem.start_velocity, atol=1e-6)
+    np.testing.assert_allclose(tr.velocity_ned_mps[-1], problem.end_velocity, atol=1e-6)
+    lim = problem.limits
+    u, v, w = tr.body_velocity_mps.T
+    tol = 1e-6
+    assert u.min() >= lim.surge_min_mps - tol and u.max() <= lim.surge_max_mps + tol
+    assert np.abs(v).max() <= lim.sway_max_mps + tol
+    assert np.abs(w).max() <= lim.heave_max_mps + tol
+    assert np.abs(tr.pitch_rad).max() <= lim.pitch_max_rad + tol
+    assert np.abs(tr.yaw_rate_rad_s).max() <= lim.yaw_rate_max_rad_s + tol
+    z = tr.position_ned_m[:, 2]
+    assert z.min() >= lim.depth_min_m - tol and z.max() <= lim.depth_max_m + tol
+    for c, r in zip(problem.sphere_centers_ned_m, problem.sphere_radii_m, strict=True):
+        assert np.linalg.norm(tr.position_ned_m - c, axis=1).min() >= r - tol
+    half = 0.5 * problem.dock.entrance_angle_rad
+    vf = tr.velocity_ned_mps[-1]
+    assert abs(math.remainder(math.atan2(vf[1], vf[0]) - problem.dock.yaw_rad, math.tau)) < half
+    # dense in time and space
+    assert np.diff(tr.t_s).max() <= 0.1 + 1e-9
+    assert np.linalg.norm(np.diff(tr.position_ned_m, axis=0), axis=1).max() <= 0.1 + 1e-9
+
+
+def test_paper_scenario_is_feasible_and_obeys_the_kinematics(paper: Scenario,
+                                                             paper_plan: PlanResult) -> None:
+    assert paper_plan.status is PlanStatus.FEASIBLE, paper_plan.message
+    assert paper_plan.violated == []
+    assert_trajectory_obeys_the_problem(problem_from_scenario(paper), paper_plan)
+
+
+def test_paper_scenario_flight_time_is_near_the_collocation_bound(
+        paper_plan: PlanResult) -> None:
+    # planner.md: 45.8 s is the optimum of a less constrained problem (a lower bound); the
+    # straight distance over the surge limit plus the current is a looser one
+    assert 45.8 <= paper_plan.flight_time_s <= 45.8 * 1.07
+
+
+def test_numerical_derivative_of_positions_matches_velocity(paper_plan: PlanResult) -> None:
+    tr = paper_plan.trajectory
+    assert tr is not None
+    dp = np.gradient(tr.position_ned_m, tr.t_s, axis=0)
+    np.testing.assert_allclose(dp[2:-2], tr.velocity_ned_mps[2:-2], atol=2e-3)
+
+
+def test_planning_is_pure(paper: Scenario, paper_plan: PlanResult) -> None:
+    again = plan(problem_from_scenario(paper))
+    assert again.params is not None and paper_plan.params is not None
+    np.testing.assert_array_equal(again.params, paper_plan.params)
+
+
+def test_warm_replan_from_along_the_plan_is_feasible_and_cheaper(
+        paper: Scenario, paper_plan: PlanResult) -> None:
+    tr = paper_plan.trajectory
+    assert tr is not None
+    t = 2.0
+    s = tr.sample(t)
+    start = VehicleStart(s.position_ned_m, s.velocity_ned_mps, s.yaw_rad,
+                         float(np.interp(t, tr.t_s, tr.pitch_rad)), s.yaw_rate_rad_s)
+    problem = problem_from_scenario(paper, start=start)
+    warm = plan(problem, warm_start=paper_plan)
+    assert warm.feasible and warm.warm_started
+    assert warm.evaluations < paper_plan.evaluations
+    # it still arrives about when the first plan said it would
+    assert abs(t + warm.flight_time_s - paper_plan.flight_time_s) < 0.05 * tr.duration_s
+    assert_trajectory_obeys_the_problem(problem, warm)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(min_value=0, max_value=2**31 - 1))
+def test_random_scenarios_feasible_plans_pass_the_dense_check(paper: Scenario,
+                                                              seed: int) -> None:
+    sc = random_scenario(paper, np.random.default_rng(seed))
+    problem = problem_from_scenario(sc)
+    result = plan(problem)
+    assert result.status in (PlanStatus.FEASIBLE, PlanStatus.INFEASIBLE)
+    if result.feasible:
+        assert result.params is not None
+        violations, _ = dense_check(problem, result.params)
+        assert max(violations.values()) == 0.0
+        assert_trajectory_obeys_the_problem(problem, result)
+    else:
+        assert result.violated, "an infeasible plan names what it violates"
+
+
+def test_cross_current_that_breaks_the_final_course_is_infeasible(paper: Scenario) -> None:
+    # 0.8 m/s across a dock entered at 1 m/s: the course is 38.7 deg off the axis (> 20)
+    sc = dataclasses.replace(paper, current=Current(0.8, math.radians(90.0)))
+    result = plan(problem_from_scenario(sc))
+    assert result.status is PlanStatus.INFEASIBLE
+    assert result.violations["approach_course"] > 0.0
+    assert "approach_course" in result.message
+    assert result.trajectory is None
+
+
+def caged_start(paper: Scenario) -> Scenario:
+    """The start inside a closed cage of spheres (three rings of eight), depth 1-30 m."""
+    zones = []
+    for depth in (3.0, 15.0, 27.0):
+        for k in range(8):
+            a = k * math.pi / 4.0
+            zones.append(NoFlyZone((15.0 * math.cos(a), 15.0 * math.sin(a), depth), 9.5))
+    zones.append(NoFlyZone((0.0, 0.0, 1.0 - 9.0), 9.9))  # the lid can't be flown over...
+    vehicle = dataclasses.replace(paper.vehicle, depth_max_m=30.0)
+    start = dataclasses.replace(paper.start, position_ned_m=(0.0, 0.0, 15.0), yaw_rad=0.0)
+    dock = dataclasses.replace(paper.dock, position_ned_m=(120.0, 0.0, 15.0))
+    return dataclasses.replace(paper, vehicle=vehicle, start=start, dock=dock,
+                               no_fly=tuple(zones[:-1]),
+                               planner=dataclasses.replace(PlannerConfig(),
+                                                           max_evaluations=3000))
+
+
+def test_dock_behind_a_wall_of_spheres_is_infeasible_and_names_the_zone(
+        paper: Scenario) -> None:
+    result = plan(problem_from_scenario(caged_start(paper)))
+    assert result.status is PlanStatus.INFEASIBLE
+    assert result.violations["no_fly"] > 0.0
+    assert "no_fly" in result.message
+
+
+def test_start_on_the_dock_is_a_bad_problem(paper: Scenario) -> None:
+    start = dataclasses.replace(paper.start, position_ned_m=paper.dock.position_ned_m)
+    result = plan(problem_from_scenario(dataclasses.replace(paper, start=start, no_fly=())))
+    assert result.status is PlanStatus.BAD_PROBLEM
+    assert "too close" in result.message
+
+
+@pytest.mark.parametrize("solver", ["nelder-mead", "route-refine"])
+def test_both_solvers_plan_an_open_water_approach(paper: Scenario, solver: str) -> None:
+    sc = dataclasses.replace(paper, no_fly=())
+    problem = problem_from_scenario(sc)
+    result = plan(problem, solver=solver)
+    assert result.solver == solver
+    assert result.feasible, result.message
+    assert_trajectory_obeys_the_problem(problem, result)
