@@ -31,6 +31,7 @@ PROFILE_ACCEL = 0.96
 MIN_SPEED_MPS = 0.05
 REPAIR_PASSES = 4
 REPAIR_GAIN = 1.05
+MIN_ACCEL_FRACTION = 0.1
 
 
 def n_params(harmonics: int) -> int:
@@ -166,6 +167,32 @@ def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray)
     return _Geometry(p, tangent, kappa, arc, yaw_q, yaw_per_m)
 
 
+def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarray,
+                     yaw: np.ndarray | None = None, yaw_rate: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Attitude and body velocities from the ground motion (paper eq. 1, 14-16).
+
+    ``velocity`` and ``accel`` are ground velocity and acceleration, shape (..., 3);
+    ``current`` shape (3,). Pitch is the flight-path angle of the ground velocity (eq. 14).
+    With ``yaw`` (and ``yaw_rate``) given, the heading is that (the paper's quintic);
+    otherwise the heading is the direction of the water-relative velocity (zero sway) and
+    its rate follows from the acceleration. Returns yaw, pitch, yaw rate (shape (...)) and
+    the body velocities through the water ``[u, v, w] = R^T (p_dot - c)`` (shape (..., 3)).
+    """
+    water = velocity - current
+    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
+    if yaw is None:
+        yaw = np.arctan2(water[..., 1], water[..., 0])
+        if yaw.ndim:
+            yaw = np.unwrap(yaw, axis=-1)
+        wh2 = np.maximum(water[..., 0] ** 2 + water[..., 1] ** 2, 1e-9)
+        yaw_rate = (water[..., 0] * accel[..., 1] - water[..., 1] * accel[..., 0]) / wh2
+    elif yaw_rate is None:
+        raise ValueError("a given heading needs its rate")
+    body = ned_to_body(yaw, pitch, water)
+    return yaw, pitch, yaw_rate, body
+
+
 def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinematics:
     """Time, derivatives, heading and body velocities of a path with a speed profile."""
     c = problem.current_ned_mps
@@ -180,20 +207,36 @@ def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinemati
     a_tan[:, 1:-1] = 0.5 * (seg[:, 1:] + seg[:, :-1])
     velocity = speed[..., None] * g.tangent
     accel = a_tan[..., None] * g.tangent + (speed * speed)[..., None] * g.kappa
-    water = velocity - c
-    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
-    if g.yaw_quintic is not None:
-        yaw = g.yaw_quintic
-        yaw_rate = speed * g.yaw_per_m
-    else:  # zero sway: the heading is the direction of the water-relative velocity
-        yaw = np.unwrap(np.arctan2(water[..., 1], water[..., 0]), axis=1)
-        wh2 = np.maximum(water[..., 0] ** 2 + water[..., 1] ** 2, 1e-9)
-        yaw_rate = (water[..., 0] * accel[..., 1] - water[..., 1] * accel[..., 0]) / wh2
-    body = ned_to_body(yaw, pitch, water)
+    yaw_rate_q = None if g.yaw_quintic is None else speed * g.yaw_per_m
+    yaw, pitch, yaw_rate, body = inverse_dynamics(velocity, accel, c, g.yaw_quintic, yaw_rate_q)
     surge_accel = np.diff(body[..., 0], axis=1) / np.maximum(dt, 1e-9)
     return Kinematics(position=g.position, velocity=velocity, accel=accel, speed=speed,
                       arc_m=g.arc, t_s=t, yaw=yaw, pitch=pitch, yaw_rate=yaw_rate, body=body,
                       surge_accel=surge_accel, turn_per_m=g.yaw_per_m)
+
+
+def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_lim: float,
+                  rate_lim: float) -> np.ndarray:
+    """Tangential acceleration allowed on each segment (B, N - 1).
+
+    In a current the surge rate and the heading rate have a part driven by the turn alone
+    (``V^2 kappa`` seen from the water-relative velocity ``w``) and a part driven by the
+    tangential acceleration ``a_t``: ``du/dt = (a_t (w.T) + V^2 (w.kappa)) / |w|`` and
+    ``r = (a_t (w x T) + V^2 (w x kappa)) / |w_h|^2``. Bounding the turn part at the cap speed
+    (the most the profile will ever fly) leaves this budget for ``a_t``.
+    """
+    c = problem.current_ned_mps
+    w = cap[..., None] * g.tangent - c
+    wn = np.maximum(np.linalg.norm(w, axis=2), 1e-6)
+    wh2 = np.maximum(w[..., 0] ** 2 + w[..., 1] ** 2, 1e-6)
+    v2 = cap * cap
+    du_turn = v2 * np.abs(np.sum(w * g.kappa, axis=2)) / wn
+    du_gain = np.abs(np.sum(w * g.tangent, axis=2)) / wn
+    cross_t = np.abs(w[..., 0] * g.tangent[..., 1] - w[..., 1] * g.tangent[..., 0]) / wh2
+    a_surge = (acc_lim - du_turn) / np.maximum(du_gain, 1e-6)
+    a_rate = np.where(cross_t > 1e-9, 0.5 * rate_lim / np.maximum(cross_t, 1e-9), np.inf)
+    a_node = np.clip(np.minimum(a_surge, a_rate), MIN_ACCEL_FRACTION * acc_lim, acc_lim)
+    return np.minimum(a_node[:, 1:], a_node[:, :-1])
 
 
 def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
@@ -212,7 +255,7 @@ def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
     lim = problem.limits
     rate_lim = lim.yaw_rate_max_rad_s * PROFILE_RATE
     acc_lim = lim.accel_max_mps2 * PROFILE_ACCEL
-    accel = np.full((theta.shape[0], basis.s.size - 1), acc_lim)
+    accel = _accel_budget(problem, g, cap, acc_lim, rate_lim)
     kin = _timed(problem, g, speed_profile(g.arc, cap, v_start, v_end, accel))
     for _ in range(repair_passes):
         r_ratio = np.abs(kin.yaw_rate) / rate_lim
