@@ -13,6 +13,7 @@ import importlib.util
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from companion.config import SOLVERS, load_scenario
@@ -26,7 +27,7 @@ from companion.montecarlo.summary import render_table, summarise
 PROG = "companion montecarlo"
 
 
-def _count(low: int):
+def _count(low: int) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
             value = int(text)

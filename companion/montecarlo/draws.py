@@ -97,10 +97,10 @@ def perturb(base: Scenario, experiment: str, rng: np.random.Generator) -> Scenar
     dxy = rng.normal(0.0, POSITION_SIGMA_M, 4)
     dz = rng.normal(0.0, DEPTH_SIGMA_M, 2)
     dyaw = rng.normal(0.0, HEADING_SIGMA_RAD, 2)
-    start_pos = (s.position_ned_m[0] + dxy[0], s.position_ned_m[1] + dxy[1],
-                 s.position_ned_m[2] + dz[0])
-    dock_pos = (d.position_ned_m[0] + dxy[2], d.position_ned_m[1] + dxy[3],
-                d.position_ned_m[2] + dz[1])
+    start_pos = (float(s.position_ned_m[0] + dxy[0]), float(s.position_ned_m[1] + dxy[1]),
+                 float(s.position_ned_m[2] + dz[0]))
+    dock_pos = (float(d.position_ned_m[0] + dxy[2]), float(d.position_ned_m[1] + dxy[3]),
+                float(d.position_ned_m[2] + dz[1]))
     start_yaw, dock_yaw = s.yaw_rad + dyaw[0], d.yaw_rad + dyaw[1]
     speed, direction = c.speed_mps, c.direction_rad
     if experiment in ("2", "3"):
@@ -112,9 +112,9 @@ def perturb(base: Scenario, experiment: str, rng: np.random.Generator) -> Scenar
         start_yaw, direction, dock_yaw = rng.uniform(0.0, 2.0 * math.pi, 3)
     return replace(
         base,
-        start=replace(s, position_ned_m=tuple(float(v) for v in start_pos),
+        start=replace(s, position_ned_m=start_pos,
                       yaw_rad=_wrap(float(start_yaw))),
-        dock=replace(d, position_ned_m=tuple(float(v) for v in dock_pos),
+        dock=replace(d, position_ned_m=dock_pos,
                      yaw_rad=_wrap(float(dock_yaw))),
         current=replace(c, speed_mps=float(speed), direction_rad=_wrap(float(direction))),
     )
