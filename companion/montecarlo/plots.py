@@ -1,7 +1,9 @@
 """Plots like the paper's Fig. 6: one panel per metric, the experiments side by side.
 
-Each panel has a box per experiment (median, quartiles, whiskers at 1.5 IQR) over the runs
-that have the metric, with every run drawn as a point on top (gid ``"METRIC/EXPERIMENT"``,
+Each panel has a box per experiment (median, quartiles, whiskers at 1.5 IQR) over the
+metric's population (``summary.POPULATIONS``: the plan's shape over the feasible plans, the
+violation percentage and plan time over every planned run, the flight's metrics over the
+flown runs), with every run drawn as a point on top (gid ``"METRIC/EXPERIMENT"``,
 so the figure's data can be read back). Off-screen (Agg) rendering only.
 """
 
@@ -16,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from companion.montecarlo.draws import EXPERIMENTS
+from companion.montecarlo.summary import in_population
 
 PANELS = (("flight_time_s", "flight time (s)"), ("path_length_m", "path length (m)"),
           ("avg_speed_mps", "average speed (m/s)"), ("violation_pct", "violation (%)"),
@@ -26,8 +29,10 @@ LABELS = {"standard": "standard", "1": "exp. 1", "2": "exp. 2", "3": "exp. 3"}
 
 
 def panel_values(rows: list[dict[str, Any]], metric: str, experiment: str) -> np.ndarray:
-    """The finite values of ``metric`` over the runs of ``experiment``, in row order."""
-    vals = [r.get(metric) for r in rows if r["experiment"] == experiment]
+    """The finite values of ``metric`` over the runs of ``experiment`` in the metric's
+    population, in row order."""
+    vals = [r.get(metric) for r in rows
+            if r["experiment"] == experiment and in_population(r, metric)]
     return np.array([v for v in vals if isinstance(v, int | float) and not isinstance(v, bool)
                      and math.isfinite(v)], dtype=float)
 

@@ -1,10 +1,13 @@
 """Per-experiment statistics of a campaign's rows.
 
 For each metric: the count of finite values, mean, standard deviation (sample, ``ddof=1``;
-0 for a single value), min and max, over every run that has the metric (``metrics``: all
-runs with a trajectory, feasible or not) and over the successful runs only
-(``metrics_success``). Besides: success rate, redraws, failures counted by cause and the
-mean violation percentage per constraint.
+0 for a single value), min and max. ``metrics`` takes each metric over its population
+(:data:`POPULATIONS`): the plan's shape (flight time, path length, average speed, terminal
+RMSD) over the feasible plans, since an infeasible plan's time means nothing; the violation
+percentage and the plan time over every run that was planned (has a trajectory), since a
+feasible plan has no violation by definition; the flight's metrics over the flown runs.
+``metrics_all`` takes every run that has a finite value. Besides: success rate, redraws,
+failures counted by cause and the mean violation percentage per constraint (planned runs).
 """
 
 from __future__ import annotations
@@ -21,6 +24,19 @@ from companion.planner import CONSTRAINTS
 
 CLOSED_LOOP_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps", "replans",
                        "flown_rmsd_m", "flown_time_s")
+POPULATIONS = {"violation_pct": "planned", "plan_time_s": "planned",
+               **dict.fromkeys(CLOSED_LOOP_METRICS, "flown")}  # the rest: "feasible"
+
+
+def in_population(row: dict[str, Any], metric: str) -> bool:
+    """Whether ``row`` counts for ``metric`` (see :data:`POPULATIONS`)."""
+    pop = POPULATIONS.get(metric, "feasible")
+    if pop == "feasible":
+        return bool(row["feasible"])
+    if pop == "flown":
+        return row.get("outcome", "not_flown") != "not_flown"
+    v = row.get("path_length_m")
+    return isinstance(v, float) and math.isfinite(v)
 
 
 def stats(values: list[float]) -> dict[str, float | int | None]:
@@ -56,8 +72,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "feasible_plans": sum(1 for r in group if r["feasible"]),
             "redraws": int(sum(r["redraws"] for r in group)),
             "failures": dict(sorted(fails.items(), key=lambda kv: (-kv[1], kv[0]))),
-            "metrics": {m: stats([r[m] for r in group]) for m in names},
-            "metrics_success": {m: stats([r[m] for r in ok]) for m in names},
+            "metrics": {m: stats([r[m] for r in group if in_population(r, m)])
+                        for m in names},
+            "metrics_all": {m: stats([r[m] for r in group]) for m in names},
             "violation_pct_per_constraint": {
                 k: stats([r[f"viol_{k}_pct"] for r in group])["mean"] for k in CONSTRAINTS},
         }

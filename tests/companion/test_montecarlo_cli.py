@@ -99,10 +99,11 @@ def _rows() -> list[dict]:
     for e in ("standard", "1", "3"):
         for i in range(5):
             t = float(rng.uniform(40, 60))
-            rows.append({"experiment": e, "run": i, "flight_time_s": t,
+            rows.append({"experiment": e, "run": i, "feasible": True, "flight_time_s": t,
                          "path_length_m": 2 * t, "avg_speed_mps": 2.0,
                          "violation_pct": 0.0, "rmsd_m": 1e-12, "plan_time_s": 0.5})
     rows[-1]["flight_time_s"] = math.nan  # a run with no plan: not drawn
+    rows[0]["feasible"] = False  # an infeasible plan: its flight time is not drawn either
     return rows
 
 
@@ -117,6 +118,8 @@ def test_figure_panels_hold_the_rows_values() -> None:
         (pts,) = [ln for ln in ax_t.lines if ln.get_gid() == f"flight_time_s/{e}"]
         np.testing.assert_array_equal(pts.get_ydata(), panel_values(rows, "flight_time_s", e))
     assert panel_values(rows, "flight_time_s", "3").size == 4
+    assert panel_values(rows, "flight_time_s", "standard").size == 4
+    assert panel_values(rows, "violation_pct", "standard").size == 5  # all planned runs
     # the box medians (red lines) are the medians of each experiment's values
     medians = [ln for ln in ax_t.lines if ln.get_color() == "tab:red"]
     got = sorted(float(np.mean(m.get_ydata())) for m in medians)

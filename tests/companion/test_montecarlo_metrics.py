@@ -121,10 +121,18 @@ def test_summary_by_hand() -> None:
     assert one["runs"] == 4 and one["successes"] == 2 and one["success_rate"] == 0.5
     assert one["redraws"] == 4
     assert one["failures"] == {"current_across_dock": 1, "infeasible:sway": 1}
-    assert one["metrics"]["flight_time_s"] == {"n": 3, "mean": 30.0,
-                                               "std": pytest.approx(26.457513), "min": 10.0,
-                                               "max": 60.0}
-    assert one["metrics_success"]["flight_time_s"]["mean"] == 15.0
+    # the plan's shape over the feasible plans only
+    assert one["metrics"]["flight_time_s"] == {"n": 2, "mean": 15.0,
+                                               "std": pytest.approx(7.0710678), "min": 10.0,
+                                               "max": 20.0}
+    # every finite value
+    assert one["metrics_all"]["flight_time_s"] == {"n": 3, "mean": 30.0,
+                                                   "std": pytest.approx(26.457513),
+                                                   "min": 10.0, "max": 60.0}
+    # violations and plan time over every planned run (a trajectory, feasible or not)
+    assert one["metrics"]["violation_pct"]["n"] == 3
+    assert one["metrics"]["violation_pct"]["mean"] == pytest.approx(10.0 / 3)
+    assert one["metrics"]["plan_time_s"]["n"] == 3
     assert one["violation_pct_per_constraint"]["sway"] == pytest.approx(10.0 / 3)
     assert s["standard"]["metrics"]["flight_time_s"]["std"] == 0.0
     table = render_table(s)
