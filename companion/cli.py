@@ -11,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from companion import __version__, plan_cli
+from companion import __version__, plan_cli, run_cli
 from companion.review import cli_review
 
 
@@ -27,6 +27,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan a docking trajectory offline from a scenario")
     plan_cli.add_arguments(p)
     p.set_defaults(run=plan_cli.run)
+    d = sub.add_parser("run", help="the onboard daemon: plan, stream setpoints, dock")
+    run_cli.add_arguments(d)
+    d.set_defaults(run=run_cli.run)
     r = sub.add_parser("review", help="summarise, plot and export a session log")
     cli_review.add_review_arguments(r)
     r.set_defaults(run=cli_review.run_review)

@@ -43,6 +43,7 @@ import numpy as np
 
 from companion.guidance_clock import clock_at, clock_on_telemetry
 from companion.guidance_reference import (
+    RefSample,
     axis_line,
     coast_line,
     dock_frame,
@@ -75,6 +76,7 @@ from companion.guidance_types import (
     StatusSeen,
     Telemetry,
 )
+from companion.planner import PlanResult
 from companion.setpoint import Setpoint
 from companion.telemetry import VehicleState
 
@@ -124,8 +126,14 @@ class Guidance:
         self.config = config
         self._half_angle = 0.5 * config.problem.dock.entrance_angle_rad
 
-    def initial(self) -> Memory:
-        return Memory()
+    def initial(self, preflight: PlanResult | None = None) -> Memory:
+        """The starting memory. ``preflight``: a plan from the scenario's configured start,
+        made before the link was up; without it the guidance asks for one from the live
+        state before anything is streamed. An infeasible one fails at the first step."""
+        if preflight is None:
+            return Memory()
+        return Memory(preflight=preflight, preflight_ok=preflight.feasible,
+                      plan_wall_s=(preflight.wall_time_s,))
 
     # ------------------------------------------------------------------ the step
     def step(self, memory: Memory, wall_s: float,
@@ -133,6 +141,11 @@ class Guidance:
         st = _Step(memory)
         if memory.state in FINAL_STATES:
             return memory, []
+        pre = memory.preflight
+        if pre is not None and not pre.feasible:
+            st.go(S.FAILED, "no feasible plan for this scenario: "
+                            f"{pre.message or pre.status.value}", exit_code=EXIT_NO_PLAN)
+            return st.m, st.actions
         for item in inputs:
             if isinstance(item, Telemetry):
                 self._telemetry(st, item.state, wall_s)
@@ -203,15 +216,16 @@ class Guidance:
             st.event("debug", f"plan {done.request_id} no longer wanted")
             return
         latency = max(st.now - p.t_request_s, 0.0)
-        st.set(pending=None, latencies_s=(*st.m.latencies_s[-4:], latency))
         r = done.result
+        st.set(pending=None, latencies_s=(*st.m.latencies_s[-4:], latency),
+               plan_wall_s=(*st.m.plan_wall_s[-4:], r.wall_time_s))
         why = r.message or r.status.value
         if p.preflight:
             if not r.feasible:
                 st.go(S.FAILED, f"no feasible plan for this scenario: {why}",
                       exit_code=EXIT_NO_PLAN)
             else:
-                st.set(preflight_ok=True)
+                st.set(preflight_ok=True, preflight=r, preflight_t0_s=p.t_start_s)
                 st.event("info", f"preflight plan feasible ({r.flight_time_s:.1f} s, "
                                  f"{r.path_length_m:.0f} m, planned in {latency:.1f} s)")
                 v = st.m.vehicle
@@ -237,9 +251,13 @@ class Guidance:
     # ------------------------------------------------------------------ planning
     def lead_s(self, m: Memory) -> float:
         """The planning latency to plan ahead for (vehicle seconds)."""
-        if not m.latencies_s:
+        guesses = [1.25 * max(m.latencies_s[-3:])] if m.latencies_s else []
+        if m.plan_wall_s and m.clock.rate_known:
+            guesses.append(1.25 * max(m.plan_wall_s[-3:]) * m.clock.rate)
+        if not guesses:
             return self.config.plan_lead_s
-        return 1.25 * max(m.latencies_s[-3:]) + self.config.setpoint_period_s
+        learnt = max(guesses) + self.config.setpoint_period_s
+        return min(learnt, self.config.plan_lead_max_s)
 
     def _request(self, st: _Step, trigger: str, ref: Reference, *, preflight: bool = False,
                  use_config_dock: bool = False) -> None:
@@ -261,9 +279,32 @@ class Guidance:
         return coast_line(v, p.current_ned_mps, self.config.cruise_speed_mps,
                           p.limits.surge_max_mps)
 
+    def _join_preflight(self, st: _Step, v: VehicleState) -> bool:
+        """Start on the preflight plan where the vehicle is on it (no planning delay)."""
+        pre = st.m.preflight
+        if pre is None or pre.trajectory is None:
+            return False
+        tr = pre.trajectory
+        gaps = np.linalg.norm(tr.position_ned_m - np.asarray(v.position_ned_m), axis=1)
+        i = int(np.argmin(gaps))
+        heading = abs(math.remainder(float(tr.yaw_rad[i]) - v.yaw_rad, 2.0 * math.pi))
+        left = tr.duration_s - float(tr.t_s[i])
+        if gaps[i] > 0.5 * self.config.replan_error_m or heading > math.radians(30.0) or (
+                left < 0.5 * tr.duration_s):
+            return False
+        t0 = v.position_t_boot_s - float(tr.t_s[i])
+        st.set(reference=Reference("plan", t0, plan=pre),
+               plan_dock_ned_m=self.config.problem.dock.position_ned_m,
+               last_plan_t_s=st.now)
+        st.go(S.TRACKING, f"vehicle in GUIDED and armed, on the preflight plan "
+                          f"({gaps[i]:.1f} m off, {float(tr.t_s[i]):.1f} s in): tracking it")
+        return True
+
     def _start_planning(self, st: _Step, trigger: str, reason: str) -> None:
         v = st.m.vehicle
         assert v is not None
+        if trigger == "start" and self._join_preflight(st, v):
+            return
         ref = self._coast(v)
         st.set(reference=ref)
         st.go(S.PLANNING, reason)
@@ -287,7 +328,9 @@ class Guidance:
                                      f"at the stand-off point: retry {m.retries} of "
                                      f"{cfg.max_retries}")
             return
-        want = sample(ref, v.position_t_boot_s)
+        want = sample(ref, v.position_t_boot_s, v.position_ned_m)
+        if ref.kind == "plan" and cfg.retime_gain > 0.0:
+            ref, want = self._retime(st, ref, want, v)
         error = math.dist(v.position_ned_m, want.position_ned_m)
         if error > cfg.abort_error_m:
             self._abort(st, f"tracking error {error:.1f} m > {cfg.abort_error_m:g} m")
@@ -313,6 +356,21 @@ class Guidance:
             return
         if m.state == S.TRACKING and m.pending is None:
             self._maybe_replan(st, error)
+
+    def _retime(self, st: _Step, ref: Reference, want: RefSample, v: VehicleState
+                ) -> tuple[Reference, RefSample]:
+        """Slide the plan's time origin so the reference stays abreast of the vehicle: the
+        path is kept, its timing follows the vehicle (a vehicle that fell behind a plan
+        riding the surge limit could never catch up, and would arrive too fast)."""
+        vel = np.asarray(want.velocity_ned_mps)
+        speed = float(np.linalg.norm(vel))
+        if speed < 0.1:
+            return ref, want
+        along = float((np.asarray(v.position_ned_m) - np.asarray(want.position_ned_m)) @ vel)
+        shift = self.config.retime_gain * along / (speed * speed)
+        ref = dataclasses.replace(ref, t0_s=ref.t0_s - shift)
+        st.set(reference=ref)
+        return ref, sample(ref, v.position_t_boot_s)
 
     def _maybe_replan(self, st: _Step, error: float) -> None:
         cfg, m = self.config, st.m
@@ -366,17 +424,13 @@ class Guidance:
             return
         if m.state not in STREAMING_STATES or m.reference is None:
             return
-        if m.state == S.TERMINAL and m.reference.kind == "plan":
-            traj = m.reference.plan.trajectory if m.reference.plan else None
-            end = m.reference.t0_s + (traj.duration_s if traj is not None else 0.0)
+        if m.state == S.TERMINAL:
             dock = self._dock(m)
             if m.dock_ned_m is not None and math.dist(m.dock_ned_m, dock) > cfg.dock_moved_m:
                 dock = m.dock_ned_m
-            if st.now >= end or dock != self._dock(m):
-                here = sample(m.reference, st.now).position_ned_m
-                st.set(reference=axis_line(cfg.problem, dock, here, st.now),
-                       plan_dock_ned_m=dock)
-                st.event("info", "plan ended at the mouth: down the dock axis")
+            if m.reference.kind != "axis" or dock != self._dock(m):
+                st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock)
+                st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")
         if st.now + 1e-9 < m.next_setpoint_t_s:
             return
         self._send(st)

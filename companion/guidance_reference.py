@@ -20,6 +20,8 @@ from companion.guidance_types import Reference
 from companion.planner import DockingProblem, VehicleStart
 from companion.telemetry import VehicleState
 
+AXIS_LEAD_S = 0.0
+
 
 @dataclass(frozen=True, slots=True)
 class RefSample:
@@ -54,6 +56,15 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
         v = np.asarray(ref.velocity_ned_mps)
         p = np.asarray(ref.origin_ned_m) + (t_s - ref.t0_s) * v
         return RefSample(_v3(p), ref.velocity_ned_mps, (0.0, 0.0, 0.0), ref.yaw_rad, 0.0, 0.0)
+    if ref.kind == "axis":  # abreast of the vehicle on the axis, a little ahead
+        axis = np.asarray(ref.velocity_ned_mps)
+        speed = float(np.linalg.norm(axis))
+        unit = axis / speed
+        mouth = np.asarray(ref.origin_ned_m)
+        along = 0.0 if vehicle_ned_m is None else float((np.asarray(vehicle_ned_m) - mouth)
+                                                        @ unit)
+        p = mouth + (along + AXIS_LEAD_S * speed) * unit
+        return RefSample(_v3(p), ref.velocity_ned_mps, (0.0, 0.0, 0.0), ref.yaw_rad, 0.0, 0.0)
     # point: head for it at cruise speed
     target = np.asarray(ref.origin_ned_m)
     here = target if vehicle_ned_m is None else np.asarray(vehicle_ned_m)
@@ -83,18 +94,17 @@ def axis_speed(axis: np.ndarray, current_ned_mps: np.ndarray, water_mps: float) 
     return ac + math.sqrt(max(disc, 0.0))
 
 
-def axis_line(problem: DockingProblem, dock_ned_m: Vec3, from_ned_m: Vec3,
-              t0_s: float) -> Reference:
-    """Down the dock axis from the projection of ``from_ned_m`` onto it."""
+def axis_line(problem: DockingProblem, dock_ned_m: Vec3, t0_s: float) -> Reference:
+    """Down the dock axis at the approach water speed, abreast of the vehicle: the position
+    target is the vehicle's projection on the axis plus ``AXIS_LEAD_S`` of travel, so the
+    speed comes from the velocity feed-forward and the position loop only steers."""
     axis = problem.dock.axis_ned
-    mouth = np.asarray(dock_ned_m)
     c = np.asarray(problem.current_ned_mps, dtype=float)
-    s = float((np.asarray(from_ned_m) - mouth) @ axis)
     speed = axis_speed(axis, c, problem.dock.approach_speed_mps)
     ground = axis * speed
     water = ground - c
     yaw = math.atan2(float(water[1]), float(water[0]))
-    return Reference("line", t0_s, origin_ned_m=_v3(mouth + s * axis),
+    return Reference("axis", t0_s, origin_ned_m=_v3(np.asarray(dock_ned_m)),
                      velocity_ned_mps=_v3(ground), yaw_rad=yaw)
 
 

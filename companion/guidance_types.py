@@ -50,6 +50,7 @@ class GuidanceConfig:
 
     ``plan_lead_s``: the first guess of the planning latency in vehicle seconds (later
     learnt from the plans made); a plan starts from the state predicted that far ahead.
+    ``plan_lead_max_s`` caps the learnt latency (a plan that comes later is sampled late).
     ``setpoint_lead_s``: setpoints sample the reference this much ahead of vehicle time.
     ``cruise_speed_mps``: water speed of the straight "coast" line flown while a first
     plan is computed (never below the vehicle's ``surge_min``).
@@ -68,6 +69,7 @@ class GuidanceConfig:
     terminal_distance_m: float = 15.0
     auto_start: bool = False
     plan_lead_s: float = 3.0
+    plan_lead_max_s: float = 15.0
     setpoint_lead_s: float = 0.0
     cruise_speed_mps: float = 1.0
     mode_request_period_s: float = 3.0
@@ -75,6 +77,7 @@ class GuidanceConfig:
     mouth_radius_m: float = 0.6
     hull_radius_m: float = 0.095
     min_replan_gap_s: float = 5.0
+    retime_gain: float = 0.2  # per telemetry sample: how fast the plan's clock follows
 
     @classmethod
     def from_scenario(cls, sc: Scenario, *, auto_start: bool = False) -> GuidanceConfig:
@@ -233,6 +236,9 @@ class Memory:
     pending: PendingPlan | None = None
     next_request_id: int = 1
     latencies_s: tuple[float, ...] = ()
+    plan_wall_s: tuple[float, ...] = ()
+    preflight: PlanResult | None = None
+    preflight_t0_s: float = 0.0
     last_plan_t_s: float = -math.inf
     dock_ned_m: Vec3 | None = None
     preflight_ok: bool = False

@@ -73,12 +73,13 @@ class Rig:
     wall: float = 100.0
     speedup: float = 1.0
     north: float = 0.0
+    east: float = 0.0
     mode: int = 19
     armed: bool = False
     log: list[Action] = field(default_factory=list)
 
     def state(self) -> VehicleState:
-        return VehicleState(self.t, self.t, self.t, (self.north, 0.0, 10.0), (1.0, 0.0, 0.0),
+        return VehicleState(self.t, self.t, self.t, (self.north, self.east, 10.0), (1.0, 0.0, 0.0),
                             0.0, 0.0, 0.0, 0.0, self.mode, "GUIDED" if self.mode == 4
                             else f"MODE_{self.mode}", self.armed)
 
@@ -122,11 +123,14 @@ def make(auto_start: bool = True, **kw: object) -> Rig:
     return Rig(Guidance(cfg))
 
 
+FAR = 50.0  # a preflight plan that starts away from the vehicle: it is not joined
+
+
 def tracking_rig(speedup: float = 1.0, **kw: object) -> Rig:
     rig = make(**kw)
     rig.speedup = speedup
     rig.step()
-    rig.answer(straight_plan(0.0))
+    rig.answer(straight_plan(FAR))
     rig.mode, rig.armed = 4, True
     rig.step()
     req = rig.request()
@@ -161,7 +165,7 @@ def test_infeasible_scenario_fails_with_the_reason_and_streams_nothing() -> None
 def test_auto_start_asks_for_guided_then_arms_then_plans_and_streams() -> None:
     rig = make()
     rig.step()
-    acts = rig.answer(straight_plan(0.0))
+    acts = rig.answer(straight_plan(FAR))
     assert [a for a in acts if isinstance(a, SetMode)] == [SetMode(4)]
     rig.mode = 4
     acts = rig.advance(0.1)
@@ -179,7 +183,7 @@ def test_auto_start_asks_for_guided_then_arms_then_plans_and_streams() -> None:
 def test_without_auto_start_it_waits_for_the_operator() -> None:
     rig = make(auto_start=False)
     rig.step()
-    rig.answer(straight_plan(0.0))
+    rig.answer(straight_plan(FAR))
     acts = rig.advance(10.0)
     assert not [a for a in acts if isinstance(a, SetMode | Arm)]
     assert rig.memory.state == S.WAITING_GUIDED
@@ -188,7 +192,7 @@ def test_without_auto_start_it_waits_for_the_operator() -> None:
 
 
 def test_plan_ready_starts_tracking_at_a_fixed_rate_on_vehicle_time() -> None:
-    rig = tracking_rig()
+    rig = tracking_rig(retime_gain=0.0)
     assert changes(rig.log)[-1][1].startswith("plan ready (start)")
     req = rig.request()
     rig.log.clear()
@@ -250,18 +254,19 @@ def test_stale_telemetry_is_link_loss_then_replan_when_it_returns() -> None:
 
 def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     rig = tracking_rig(max_retries=1, abort_error_m=8.0, replan_error_m=3.0)
-    rig.north -= 9.0
+    rig.east = 9.0
     acts = rig.step()
     got = changes(acts)
     assert got[0][0] == S.ABORT and got[0][1].startswith("tracking error 9.0 m > 8 m")
     assert rig.memory.retries == 1
     sp = setpoints(rig.advance(0.1, move=False))[-1].setpoint
     assert sp.position_ned_m == pytest.approx((85.0, 0.0, 10.0))  # stand-off, 15 m out
-    rig.north = 84.0
+    rig.north, rig.east = 84.0, 0.0
     acts = rig.step()
     assert changes(acts) == [(S.PLANNING, "at the stand-off point: retry 1 of 1")]
+    rig.east = 0.0
     rig.answer(straight_plan(rig.north))
-    rig.north -= 20.0
+    rig.east = 20.0
     acts = rig.step()
     got = changes(acts)
     assert got[-1][0] == S.FAILED and "gave up after 1 retries" in got[-1][1]
@@ -272,7 +277,7 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
 def test_moderate_tracking_error_replans_from_the_vehicle() -> None:
     rig = tracking_rig(min_replan_gap_s=0.0)
     n_before = len([a for a in rig.log if isinstance(a, RequestPlan)])
-    rig.north -= 4.0
+    rig.east = 4.0
     rig.step()
     reqs = [a for a in rig.log if isinstance(a, RequestPlan)]
     assert len(reqs) == n_before + 1 and reqs[-1].trigger.startswith("tracking error 4.0")
@@ -317,3 +322,34 @@ def test_clock_learns_the_speedup_and_never_runs_backwards() -> None:
     assert ahead.now_t_boot_s == pytest.approx(39.2)
     back = clock_on_telemetry(ahead, 39.1, 0.05 * 39 + 0.011)
     assert back.now_t_boot_s >= ahead.now_t_boot_s
+
+
+def test_on_the_preflight_plan_it_tracks_at_once_without_planning() -> None:
+    rig = make()
+    rig.step()
+    rig.answer(straight_plan(-5.0))
+    rig.mode, rig.armed = 4, True
+    acts = rig.step()
+    (state, reason), = changes(acts)
+    assert state == S.TRACKING and reason.startswith(
+        "vehicle in GUIDED and armed, on the preflight plan (0.3 m off, 4.7 s in)"), reason
+    assert setpoints(acts)[0].setpoint.position_ned_m == pytest.approx((0.0, 0.0, 10.0), abs=0.5)
+    assert not [a for a in acts if isinstance(a, RequestPlan)]
+
+
+def test_preflight_given_at_start_fails_at_once_when_infeasible() -> None:
+    rig = make()
+    rig.memory = rig.guidance.initial(straight_plan(0.0, ok=False))
+    rig.mode, rig.armed = 4, True
+    acts = rig.step()
+    assert changes(acts) == [(S.FAILED, "no feasible plan for this scenario: violated: no_fly")]
+    assert not setpoints(acts) and rig.memory.exit_code == 3
+
+
+def test_retiming_keeps_the_reference_abreast_of_a_late_vehicle() -> None:
+    rig = tracking_rig()
+    rig.advance(2.0, move=False)  # the vehicle stalls: the plan's clock waits for it
+    rig.advance(0.5)
+    sp = setpoints(rig.log)[-1].setpoint
+    assert abs(sp.position_ned_m[0] - rig.north) < 0.5, (sp.position_ned_m, rig.north)
+    assert rig.memory.state == S.TRACKING

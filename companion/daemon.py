@@ -1,0 +1,386 @@
+"""The onboard daemon: the thin shell around the pure guidance.
+
+One loop: ``link.poll`` -> decoded events -> :meth:`Guidance.step` -> execute the actions
+(setpoints, mode and arming requests, plan requests, log records). Plans are computed in a
+worker thread, so a replan never stalls the stream: the old plan (or the coast line) keeps
+streaming until the new one is handed back. Everything is recorded in the session log: raw
+frames both ways (link hooks), the vehicle state the guidance used, every plan, setpoint,
+state change, event, dock estimate and the link counters.
+
+Signals: SIGINT and SIGTERM set a flag the loop checks; the loop then stops streaming,
+sends one hold setpoint (when the vehicle is in GUIDED and armed), closes the log and the
+link and returns exit code 0. Exit codes: 0 docked or stopped by a signal, 3 no feasible
+plan (nothing was streamed), 4 gave up (retries spent, or ``max_time_s`` reached).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import signal
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from companion import __version__
+from companion.config import Scenario
+from companion.guidance import Guidance
+from companion.guidance_types import (
+    EXIT_GAVE_UP,
+    FINAL_STATES,
+    STREAMING_STATES,
+    Arm,
+    DockEstimate,
+    DockSeen,
+    GuidanceConfig,
+    GuidanceInput,
+    GuidanceState,
+    LogEvent,
+    Memory,
+    PlanDone,
+    RequestPlan,
+    SendSetpoint,
+    SetMode,
+    StateChanged,
+    StatusSeen,
+    Telemetry,
+)
+from companion.link import Link, connect
+from companion.planner import DockingProblem, PlanResult, plan
+from companion.session_log import SessionLog
+from companion.setpoint import Setpoint
+from companion.telemetry import LandingTarget, StatusText, VehicleState
+
+log = logging.getLogger(__name__)
+
+POLL_MAX_WAIT_S = 0.02
+STATS_PERIOD_WALL_S = 1.0
+Listener = Callable[[str, dict[str, Any]], None]
+
+
+@dataclass(frozen=True, slots=True)
+class DaemonOptions:
+    url: str
+    log_dir: Path | None = None
+    auto_start: bool = False
+    max_time_s: float | None = None  # vehicle seconds; then give up (exit 4)
+    signing_key_file: str = ""  # overrides [companion].signing_key_file
+    socket_buffer_bytes: int = 4 << 20
+
+
+@dataclass(frozen=True, slots=True)
+class DaemonResult:
+    exit_code: int
+    state: GuidanceState
+    reason: str
+    log_path: Path | None
+    frames_in: int
+    frames_out: int
+    setpoints_sent: int
+    bad_data: int
+
+
+class _Planner:
+    """Plans in a separate process (no GIL shared with the stream); only the newest request
+    waits while one is being computed."""
+
+    def __init__(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+        self._busy: tuple[RequestPlan, Future[PlanResult]] | None = None
+        self._next: RequestPlan | None = None
+        self._pool.submit(_warm_up).result(timeout=60.0)
+
+    def preflight(self, problem: DockingProblem) -> PlanResult:
+        """Plan from the configured start, before the link is up (blocking)."""
+        return self._pool.submit(plan, problem).result()
+
+    def submit(self, req: RequestPlan) -> None:
+        if self._busy is None:
+            self._busy = (req, self._pool.submit(plan, req.problem, req.warm_start))
+        else:
+            self._next = req
+
+    def done(self) -> list[tuple[RequestPlan, PlanResult]]:
+        if self._busy is None or not self._busy[1].done():
+            return []
+        req, fut = self._busy
+        self._busy = None
+        out = []
+        try:
+            out.append((req, fut.result()))
+        except Exception:  # a planner bug must not kill the stream
+            log.exception("planner failed")
+        if self._next is not None:
+            nxt, self._next = self._next, None
+            self.submit(nxt)
+        return out
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _warm_up() -> bool:
+    import companion.planner  # noqa: F401, PLC0415 (imports the planner in the worker)
+
+    return True
+
+
+class Daemon:
+    """Connects, runs the guidance until a final state, a signal or ``max_time_s``."""
+
+    def __init__(self, scenario: Scenario, options: DaemonOptions,
+                 listener: Listener | None = None) -> None:
+        self.scenario = scenario
+        self.options = options
+        self.listener = listener
+        self.guidance = Guidance(GuidanceConfig.from_scenario(scenario,
+                                                              auto_start=options.auto_start))
+        self.counts: Counter[str] = Counter()
+        self._stop = threading.Event()
+        self._slog: SessionLog | None = None
+        self._link: Link | None = None
+        self._blackouts = 0
+        self._last_t = 0.0
+        self.memory: Memory = self.guidance.initial()
+        self.preflight: PlanResult | None = None
+        self.latency_ns: list[int] = []  # telemetry-in to setpoint-out, per setpoint
+
+    # ------------------------------------------------------------------ control
+    def request_stop(self) -> None:
+        self._stop.set()
+
+    def install_signal_handlers(self) -> None:
+        def _stop(_signum: int, _frame: FrameType | None) -> None:
+            self._stop.set()
+
+        signal.signal(signal.SIGINT, _stop)
+        signal.signal(signal.SIGTERM, _stop)
+
+    def _tell(self, kind: str, **data: Any) -> None:
+        if self.listener is not None:
+            self.listener(kind, data)
+
+    # ------------------------------------------------------------------ set-up
+    def _open(self) -> tuple[Link, SessionLog | None]:
+        c = self.scenario.companion
+        key = self.options.signing_key_file or c.signing_key_file
+        if key and not Path(key).is_absolute():
+            key = str(Path(self.scenario.source_path).parent / key)
+        slog = None
+        if self.options.log_dir is not None:
+            slog = SessionLog.open(self.options.log_dir, self.scenario.name, self.scenario.text,
+                                   __version__, {"url": self.options.url,
+                                                 "component": "191",
+                                                 "system": str(c.system_id or "learnt")})
+        try:
+            link = connect(self.options.url, system_id=c.system_id,
+                           signing_key_path=key or None,
+                           signing_required=c.signing_required,
+                           on_frame_in=self._frame_in, on_frame_out=self._frame_out)
+        except BaseException:
+            if slog is not None:
+                slog.close()
+            raise
+        port = getattr(link.connection, "port", None)
+        if port is not None and hasattr(port, "setsockopt"):
+            import socket  # noqa: PLC0415
+
+            try:
+                port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF,
+                                self.options.socket_buffer_bytes)
+            except OSError:
+                log.debug("cannot enlarge the socket buffer")
+        if slog is not None:
+            d, sc = self.scenario.dock, self.scenario
+            slog.scene(d.position_ned_m, d.yaw_rad, d.pitch_rad, d.length_m, d.mouth_radius_m,
+                       d.throat_radius_m, [(z.center_ned_m, z.radius_m) for z in sc.no_fly])
+        return link, slog
+
+    def _frame_in(self, frame: bytes, wall_ns: int) -> None:
+        self.counts["/mavlink/in"] += 1
+        if self._slog is not None:
+            self._slog.mavlink_in(frame, wall_ns)
+
+    def _frame_out(self, frame: bytes, wall_ns: int) -> None:
+        self.counts["/mavlink/out"] += 1
+        if self._slog is not None:
+            self._slog.mavlink_out(frame, wall_ns)
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> DaemonResult:
+        planner = _Planner()
+        self.preflight = planner.preflight(self.guidance.config.problem)
+        self.memory = self.guidance.initial(self.preflight)
+        if self.preflight.feasible:
+            log.info("preflight plan feasible: %.1f s to the mouth (planned in %.2f s)",
+                     self.preflight.flight_time_s, self.preflight.wall_time_s)
+        try:
+            link, slog = self._open()
+        except BaseException:
+            planner.close()
+            raise
+        self._link, self._slog = link, slog
+        g = self.guidance
+        next_stats = time.monotonic()
+        code = 0
+        preflight_logged = False
+        try:
+            while not self._stop.is_set():
+                wait = self._wait_s()
+                events = link.poll(timeout_s=wait)
+                t_in = time.perf_counter_ns()
+                inputs = self._inputs(events)
+                for req, result in planner.done():
+                    self._log_plan(req, result)
+                    inputs.append(PlanDone(req.request_id, result))
+                self.memory, actions = g.step(self.memory, time.monotonic(), inputs)
+                self._execute(actions, planner, t_in)
+                ref = self.memory.reference
+                if not preflight_logged and ref is not None and ref.plan is self.preflight:
+                    preflight_logged = True
+                    self._log_plan(RequestPlan(0, self.guidance.config.problem, None,
+                                               "preflight", ref.t0_s), self.preflight)
+                if time.monotonic() >= next_stats:
+                    next_stats = time.monotonic() + STATS_PERIOD_WALL_S
+                    self._stats()
+                if self.memory.state in FINAL_STATES:
+                    code = self.memory.exit_code or 0
+                    break
+                mt = self.options.max_time_s
+                if mt is not None and self.memory.clock.now_t_boot_s >= mt:
+                    self._event("error", f"max time {mt:g} s of vehicle time reached")
+                    code = EXIT_GAVE_UP
+                    break
+            else:
+                self._shutdown_hold()
+        finally:
+            planner.close()
+            self._stats()
+            link.close()
+            if slog is not None:
+                slog.close()
+        st = link.stats()
+        return DaemonResult(code, self.memory.state, self.memory.reason,
+                            slog.path if slog is not None else None, st.frames_in,
+                            st.frames_out, st.setpoints_sent, st.bad_data)
+
+    def _wait_s(self) -> float:
+        m = self.memory
+        if m.state not in STREAMING_STATES:
+            return POLL_MAX_WAIT_S
+        ahead = (m.next_setpoint_t_s - m.clock.now_t_boot_s) / max(m.clock.rate, 1e-3)
+        return min(max(ahead, 0.0), POLL_MAX_WAIT_S)
+
+    def _inputs(self, events: list[Any]) -> list[GuidanceInput]:
+        out: list[GuidanceInput] = []
+        for ev in events:
+            if isinstance(ev, VehicleState):
+                out.append(Telemetry(ev))
+                self._last_t = ev.t_boot_s
+                if self._slog is not None:
+                    self._slog.vehicle_state(ev.t_boot_s, ev.position_ned_m, ev.velocity_ned_mps,
+                                             ev.roll_rad, ev.pitch_rad, ev.yaw_rad,
+                                             ev.yaw_rate_rad_s, ev.mode_name, ev.armed)
+            elif isinstance(ev, LandingTarget):
+                out.append(DockSeen(ev.t_boot_s, ev.position_ned_m))
+            elif isinstance(ev, StatusText):
+                out.append(StatusSeen(ev.text))
+                self._event("info", f"autopilot says: {ev.text}")
+                self._tell("statustext", text=ev.text)
+        return out
+
+    def _execute(self, actions: list[Any], planner: _Planner, t_in_ns: int) -> None:
+        link = self._link
+        assert link is not None
+        for a in actions:
+            if isinstance(a, SendSetpoint):
+                self._send_setpoint(a.setpoint)
+                self.latency_ns.append(time.perf_counter_ns() - t_in_ns)
+            elif isinstance(a, RequestPlan):
+                st = a.problem.start
+                self._event("info", f"plan requested ({a.trigger}) from "
+                            f"{[round(x, 2) for x in st.position_ned_m]} at "
+                            f"{[round(x, 2) for x in st.velocity_ned_mps]} m/s, yaw "
+                            f"{math.degrees(st.yaw_rad):.1f} deg, for t = {a.t_start_s:.1f} s")
+                planner.submit(a)
+            elif isinstance(a, SetMode):
+                link.request_mode(a.custom_mode)
+            elif isinstance(a, Arm):
+                link.request_arm(True)
+            elif isinstance(a, StateChanged):
+                if a.state == GuidanceState.LINK_LOST:
+                    self._blackouts += 1
+                log.info("%s -> %s: %s", a.previous, a.state, a.reason)
+                if self._slog is not None:
+                    self._slog.guidance_state(a.t_boot_s, a.state.value, a.previous.value,
+                                              a.reason)
+                self._tell("state", t_boot_s=a.t_boot_s, state=a.state.value,
+                           previous=a.previous.value, reason=a.reason)
+            elif isinstance(a, LogEvent):
+                self._event(a.level, a.message, a.t_boot_s)
+            elif isinstance(a, DockEstimate) and self._slog is not None:
+                self._slog.dock_estimate(a.t_boot_s, a.position_ned_m, a.source)
+
+    def _send_setpoint(self, sp: Setpoint) -> None:
+        link = self._link
+        assert link is not None
+        if not link.send_setpoint(sp):
+            return
+        self.counts["setpoints"] += 1
+        if self._slog is not None:
+            self._slog.setpoint(sp.t_boot_s, sp.position_ned_m,
+                                sp.velocity_ned_mps or (0.0, 0.0, 0.0), sp.accel_ned_mps2,
+                                sp.yaw_rad or 0.0, sp.yaw_rate_rad_s, sp.type_mask, sp.frame)
+        v = self.memory.vehicle
+        if v is not None:
+            self._tell("setpoint", t_boot_s=sp.t_boot_s, position_ned_m=v.position_ned_m)
+
+    def _event(self, level: str, message: str, t_boot_s: float | None = None) -> None:
+        getattr(log, {"warning": "warning", "error": "error"}.get(level, "info"))(message)
+        if self._slog is not None:
+            self._slog.event(self._last_t if t_boot_s is None else t_boot_s, level, message)
+
+    def _log_plan(self, req: RequestPlan, r: PlanResult) -> None:
+        self._tell("plan", trigger=req.trigger, feasible=r.feasible, message=r.message,
+                   flight_time_s=r.flight_time_s, wall_time_s=r.wall_time_s)
+        if self._slog is None:
+            return
+        tr = r.trajectory
+        traj: dict[str, Any] = {k: [] for k in ("t_s", "position_ned_m", "velocity_ned_mps",
+                                                "yaw_rad", "pitch_rad", "yaw_rate_rad_s",
+                                                "body_velocity_mps")}
+        if tr is not None:
+            traj = {"t_s": tr.t_s + req.t_start_s, "position_ned_m": tr.position_ned_m,
+                    "velocity_ned_mps": tr.velocity_ned_mps, "yaw_rad": tr.yaw_rad,
+                    "pitch_rad": tr.pitch_rad, "yaw_rate_rad_s": tr.yaw_rate_rad_s,
+                    "body_velocity_mps": tr.body_velocity_mps}
+        self._slog.plan(req.t_start_s, req.trigger, r.status.value, r.solver, r.flight_time_s,
+                        r.path_length_m, r.cost, r.evaluations, r.iterations, r.wall_time_s,
+                        r.violations, traj)
+
+    def _stats(self) -> None:
+        link = self._link
+        if link is None or self._slog is None:
+            return
+        st = link.stats()
+        self._slog.link_stats(self._last_t, st.frames_in, st.bad_data, st.rejected_signatures,
+                              self._blackouts)
+
+    def _shutdown_hold(self) -> None:
+        """Stopped by a signal: one hold setpoint where the vehicle is, if it is guided."""
+        v = self.memory.vehicle
+        self._event("info", "stop requested: holding position and stopping the stream")
+        if v is None or not (v.armed and v.custom_mode == 4):
+            return
+        t = max(self.memory.clock.now_t_boot_s, v.t_boot_s)
+        if not math.isfinite(t):
+            t = v.t_boot_s
+        self._send_setpoint(Setpoint.hold(v.position_ned_m, v.yaw_rad, t))

@@ -1,0 +1,78 @@
+"""``companion run CONFIG --connect URL [--log-dir DIR] [--auto-start] [--max-time S]``.
+
+Exit codes: 0 docked (or stopped by SIGINT/SIGTERM), 1 the link cannot be opened, 2 bad
+input, 3 no feasible plan (nothing streamed), 4 gave up (retries spent or max time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+from pathlib import Path
+
+from companion.config import load_scenario
+from companion.daemon import Daemon, DaemonOptions
+from companion.errors import CompanionError, ConfigError, LinkError, LogError
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", metavar="CONFIG", help="scenario TOML file")
+    p.add_argument("--connect", required=True, metavar="URL",
+                   help="pymavlink connection string (udpin:0.0.0.0:14550, udpout:HOST:PORT, "
+                        "tcp:HOST:PORT, a serial device)")
+    p.add_argument("--log-dir", type=Path, metavar="DIR", help="write the session log here")
+    p.add_argument("--auto-start", action="store_true",
+                   help="switch the vehicle to GUIDED and arm it (else wait for the operator)")
+    p.add_argument("--max-time", type=_positive, metavar="S",
+                   help="give up after S seconds of vehicle time (exit 4)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key file (overrides [companion].signing_key_file)")
+    p.add_argument("--verbose", "-v", action="store_true", help="log state changes and events")
+
+
+def run(ns: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO if ns.verbose else logging.WARNING,
+                        format="companion %(levelname)s %(name)s: %(message)s")
+    err = sys.stderr
+    try:
+        sc = load_scenario(ns.config)
+    except ConfigError as exc:
+        err.write(f"companion run: {exc}\n")
+        return 2
+    if ns.log_dir is not None and ns.log_dir.exists() and not ns.log_dir.is_dir():
+        err.write(f"companion run: --log-dir {ns.log_dir}: not a directory\n")
+        return 2
+    opts = DaemonOptions(url=ns.connect, log_dir=ns.log_dir, auto_start=ns.auto_start,
+                         max_time_s=ns.max_time, signing_key_file=ns.signing_key or "")
+    daemon = Daemon(sc, opts)
+    daemon.install_signal_handlers()
+    try:
+        result = daemon.run()
+    except LinkError as exc:
+        err.write(f"companion run: {exc}\n")
+        return 1
+    except LogError as exc:
+        err.write(f"companion run: {exc}\n")
+        return 2
+    except CompanionError as exc:
+        err.write(f"companion run: {exc}\n")
+        return 1
+    where = f" (log {result.log_path})" if result.log_path else ""
+    if result.exit_code == 3:
+        err.write(f"companion run: no feasible plan, nothing streamed: {result.reason}{where}\n")
+    else:
+        err.write(f"companion run: {result.state.value}: {result.reason}; "
+                  f"{result.setpoints_sent} setpoints sent{where}\n")
+    return result.exit_code
