@@ -41,6 +41,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from companion.config import Vec3
 from companion.guidance_clock import clock_at, clock_on_telemetry
 from companion.guidance_reference import (
     RefSample,
@@ -173,7 +174,7 @@ class Guidance:
                                     f"{'armed' if v.armed else 'disarmed'})")
         elif state == S.LINK_LOST:
             if st.m.preflight_ok and _guided(v):
-                self._start_planning(st, "link return", "telemetry back in GUIDED: replan")
+                self._start_planning(st, "link return", "telemetry back in GUIDED")
             elif st.m.reference is None:
                 st.go(S.WAITING_GUIDED, "telemetry back")
             else:
@@ -182,7 +183,7 @@ class Guidance:
             why = "disarmed" if not v.armed else f"mode {v.mode_name}"
             st.go(S.PAUSED, f"operator took over ({why}): stop streaming")
         elif state == S.PAUSED and _guided(v):
-            self._start_planning(st, "mode return", "GUIDED and armed again: replan")
+            self._start_planning(st, "mode return", "GUIDED and armed again")
         elif state == S.WAITING_GUIDED and st.m.preflight_ok and _guided(v):
             self._start_planning(st, "start", "vehicle in GUIDED and armed")
         elif state in (S.TRACKING, S.TERMINAL, S.ABORT):
@@ -279,35 +280,43 @@ class Guidance:
         return coast_line(v, p.current_ned_mps, self.config.cruise_speed_mps,
                           p.limits.surge_max_mps)
 
-    def _join_preflight(self, st: _Step, v: VehicleState) -> bool:
-        """Start on the preflight plan where the vehicle is on it (no planning delay)."""
-        pre = st.m.preflight
-        if pre is None or pre.trajectory is None:
+    def _join(self, st: _Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
+              max_gap_m: float, what: str, reason: str) -> bool:
+        """Track ``plan`` from its point nearest the vehicle when the vehicle is on it (within
+        ``max_gap_m``, heading within 30 deg, half of it still ahead): no planning delay."""
+        if plan is None or plan.trajectory is None:
             return False
-        tr = pre.trajectory
+        tr = plan.trajectory
         gaps = np.linalg.norm(tr.position_ned_m - np.asarray(v.position_ned_m), axis=1)
         i = int(np.argmin(gaps))
         heading = abs(math.remainder(float(tr.yaw_rad[i]) - v.yaw_rad, 2.0 * math.pi))
-        left = tr.duration_s - float(tr.t_s[i])
-        if gaps[i] > 0.5 * self.config.replan_error_m or heading > math.radians(30.0) or (
-                left < 0.5 * tr.duration_s):
+        if gaps[i] > max_gap_m or heading > math.radians(30.0) or (
+                float(tr.t_s[i]) > 0.5 * tr.duration_s):
             return False
         t0 = v.position_t_boot_s - float(tr.t_s[i])
-        st.set(reference=Reference("plan", t0, plan=pre),
-               plan_dock_ned_m=self.config.problem.dock.position_ned_m,
+        st.set(reference=Reference("plan", t0, plan=plan), plan_dock_ned_m=dock,
                last_plan_t_s=st.now)
-        st.go(S.TRACKING, f"vehicle in GUIDED and armed, on the preflight plan "
-                          f"({gaps[i]:.1f} m off, {float(tr.t_s[i]):.1f} s in): tracking it")
+        st.go(S.TRACKING, f"{reason}, on the {what} ({gaps[i]:.1f} m off, "
+                          f"{float(tr.t_s[i]):.1f} s in): tracking it")
         return True
 
     def _start_planning(self, st: _Step, trigger: str, reason: str) -> None:
         v = st.m.vehicle
         assert v is not None
-        if trigger == "start" and self._join_preflight(st, v):
+        m, cfg = st.m, self.config
+        if trigger == "start" and self._join(
+                st, v, m.preflight, cfg.problem.dock.position_ned_m,
+                max_gap_m=0.5 * cfg.replan_error_m, what="preflight plan", reason=reason):
+            return
+        ref = m.reference
+        if trigger != "start" and ref is not None and ref.kind == "plan" and self._join(
+                st, v, ref.plan, self._dock(m), max_gap_m=cfg.replan_error_m,
+                what="last plan", reason=reason):
+            self._request(st, trigger, st.m.reference)  # a fresh plan, the old one streams
             return
         ref = self._coast(v)
         st.set(reference=ref)
-        st.go(S.PLANNING, reason)
+        st.go(S.PLANNING, reason if trigger == "start" else f"{reason}: replan")
         self._request(st, trigger, ref)
 
     # ------------------------------------------------------------------ progress

@@ -227,9 +227,21 @@ def test_operator_leaving_guided_pauses_at_once_and_replans_on_return() -> None:
     assert not setpoints(acts)
     rig.mode = 4
     acts = rig.step()
-    assert changes(acts) == [(S.PLANNING, "GUIDED and armed again: replan")]
+    assert changes(acts) == [(S.TRACKING, "GUIDED and armed again, on the last plan (0.0 m off, "
+                                          "6.0 s in): tracking it")]
     assert rig.request().trigger == "mode return"
     assert setpoints(acts)
+
+
+def test_off_the_old_plan_after_a_pause_it_plans_from_the_coast_line() -> None:
+    rig = tracking_rig()
+    rig.mode = 2
+    rig.step()
+    rig.east = 5.0
+    rig.mode = 4
+    acts = rig.step()
+    assert changes(acts) == [(S.PLANNING, "GUIDED and armed again: replan")]
+    assert rig.request().trigger == "mode return"
 
 
 def test_disarming_pauses_too() -> None:
@@ -248,7 +260,7 @@ def test_stale_telemetry_is_link_loss_then_replan_when_it_returns() -> None:
     lost_at = next(i for i, a in enumerate(rig.log) if isinstance(a, StateChanged))
     assert not setpoints(rig.log[lost_at:]), "nothing streamed once the link is lost"
     acts = rig.step()
-    assert changes(acts) == [(S.PLANNING, "telemetry back in GUIDED: replan")]
+    assert changes(acts)[0][1].startswith("telemetry back in GUIDED, on the last plan")
     assert rig.request().trigger == "link return"
 
 
@@ -263,7 +275,7 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     assert sp.position_ned_m == pytest.approx((85.0, 0.0, 10.0))  # stand-off, 15 m out
     rig.north, rig.east = 84.0, 0.0
     acts = rig.step()
-    assert changes(acts) == [(S.PLANNING, "at the stand-off point: retry 1 of 1")]
+    assert changes(acts) == [(S.PLANNING, "at the stand-off point: retry 1 of 1: replan")]
     rig.east = 0.0
     rig.answer(straight_plan(rig.north))
     rig.east = 20.0
