@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import multiprocessing
+import os
 import signal
 import threading
 import time
@@ -96,7 +97,7 @@ class _Planner:
         self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
         self._busy: tuple[RequestPlan, Future[PlanResult]] | None = None
         self._next: RequestPlan | None = None
-        self._pool.submit(_warm_up).result(timeout=60.0)
+        self._pool.submit(_warm_up, os.getpid()).result(timeout=60.0)
 
     def preflight(self, problem: DockingProblem) -> PlanResult:
         """Plan from the configured start, before the link is up (blocking)."""
@@ -124,12 +125,23 @@ class _Planner:
         return out
 
     def close(self) -> None:
+        workers = list(getattr(self._pool, "_processes", {}).values())
         self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in workers:  # a plan being computed is not waited for
+            proc.terminate()
+            proc.join(timeout=2.0)
 
 
-def _warm_up() -> bool:
-    import companion.planner  # noqa: F401, PLC0415 (imports the planner in the worker)
+def _warm_up(parent_pid: int) -> bool:
+    """Import the planner in the worker, and end the worker if the daemon dies."""
+    import companion.planner  # noqa: F401, PLC0415
 
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
     return True
 
 

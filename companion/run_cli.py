@@ -70,6 +70,9 @@ def run(ns: argparse.Namespace) -> int:
         err.write(f"companion run: {exc}\n")
         return 1
     where = f" (log {result.log_path})" if result.log_path else ""
+    c = daemon.counts
+    where += (f"; frames in {c['/mavlink/in']}, out {c['/mavlink/out']}, "
+              f"setpoints {c['setpoints']}")
     if result.exit_code == 3:
         err.write(f"companion run: no feasible plan, nothing streamed: {result.reason}{where}\n")
     else:

@@ -1,0 +1,157 @@
+"""The daemon docks the emulated vehicle (two processes, real UDP on 127.0.0.1, sped up);
+its session log holds up (schemas, counts, SIGKILL recovery); infeasible and SIGTERM."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from companion.review.reader import open_recording
+from tests.sitl.daemon_harness import SHORT, loop, read_topics, sigterm
+from tests.sitl.emulator_harness import ROOT
+
+pytestmark = pytest.mark.sitl
+
+PAPER = (ROOT / "configs" / "paper.toml").read_text()
+HULL_RADIUS = 0.095
+COUNTS = re.compile(r"frames in (\d+), out (\d+), setpoints (\d+)")
+
+
+def flown_path_error_rms(log: Path) -> float:
+    """RMS distance of the flown path (tracking and terminal, up to the mouth) from the
+    plan being followed (its nearest point)."""
+    t = read_topics(log, "/plan", "/vehicle/state", "/guidance/state")
+    states = [(lt, m["state"]) for lt, m in t["/guidance/state"]]
+    start = next(lt for lt, s in states if s == "tracking")
+    end = next((lt for lt, s in states if s == "docked"), math.inf)
+    errors = []
+    for lt, v in t["/vehicle/state"]:
+        if not start <= lt < end:
+            continue
+        plans = [m for plt, m in t["/plan"] if plt <= lt and m["status"] == "feasible"]
+        path = np.asarray(plans[-1]["trajectory"]["position_ned_m"])
+        errors.append(float(np.min(np.linalg.norm(path - np.asarray(v["position_ned_m"]),
+                                                  axis=1))))
+    assert len(errors) > 100, f"want a flown path, got {len(errors)} samples"
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def test_docks_in_paper_scenario_and_logs_a_valid_session(tmp_path: Path) -> None:
+    with loop(tmp_path, PAPER) as lp:
+        lp.start_emulator()
+        result = lp.wait_result(90.0)
+        code = lp.wait_daemon(20.0)
+        out = lp.output()
+    assert result["outcome"] == "docked", (result, out)
+    assert code == 0, out
+    assert result["mouth_offset_m"] < 0.6 - HULL_RADIUS, result
+    assert result["approach_angle_deg"] < 20.0, result
+    log = lp.session_log()
+    rms = flown_path_error_rms(log)
+    assert rms < 1.0, f"want the flown path within 1 m RMS of the plan, got {rms:.2f} m"
+    # issue 5: every JSON message validates against its channel's schema
+    with log.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        validators = {cid: jsonschema.Draft202012Validator(json.loads(
+            summary.schemas[ch.schema_id].data)) for cid, ch in summary.channels.items()
+            if ch.message_encoding == "json"}
+        checked = 0
+        for _s, ch, msg in reader.iter_messages():
+            if ch.id in validators:
+                validators[ch.id].validate(json.loads(msg.data))
+                checked += 1
+        counts = {summary.channels[cid].topic: n
+                  for cid, n in summary.statistics.channel_message_counts.items()}
+    assert checked > 1000
+    # per-topic counts equal what the daemon counted
+    m = COUNTS.search(out)
+    assert m, f"want the daemon's counters in its last line, got:\n{out}"
+    frames_in, frames_out, sent = (int(x) for x in m.groups())
+    assert counts["/mavlink/in"] == frames_in, (counts, frames_in)
+    assert counts["/mavlink/out"] == frames_out, (counts, frames_out)
+    assert counts["/setpoint"] == sent, (counts, sent)
+
+
+def test_infeasible_scenario_sends_no_setpoint_and_exits_3(tmp_path: Path) -> None:
+    # a current across the dock axis stronger than the funnel allows
+    text = SHORT.replace("speed = 0.2\ndirection_deg = 45.0", "speed = 0.9\ndirection_deg = 90.0")
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator("--max-time", "20")
+        code = lp.wait_daemon(60.0)
+        out = lp.output()
+    assert code == 3, out
+    assert "no feasible plan" in out and "approach_course" in out, out
+    t = read_topics(lp.session_log(), "/setpoint", "/mavlink/out", "/guidance/state")
+    assert t["/setpoint"] == []
+    assert not [f for _lt, f in t["/mavlink/out"] if f[7:10] == bytes([84, 0, 0])], \
+        "no SET_POSITION_TARGET_LOCAL_NED (id 84) on the wire"
+    reasons = [m["reason"] for _lt, m in t["/guidance/state"] if m["state"] == "failed"]
+    assert reasons and "approach_course" in reasons[0]
+
+
+def _wait_for_state(log_dir: Path, lp_out: callable, state: str, wall_s: float) -> None:
+    deadline = time.monotonic() + wall_s
+    while f"-> {state}" not in lp_out():
+        assert time.monotonic() < deadline, f"want state {state}; got:\n{lp_out()}"
+        time.sleep(0.02)
+
+
+def test_sigterm_mid_approach_holds_closes_the_log_and_exits_0(tmp_path: Path) -> None:
+    with loop(tmp_path, SHORT) as lp:
+        lp.start_emulator(speedup=5.0)
+        _wait_for_state(lp.log_dir, lp.output, "tracking", 60.0)
+        time.sleep(0.5)
+        t0 = time.monotonic()
+        sigterm(lp.daemon)
+        code = lp.wait_daemon(10.0)
+        took = time.monotonic() - t0
+    assert code == 0, lp.output()
+    assert took < 2.0, f"want exit within 2 s of SIGTERM, got {took:.2f} s"
+    rec = open_recording(lp.session_log())
+    assert rec.clean, rec.banner
+    frames = read_topics(lp.session_log(), "/mavlink/out")["/mavlink/out"]
+    last = frames[-1][1]
+    assert last[7:10] == bytes([84, 0, 0]), "want a setpoint as the last message sent"
+    sp = read_topics(lp.session_log(), "/setpoint")["/setpoint"][-1][1]
+    assert sp["type_mask"] == 2552, f"want a hold (2552) last, got {sp}"
+
+
+def test_sigkill_leaves_a_log_that_review_recovers_and_repairs(tmp_path: Path) -> None:
+    with loop(tmp_path, SHORT) as lp:
+        lp.start_emulator(speedup=5.0)
+        _wait_for_state(lp.log_dir, lp.output, "tracking", 60.0)
+        time.sleep(3.0)
+        kill_ns = time.time_ns()
+        lp.daemon.send_signal(signal.SIGKILL)
+        lp.daemon.wait(timeout=10.0)
+    rec = open_recording(lp.session_log())
+    assert not rec.clean and "not closed cleanly" in rec.banner
+    sp = rec.raw("/setpoint")
+    times = np.asarray(sp.log_time_ns)
+    assert times.size > 0 and times[-1] >= kill_ns - 2_000_000_000, (
+        f"want every message older than 2 s before the kill; last setpoint "
+        f"{(kill_ns - times[-1]) / 1e9:.2f} s before it")
+    gaps = np.diff(times[times < kill_ns - 2_000_000_000])
+    assert gaps.size == 0 or gaps.max() < 0.5e9, "a hole in the recovered setpoints"
+    repaired = tmp_path / "repaired.mcap"
+    proc = subprocess.run([sys.executable, "-m", "companion", "review", str(lp.session_log()),
+                           "--repair", str(repaired)], cwd=ROOT, capture_output=True, check=False,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    with repaired.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count >= rec.message_count
