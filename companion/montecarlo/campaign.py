@@ -38,6 +38,7 @@ ROW_COLUMNS = ("experiment", "run", "seed", "redraws", "redraw_causes", *INPUT_C
                "status", "solver", "feasible", "success", "failure", "evaluations",
                *PLAN_METRICS, *(f"viol_{k}_pct" for k in CONSTRAINTS))
 WALL_CLOCK_COLUMNS = ("plan_time_s", "closed_loop_wall_s")
+CONNECT_TIMEOUT = "5s"  # to reach a Dask scheduler
 
 
 class CampaignError(CompanionError, RuntimeError):
@@ -157,7 +158,7 @@ def _run_dask(base: Scenario, spec: CampaignSpec, address: str,
                             "'idvd-companion[dask]'") from exc
     tasks = spec.tasks()
     try:
-        client = Client(address, timeout="10s", set_as_default=False)
+        client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
     rows: list[dict[str, Any]] = []

@@ -9,19 +9,22 @@ mode, arming) and every beacon report (LANDING_TARGET); it steps every
 actions are executed in-process: setpoints, mode and arm commands go to the autopilot with
 the decoding the MAVLink server does; a plan request is planned synchronously and its
 answer is given at the next guidance step, so the run is deterministic (the plan latency
-the guidance sees is one guidance period, whatever the CPU). The guidance's preflight
-request (a feasibility check of the scenario, never flown) may be answered with the
-campaign's own plan of the scenario (``preflight``), which saves one plan per run.
+the guidance sees is one guidance period, whatever the CPU). The guidance may be started
+with the campaign's own plan of the scenario as its preflight plan (``preflight``), which
+saves one plan per run.
 The run ends at the judge's verdict (docked, missed, collision), when the guidance fails,
 or at ``max_time_s`` (timeout).
 
 Metrics: outcome, mouth offset, approach angle and entry speed at the crossing, replans
-(plans after the first), RMSD of the flown positions against the plan being followed at
-the same vehicle time, flown time (s of simulated time to the verdict), wall time.
+(plans after the first), the flown-against-planned RMSD (the RMS distance of the flown
+positions, sampled with the telemetry while a plan is followed, to the path of that plan:
+the nearest point, so a lag along the path does not count; as the daemon's loop tests
+measure it), flown time (s of simulated time to the verdict), wall time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -90,25 +93,56 @@ def _position_target(a: SendSetpoint) -> PositionTarget:
                           sp.yaw_rate_rad_s if sp.yaw_rate_rad_s is not None else 0.0)
 
 
+def path_distances(points_ned_m: np.ndarray, path_ned_m: np.ndarray) -> np.ndarray:
+    """Distance (M,) of each point (M, 3) to the polyline ``path_ned_m`` (N, 3)."""
+    pts = np.asarray(points_ned_m, dtype=float).reshape(-1, 3)
+    path = np.asarray(path_ned_m, dtype=float).reshape(-1, 3)
+    if path.shape[0] == 1:
+        return np.linalg.norm(pts - path[0], axis=1)
+    a, ab = path[:-1], np.diff(path, axis=0)
+    ab2 = np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-18)
+    ap = pts[:, None, :] - a[None]
+    t = np.clip(np.einsum("mnd,nd->mn", ap, ab) / ab2, 0.0, 1.0)
+    gap = ap - t[..., None] * ab
+    return np.sqrt(np.einsum("mnd,mnd->mn", gap, gap).min(axis=1))
+
+
+def path_deviation_rmsd(points_ned_m: np.ndarray, path_ned_m: np.ndarray) -> float:
+    """RMS of the points' distances to the path (metres)."""
+    d = path_distances(points_ned_m, path_ned_m)
+    return float(np.sqrt(np.mean(d * d))) if d.size else float("nan")
+
+
 class _Tracker:
-    """Squared distances of the flown positions to the plan being followed."""
+    """The flown positions while a plan is followed, per plan: at the end, the RMS of
+    their distances to that plan's path (the nearest point of it)."""
 
     def __init__(self) -> None:
-        self.sq: list[float] = []
+        self.plans: dict[int, PlanResult] = {}
+        self.points: dict[int, list[tuple[float, float, float]]] = {}
 
-    def add(self, memory: Any, t_s: float, position_ned_m: tuple[float, float, float]) -> None:
+    def add(self, memory: Any, position_ned_m: tuple[float, float, float]) -> None:
         ref = memory.reference
         if ref is None or ref.kind != "plan" or ref.plan is None or ref.plan.trajectory is None:
             return
-        dt = t_s - ref.t0_s
-        traj = ref.plan.trajectory
-        if not 0.0 <= dt <= traj.duration_s:
-            return
-        p = traj.sample(dt).position_ned_m
-        self.sq.append(sum((a - b) ** 2 for a, b in zip(position_ned_m, p, strict=True)))
+        key = id(ref.plan)
+        self.plans[key] = ref.plan
+        self.points.setdefault(key, []).append(position_ned_m)
 
     def rmsd(self) -> float:
-        return math.sqrt(float(np.mean(self.sq))) if self.sq else float("nan")
+        sq: list[np.ndarray] = []
+        for key, pts in self.points.items():
+            traj = self.plans[key].trajectory
+            assert traj is not None
+            sq.append(path_distances(np.asarray(pts), traj.position_ned_m) ** 2)
+        return math.sqrt(float(np.mean(np.concatenate(sq)))) if sq else float("nan")
+
+
+def _lockstep(result: PlanResult) -> PlanResult:
+    """The plan as the guidance sees it here: computed in one guidance period of vehicle
+    time (the clock stands still while it plans), whatever the CPU took, so that the lead
+    the guidance learns, and so the run, is the same on any machine."""
+    return dataclasses.replace(result, wall_time_s=GUIDANCE_PERIOD_S)
 
 
 class LockstepRun:
@@ -150,19 +184,17 @@ class LockstepRun:
                 ap.handle_command(CommandLong(MAV_CMD_COMPONENT_ARM_DISARM,
                                               (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)), now, truth)
             elif isinstance(a, RequestPlan):
-                if a.trigger == "preflight" and self.preflight is not None:
-                    result = self.preflight
-                else:
-                    result = plan(a.problem, warm_start=a.warm_start, solver=self.solver)
+                result = plan(a.problem, warm_start=a.warm_start, solver=self.solver)
                 self.plans.append((a.trigger, result))
-                answers.append(PlanDone(a.request_id, result))
+                answers.append(PlanDone(a.request_id, _lockstep(result)))
 
     def run(self) -> dict[str, Any]:
         t_wall = time.perf_counter()
         dt = self.vehicle.dt_s
         tel_every = max(1, round(TELEMETRY_PERIOD_S / dt))
         gui_every = max(1, round(GUIDANCE_PERIOD_S / dt))
-        memory = self.guidance.initial()
+        memory = self.guidance.initial(
+            preflight=None if self.preflight is None else _lockstep(self.preflight))
         pending: list[Any] = []
         tracker = _Tracker()
         verdict: DockResult | None = None
@@ -179,7 +211,7 @@ class LockstepRun:
                     report = self.beacon.report(now, self.judge.pose(now), truth.position_ned_m)
                     if report is not None:
                         pending.append(DockSeen(now, report.position_ned_m))
-                    tracker.add(memory, now, truth.position_ned_m)
+                    tracker.add(memory, truth.position_ned_m)
                 inputs, pending = pending, []
                 memory, actions = self.guidance.step(memory, now, inputs)
                 self._execute(actions, now, truth, pending)
@@ -231,6 +263,7 @@ def udp_unavailable() -> str:
     """Why ``--udp`` cannot run here ('' when it can)."""
     import importlib.util  # noqa: PLC0415
 
-    if importlib.util.find_spec("companion.montecarlo.udp_loop") is None:
+    if importlib.util.find_spec("companion.daemon") is None or importlib.util.find_spec(
+            "companion.montecarlo.udp_loop") is None:
         return "--closed-loop --udp is not available yet (the companion daemon is not built)"
     return ""

@@ -4,15 +4,16 @@ one line; the figure's data are the rows' values."""
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import math
+import socket
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from companion.cli import main
-from companion.montecarlo.cli import closed_loop_unavailable
 from companion.montecarlo.plots import PANELS, fig6, panel_values
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
@@ -69,18 +70,26 @@ def test_bad_arguments_exit_2_with_one_line(fast_config: Path, capsys, args, nee
     assert len(err.splitlines()) == 1 and needle in err
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["--udp"], "--udp needs --closed-loop"),
-    (["--closed-loop", "--udp"], "--udp"),
-])
-def test_unavailable_modes_exit_2(fast_config: Path, tmp_path: Path, capsys, extra,
-                                  needle) -> None:
-    if "--closed-loop" in extra and not closed_loop_unavailable(udp=True):
-        pytest.skip("the two-process loop is available in this build")
-    code = main(["montecarlo", str(fast_config), "--out", str(tmp_path / "o"), *extra])
+def test_udp_without_closed_loop_exits_2(fast_config: Path, tmp_path: Path, capsys) -> None:
+    code = main(["montecarlo", str(fast_config), "--out", str(tmp_path / "o"), "--udp"])
     assert code == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and needle in err
+    assert len(err.splitlines()) == 1 and "--udp needs --closed-loop" in err
+
+
+@pytest.mark.skipif(importlib.util.find_spec("distributed") is None,
+                    reason="the optional dask extra is not installed")
+def test_unreachable_dask_scheduler_exits_2(fast_config: Path, tmp_path: Path,
+                                           capsys) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again: nothing listens there
+    code = main(["montecarlo", str(fast_config), "--runs", "1", "--experiment", "standard",
+                 "--dask", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "o"),
+                 "--no-progress"])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Dask scheduler" in err
 
 
 def test_bad_config_and_out_exit_2(tmp_path: Path, fast_config: Path, capsys) -> None:

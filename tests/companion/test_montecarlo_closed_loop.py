@@ -5,17 +5,20 @@ from __future__ import annotations
 
 import csv
 import math
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from companion.cli import main
-from companion.config import load_scenario
-from companion.montecarlo import CampaignSpec, run_campaign
+from companion.config import load_scenario, parse_scenario
+from companion.montecarlo import CampaignSpec, draw, run_campaign
 from companion.montecarlo.campaign import CLOSED_LOOP_COLUMNS, WALL_CLOCK_COLUMNS
 from companion.montecarlo.closed_loop import LockstepRun
 from companion.montecarlo.plots import CLOSED_LOOP_PANELS, fig6
+from companion.montecarlo.scenario_toml import scenario_toml
+from companion.montecarlo.udp_loop import fly_udp
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
 OUTCOMES = {"docked", "missed", "collision", "timeout", "no_plan", "gave_up"}
@@ -78,3 +81,35 @@ def test_cli_closed_loop_columns(fast, tmp_path: Path, capsys) -> None:
         (row,) = list(csv.DictReader(f))
     assert row["outcome"] in OUTCOMES and float(row["flown_time_s"]) > 0.0
     assert capsys.readouterr().err == ""
+
+
+def _flat(x: object) -> list:
+    if hasattr(x, "__dataclass_fields__"):
+        return [v for f in x.__dataclass_fields__ for v in _flat(getattr(x, f))]
+    if isinstance(x, tuple | list):
+        return [v for item in x for v in _flat(item)]
+    if isinstance(x, dict):
+        return [v for k in sorted(x) for v in [k, *_flat(x[k])]]
+    return [x]
+
+
+def test_a_perturbed_scenario_round_trips_through_toml(fast) -> None:
+    d = draw(fast, "3", 4, 0).scenario
+    d = replace(d, sim={"seed": 3, "beacon": {"rate_hz": 2.0}})
+    text = scenario_toml(d)
+    back = parse_scenario(tomllib.loads(text), "<toml>", text)
+    for a, b in zip(_flat(replace(back, source_path="", text="")),
+                    _flat(replace(d, source_path="", text="")), strict=True):
+        if isinstance(a, float):
+            assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
+        else:
+            assert a == b
+
+
+@pytest.mark.sitl
+def test_two_process_loop_spot_check(fast) -> None:
+    row = fly_udp(fast)
+    assert row["outcome"] in OUTCOMES
+    assert row["flown_time_s"] > 10.0
+    assert math.isfinite(row["flown_rmsd_m"]) and row["flown_rmsd_m"] < 5.0
+    assert row["replans"] >= 0
