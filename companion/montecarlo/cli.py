@@ -1,8 +1,8 @@
 """``companion montecarlo CONFIG --experiment {standard,1,2,3,all} --runs N [--seed S]
 [--workers N] [--closed-loop [--udp]] [--solver NAME] [--dask ADDRESS] [--out DIR]``.
 
-Writes ``rows.csv``, ``rows.json``, ``summary.json`` and ``fig6.png`` into ``--out`` and
-prints the summary table. Exit codes: 0 the campaign ran (whatever its success rate),
+Writes ``rows.csv``, ``rows.json``, ``summary.json``, ``summary.md`` and ``fig6.png`` into
+``--out`` and prints the summary table. Exit codes: 0 the campaign ran (whatever its success rate),
 2 bad input or an unavailable mode (one line on stderr).
 """
 
@@ -22,7 +22,7 @@ from companion.montecarlo.campaign import CampaignSpec, run_campaign
 from companion.montecarlo.draws import EXPERIMENTS
 from companion.montecarlo.output import FIGURE_PNG, write_campaign
 from companion.montecarlo.progress import ProgressBar
-from companion.montecarlo.summary import render_table, summarise
+from companion.montecarlo.summary import render_markdown, render_table, summarise
 
 PROG = "companion montecarlo"
 
@@ -125,7 +125,8 @@ def run(ns: argparse.Namespace) -> int:
             "closed_loop": ns.closed_loop, "udp": ns.udp,
             "workers": ns.workers or os.cpu_count(), "dask": ns.dask, "wall_time_s": wall}
     try:
-        paths = write_campaign(out, rows, spec.columns, summary, meta)
+        paths = write_campaign(out, rows, spec.columns, summary, meta,
+                               markdown=render_markdown(summary))
         from companion.montecarlo.plots import save_fig6  # noqa: PLC0415 (slow import)
 
         save_fig6(rows, out / FIGURE_PNG, title=f"{sc.name}: {ns.runs} runs per experiment"

@@ -17,6 +17,7 @@ from typing import Any
 ROWS_CSV = "rows.csv"
 ROWS_JSON = "rows.json"
 SUMMARY_JSON = "summary.json"
+SUMMARY_MD = "summary.md"
 FIGURE_PNG = "fig6.png"
 
 
@@ -62,10 +63,15 @@ def rows_csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
 
 
 def write_campaign(out_dir: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str],
-                   summary: dict[str, Any], meta: dict[str, Any]) -> dict[str, Path]:
-    """Write rows.csv, rows.json and summary.json into ``out_dir``; their paths."""
+                   summary: dict[str, Any], meta: dict[str, Any], *,
+                   markdown: str = "") -> dict[str, Path]:
+    """Write rows.csv, rows.json, summary.json (and summary.md if ``markdown``) into
+    ``out_dir``; their paths."""
     paths = {"rows_csv": out_dir / ROWS_CSV, "rows_json": out_dir / ROWS_JSON,
              "summary_json": out_dir / SUMMARY_JSON}
+    if markdown:
+        paths["summary_md"] = out_dir / SUMMARY_MD
+        write_text_atomic(paths["summary_md"], markdown + "\n")
     write_text_atomic(paths["rows_csv"], rows_csv(rows, columns))
     write_text_atomic(paths["rows_json"], json.dumps(
         jsonable([{c: r.get(c) for c in columns} for r in rows]), allow_nan=False) + "\n")

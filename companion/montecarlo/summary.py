@@ -98,3 +98,30 @@ def render_table(summary: dict[str, dict[str, Any]]) -> str:
         lines.append(f"{exp:<10} {s['runs']:>4} {100 * s['success_rate']:>7.1f}% "
                      f"{s['redraws']:>7} " + " ".join(cells))
     return "\n".join(lines)
+
+
+def _cell(st: dict[str, Any], digits: int) -> str:
+    if st["mean"] is None:
+        return "-"
+    return (f"{st['mean']:.{digits}f} ± {st['std']:.{digits}f} "
+            f"[{st['min']:.{digits}f}, {st['max']:.{digits}f}]")
+
+
+def render_markdown(summary: dict[str, dict[str, Any]]) -> str:
+    """A markdown table: per experiment, mean ± std [min, max] of each metric over its
+    population, success rate and redraws."""
+    cols = [("flight_time_s", "flight time (s)", 1), ("path_length_m", "path length (m)", 1),
+            ("avg_speed_mps", "avg speed (m/s)", 2), ("violation_pct", "violation (%)", 2),
+            ("rmsd_m", "terminal RMSD (m)", 3), ("plan_time_s", "plan time (s)", 2)]
+    closed = bool(summary) and "flown_rmsd_m" in next(iter(summary.values()))["metrics"]
+    if closed:
+        cols += [("flown_rmsd_m", "flown vs planned RMSD (m)", 2),
+                 ("mouth_offset_m", "mouth offset (m)", 2)]
+    head = ["experiment", "runs", "redraws", "feasible", "success", *(c[1] for c in cols)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for exp, s in summary.items():
+        cells = [exp, str(s["runs"]), str(s["redraws"]), str(s["feasible_plans"]),
+                 f"{100 * s['success_rate']:.0f} %",
+                 *(_cell(s["metrics"][k], d) for k, _, d in cols)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

@@ -51,6 +51,7 @@ def test_cli_writes_rows_summary_and_figure(fast_config: Path, tmp_path: Path, c
     assert set(summary["experiments"]) == {"standard", "1", "2", "3"}
     assert summary["meta"]["seed"] == 3 and summary["meta"]["runs"] == 2
     assert summary["experiments"]["standard"]["success_rate"] == 1.0
+    assert (out / "summary.md").read_text(encoding="utf-8").startswith("| experiment |")
     assert (out / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".*tmp*"))  # atomic writes leave no temporary files
 

@@ -18,7 +18,7 @@ from companion.montecarlo.metrics import (
     violation_percentages,
 )
 from companion.montecarlo.progress import ProgressBar
-from companion.montecarlo.summary import render_table, stats, summarise
+from companion.montecarlo.summary import render_markdown, render_table, stats, summarise
 from companion.planner import (
     CONSTRAINTS,
     PlanResult,
@@ -137,6 +137,8 @@ def test_summary_by_hand() -> None:
     assert s["standard"]["metrics"]["flight_time_s"]["std"] == 0.0
     table = render_table(s)
     assert "standard" in table and "50.0%" in table
+    md = render_markdown(s).splitlines()
+    assert md[3].startswith("| 1 | 4 | 4 | 2 | 50 % | 15.0 ± 7.1 [10.0, 20.0] |")
 
 
 def test_progress_line() -> None:
