@@ -193,8 +193,8 @@ class LockstepRun:
         dt = self.vehicle.dt_s
         tel_every = max(1, round(TELEMETRY_PERIOD_S / dt))
         gui_every = max(1, round(GUIDANCE_PERIOD_S / dt))
-        memory = self.guidance.initial(
-            preflight=None if self.preflight is None else _lockstep(self.preflight))
+        pre = None if self.preflight is None else _lockstep(self.preflight)
+        memory = self.guidance.initial(preflight=pre)
         pending: list[Any] = []
         tracker = _Tracker()
         verdict: DockResult | None = None
@@ -233,14 +233,16 @@ class LockstepRun:
             outcome = str(verdict.outcome)
         else:
             outcome = str(verdict.outcome)
-        first = sum(1 for trig, _ in self.plans if trig != "preflight")
+        # plans made: those asked for in flight, and the preflight plan if it was flown
+        made = sum(1 for trig, _ in self.plans if trig != "preflight") + (
+            pre is not None and id(pre) in tracker.plans)
         return {
             "outcome": outcome,
             "docked": verdict is not None and verdict.outcome == Outcome.DOCKED,
             "mouth_offset_m": verdict.mouth_offset_m if verdict else float("nan"),
             "approach_angle_deg": verdict.approach_angle_deg if verdict else float("nan"),
             "entry_speed_mps": verdict.speed_mps if verdict else float("nan"),
-            "replans": max(first - 1, 0),
+            "replans": max(made - 1, 0),
             "flown_rmsd_m": tracker.rmsd(),
             "flown_time_s": end,
             "closed_loop_wall_s": time.perf_counter() - t_wall,

@@ -78,13 +78,13 @@ def _log_metrics(log: Path) -> tuple[int, float]:
                 states.append((msg.log_time, data["state"]))
             else:
                 flown.append((msg.log_time, data["position_ned_m"]))
-    replans = max(sum(1 for _, p in plans if p.get("trigger") != "preflight") - 1, 0)
+    # every plan made is logged; the preflight plan only once it is flown
+    replans = max(len(plans) - 1, 0)
     start = next((t for t, s in states if s == "tracking"), None)
     if start is None:
         return replans, math.nan
     end = next((t for t, s in states if s == "docked"), math.inf)
-    followed = [(t, p) for t, p in plans
-                if p["status"] == "feasible" and p.get("trigger") != "preflight"]
+    followed = [(t, p) for t, p in plans if p["status"] == "feasible"]
     paths = [np.asarray(p["trajectory"]["position_ned_m"], dtype=float) for _, p in followed]
     groups: dict[int, list[list[float]]] = {}
     for t, pos in flown:
