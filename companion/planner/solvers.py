@@ -204,38 +204,33 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
                        warm: np.ndarray | None = None) -> tuple[np.ndarray, Search]:
     """The default solver. ``warm`` (T, P) replaces the cold candidates when given.
 
-    A cold start refines two starts by Levenberg-Marquardt on the penalised cost (the
-    weight raised while the dense check fails): the best fit to the route around the no-fly
-    zones, and the straight naive start (another basin: over a sphere instead of around it,
-    say); the faster feasible plan wins. A warm start refines the best warm candidate only.
-    If none is feasible, the other route fits are tried, then L-BFGS-B (slower, but it
-    escapes where LM stalls); failing all, the least-cost plan is returned.
+    The best candidate (the best fit to the route around the no-fly zones, or the best warm
+    candidate) is refined by Levenberg-Marquardt on the penalised cost, the weight raised
+    while the dense check fails. If that plan is not feasible: the straight naive start
+    (another basin: over a sphere rather than round it), then the other candidates, then
+    L-BFGS-B (slower, but it escapes where LM stalls); failing all, the least-cost plan.
     """
     basis = uniform_basis(problem.options.nodes, problem.options.harmonics)
     search = Search(problem, basis, problem.options.penalty_weight)
-    candidates = warm if warm is not None else cold_candidates(problem)
-    order = np.argsort(search.costs(candidates))
-    starts = [candidates[order[0]]] if warm is not None else [
-        candidates[order[0]], naive_start(problem)]
+    pool = warm if warm is not None else cold_candidates(problem)
+    order = np.argsort(search.costs(pool))
     first_iter = WARM_ITER if warm is not None else PENALTY_ITER
-    done = [_descend(search, refine_lm, th, first_iter, is_feasible, raises=3 - 2 * i)
-            for i, th in enumerate(starts)]  # the naive start gets one raise
-    feasible = [th for th in done if is_feasible(th)]
-    if feasible:
-        times = search.terms(np.array(feasible))[0]
-        return feasible[int(np.argmin(times))], search
-    best = min(done, key=lambda th: float(search.costs(th[None])[0]))
-    best_cost = float(search.costs(best[None])[0])
-    for refiner, idxs in ((refine_lm, order[1:MAX_CANDIDATES]), (refine, order[:2])):
-        for idx in idxs:
-            theta = _descend(search, refiner, candidates[idx], PENALTY_ITER, is_feasible)
-            if is_feasible(theta):
-                return theta, search
-            cost = float(search.costs(theta[None])[0])
-            if cost < best_cost:
-                best, best_cost = theta, cost
-            if search.evaluations > problem.options.max_evaluations:
-                return best, search
+    theta = _descend(search, refine_lm, pool[order[0]], first_iter, is_feasible)
+    if is_feasible(theta):
+        return theta, search
+    best, best_cost = theta, float(search.costs(theta[None])[0])
+    attempts = [(refine_lm, naive_start(problem))]
+    attempts += [(refine_lm, pool[i]) for i in order[1:MAX_CANDIDATES]]
+    attempts += [(refine, pool[i]) for i in order[:2]]
+    for refiner, start in attempts:
+        theta = _descend(search, refiner, start, PENALTY_ITER, is_feasible)
+        if is_feasible(theta):
+            return theta, search
+        cost = float(search.costs(theta[None])[0])
+        if cost < best_cost:
+            best, best_cost = theta, cost
+        if search.evaluations > problem.options.max_evaluations:
+            break
     return best, search
 
 
