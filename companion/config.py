@@ -221,7 +221,7 @@ class PlannerConfig:
     solver: str = "route-refine"
     heading: str = "zero-sway"
     nodes: int = 64
-    harmonics: int = 2
+    harmonics: int = 4
     safety_margin_m: float = 0.5
     penalty_weight: float = 1.0e3
     max_evaluations: int = 20000
