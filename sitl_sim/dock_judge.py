@@ -61,6 +61,10 @@ class DockResult:
         return d
 
 
+JUDGE_RADIUS_MIN_M = 3.0
+JUDGE_RADIUS_FACTOR = 5.0
+
+
 @dataclass(frozen=True, slots=True)
 class DockPose:
     mouth_ned_m: np.ndarray  # shape (3,)
@@ -91,8 +95,16 @@ class DockJudge:
         self._prev: tuple[float, np.ndarray, np.ndarray, float] | None = None
         self._closest_m = math.inf
         self.result: DockResult | None = None
+        # a dock that does not drift has one pose: compute it once
+        still = not any(truth.drift_mps)
+        self._static = true_dock_pose(dock, truth, 0.0) if still else None
+        # crossing the mouth plane farther than this from the mouth is manoeuvring, not an
+        # attempt at the dock: it is not judged (assumed: a few mouth radii, at least 3 m)
+        self.judge_radius_m = max(JUDGE_RADIUS_MIN_M, JUDGE_RADIUS_FACTOR * dock.mouth_radius_m)
 
     def pose(self, t_s: float) -> DockPose:
+        if self._static is not None:
+            return self._static
         return true_dock_pose(self.dock, self.truth, t_s)
 
     def update(self, t_s: float, position_ned_m: tuple[float, float, float],
@@ -114,6 +126,9 @@ class DockJudge:
         rel_x = rel0 + f * (rel - rel0)
         v_x = v0 + f * (v - v0)
         t_x = t0 + f * (t_s - t0)
+        radial = rel_x - float(rel_x @ pose.axis_ned) * pose.axis_ned
+        if float(np.linalg.norm(radial)) > self.judge_radius_m:
+            return None
         self.result = self._verdict(t_x, rel_x, v_x, pose)
         return self.result
 

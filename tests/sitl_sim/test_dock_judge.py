@@ -132,3 +132,11 @@ def test_axis_quaternion_rotates_north_onto_the_axis() -> None:
     # rotate (1, 0, 0) by q
     rot = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
     assert rot == pytest.approx(axis)
+
+
+def test_crossing_the_mouth_plane_far_from_the_dock_is_not_judged() -> None:
+    # manoeuvring behind the dock (20 m to the side) must not end the run as "missed"
+    far = along_axis(offset_lateral=20.0)
+    assert far is None
+    near = along_axis(offset_lateral=2.0)  # within a few mouth radii: a missed attempt
+    assert near is not None and near.outcome == Outcome.MISSED
