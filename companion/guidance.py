@@ -238,16 +238,31 @@ class Guidance:
                 code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
                 st.go(S.FAILED, f"no feasible plan ({p.trigger}): {why}", exit_code=code)
                 return
-            st.set(reference=Reference("plan", p.t_start_s, plan=r), plan_dock_ned_m=p.dock_ned_m)
+            ref, gap = self._adopt(st.m, r, p.t_start_s)
+            st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
             st.go(S.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
-                              f"mouth, planned in {latency:.1f} s")
+                              f"mouth, planned in {latency:.1f} s, {gap:.1f} m off it")
         elif st.m.state == S.TRACKING:
-            if r.feasible:
-                st.set(reference=Reference("plan", p.t_start_s, plan=r),
-                       plan_dock_ned_m=p.dock_ned_m)
+            ref, gap = self._adopt(st.m, r, p.t_start_s)
+            if r.feasible and gap <= self.config.replan_error_m:
+                st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
                 st.event("info", f"replanned ({p.trigger}) in {latency:.1f} s")
+            elif r.feasible:
+                st.event("warning", f"replan ({p.trigger}) discarded: the vehicle is "
+                                    f"{gap:.1f} m from it")
             else:
                 st.event("warning", f"replan ({p.trigger}) infeasible, keeping the plan: {why}")
+
+    def _adopt(self, m: Memory, r: PlanResult, t_start_s: float) -> tuple[Reference, float]:
+        """The new plan timed from its point nearest the vehicle (a plan is a path first:
+        its clock follows the vehicle), and the vehicle's distance from it."""
+        v, tr = m.vehicle, r.trajectory
+        if v is None or tr is None:
+            return Reference("plan", t_start_s, plan=r), 0.0
+        gaps = np.linalg.norm(tr.position_ned_m - np.asarray(v.position_ned_m), axis=1)
+        i = int(np.argmin(gaps))
+        return (Reference("plan", v.position_t_boot_s - float(tr.t_s[i]), plan=r),
+                float(gaps[i]))
 
     # ------------------------------------------------------------------ planning
     def lead_s(self, m: Memory) -> float:

@@ -47,6 +47,7 @@ from sitl_sim.ocean import Ocean, OceanParams
 from sitl_sim.physics import TruthState, VehicleSim
 from sitl_sim.sim_config import SimConfig
 from sitl_sim.telemetry_out import BUILDERS, Snapshot, build, statustext
+from sitl_sim.truth_recorder import TruthRecorder
 from sitl_sim.vehicle_params import load_vehicle_params
 
 log = logging.getLogger(__name__)
@@ -63,6 +64,7 @@ class RunOptions:
     max_time_s: float | None = None
     exit_on_dock: bool = False
     result_path: Path | None = None
+    truth_log_path: Path | None = None
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
@@ -135,6 +137,15 @@ class Emulator:
             raise
         self.on_step: list[StepHook] = []
         self.result: DockResult | None = None
+        self.truth: TruthRecorder | None = None
+        if options.truth_log_path is not None:
+            try:
+                self.truth = TruthRecorder(options.truth_log_path, scenario.text,
+                                           self.judge.pose)
+            except Exception:
+                self.close()
+                raise
+            self.on_step.append(self.truth)
         self._stop = threading.Event()
         self._unix0 = time.time()
 
@@ -170,6 +181,8 @@ class Emulator:
             for link in self.links:
                 link.flush(math.inf)
             self.close()
+            if self.truth is not None:
+                self.truth.close(self.result_dict() if self.result is not None else None)
         return self.result
 
     # ------------------------------------------------------------------ one step
@@ -206,6 +219,8 @@ class Emulator:
             self._broadcast(statustext(self.links[0].mav, severity, text), now)
         if self.options.result_path is not None:
             write_json_atomic(self.options.result_path, self.result_dict())
+        if self.truth is not None:
+            self.truth.outcome(self.result_dict())
         if self.options.exit_on_dock and verdict.outcome != Outcome.TIMEOUT:
             self.request_stop()
 

@@ -1,5 +1,5 @@
 """``sitl-sim CONFIG --mavlink URL [--mavlink URL ...] [--speedup K] [--result FILE.json]
-[--exit-on-dock] [--max-time S] [--free-run] [--seed N] [--verbose]``
+[--exit-on-dock] [--max-time S] [--log FILE.mcap] [--free-run] [--seed N] [--verbose]``
 
 Exit codes: 0 after a clean stop (signal, ``--max-time``, ``--exit-on-dock``), 2 for bad
 input (one line on stderr naming the option, file or key), 1 for a link that cannot be used.
@@ -68,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run as fast as possible (ignores --speedup)")
     p.add_argument("--result", type=Path, metavar="FILE.json",
                    help="write the dock outcome here (atomically) when it is decided")
+    p.add_argument("--log", type=Path, metavar="FILE.mcap",
+                   help="record the ground truth (state, current, dock, outcome) to MCAP")
     p.add_argument("--exit-on-dock", action="store_true",
                    help="exit once the dock outcome is decided")
     p.add_argument("--max-time", type=_positive, metavar="S",
@@ -89,9 +91,11 @@ def main(argv: list[str] | None = None) -> int:
             sim = dataclasses.replace(sim, seed=args.seed)
         if args.result is not None and not args.result.parent.is_dir():
             raise ConfigError(str(args.result), "--result", "its directory does not exist")
+        if args.log is not None and not args.log.parent.is_dir():
+            raise ConfigError(str(args.log), "--log", "its directory does not exist")
         options = RunOptions(speedup=None if args.free_run else args.speedup,
                              max_time_s=args.max_time, exit_on_dock=args.exit_on_dock,
-                             result_path=args.result)
+                             result_path=args.result, truth_log_path=args.log)
         emulator = Emulator(scenario, sim, args.mavlink, options)
     except ConfigError as exc:
         print(f"sitl-sim: error: {exc}", file=sys.stderr)

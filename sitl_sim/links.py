@@ -17,16 +17,15 @@ import os
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: MAVLink 2 from the first frame
 
 import contextlib
-import hashlib
 import logging
 import socket
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from pymavlink import mavutil
 
+from companion import signing as companion_signing
 from companion.errors import ConfigError, LinkError
 from sitl_sim.faults import DelayLine, Faults
 from sitl_sim.telemetry_out import StreamSchedule
@@ -54,14 +53,13 @@ def check_url(url: str) -> str:
 
 
 def load_signing_key(path: str) -> bytes:
-    """The 32-byte key: SHA-256 of the key file's text, surrounding whitespace stripped."""
+    """The 32-byte key, read by the companion's own rule (``companion.signing``: a file of
+    exactly 32 bytes is the raw key, any other is a passphrase whose SHA-256 is the key),
+    so that both ends derive the same key from the same file."""
     try:
-        text = Path(path).read_text(encoding="utf-8").strip()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(path, "signing_key_file", f"cannot be read ({exc})") from exc
-    if not text:
-        raise ConfigError(path, "signing_key_file", "is empty")
-    return hashlib.sha256(text.encode("utf-8")).digest()
+        return companion_signing.load_signing_key(path)
+    except companion_signing.SigningKeyError as exc:
+        raise ConfigError(path, "signing_key_file", str(exc).split(": ", 1)[-1]) from exc
 
 
 def _probe_bind(url: str) -> None:

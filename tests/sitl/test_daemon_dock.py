@@ -48,8 +48,9 @@ def flown_path_error_rms(log: Path) -> float:
 
 
 def test_docks_in_paper_scenario_and_logs_a_valid_session(tmp_path: Path) -> None:
+    truth = tmp_path / "truth.mcap"
     with loop(tmp_path, PAPER) as lp:
-        lp.start_emulator()
+        lp.start_emulator("--log", str(truth))
         result = lp.wait_result(90.0)
         code = lp.wait_daemon(20.0)
         out = lp.output()
@@ -84,6 +85,18 @@ def test_docks_in_paper_scenario_and_logs_a_valid_session(tmp_path: Path) -> Non
     assert counts["/mavlink/out"] == frames_out, (counts, frames_out)
     assert counts["/setpoint"] == sent, (counts, sent)
 
+    # the emulator's ground truth (sitl-sim --log) beside it: 10 Hz state, dock, outcome
+    t = read_topics(truth, "/truth/state", "/truth/dock", "/truth/outcome")
+    times = np.asarray([m["time_s"] for _lt, m in t["/truth/state"]])
+    assert np.median(np.diff(times)) == pytest.approx(0.1, abs=0.01)
+    assert times[-1] == pytest.approx(result["sim_time_s"], abs=0.5)
+    assert t["/truth/outcome"][-1][1]["result"]["outcome"] == "docked"
+    assert t["/truth/dock"][0][1]["position_ned_m"] == pytest.approx([150.0, 75.0, 10.0])
+    review = subprocess.run([sys.executable, "-m", "companion", "review", str(log), "--truth",
+                             str(truth), "--json"], cwd=ROOT, capture_output=True,
+                            check=False, timeout=120)
+    assert review.returncode == 0, review.stderr
+    assert json.loads(review.stdout)["outcome"] is not None
 
 def test_infeasible_scenario_sends_no_setpoint_and_exits_3(tmp_path: Path) -> None:
     # a current across the dock axis stronger than the funnel allows

@@ -1,0 +1,217 @@
+"""The daemon docks despite faults: packet loss, a telemetry blackout, the operator taking
+over, a dock that is not where the config says, junk datagrams, MAVProxy in between, and
+with signing on at both ends."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from tests.sitl.daemon_harness import VEHICLE_SECTIONS, loop, read_topics, stop
+from tests.sitl.emulator_harness import Client, free_udp_port
+
+pytestmark = pytest.mark.sitl
+
+MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
+HULL_RADIUS = 0.095
+
+# about 50 s of vehicle time from start to mouth
+LONG = VEHICLE_SECTIONS + """
+[start]
+position = [0.0, 0.0, 8.0]
+yaw_deg = 10.0
+speed = 1.0
+[dock]
+position = [75.0, 8.0, 10.0]
+yaw_deg = 0.0
+length = 1.2
+mouth_radius = 0.6
+throat_radius = 0.15
+entrance_angle_deg = 40.0
+approach_speed = 1.0
+approach_length = 15.0
+[current]
+speed = 0.2
+direction_deg = 45.0
+[[no_fly]]
+center = [20.0, 12.0, 8.0]
+radius = 3.0
+"""
+
+
+def with_sections(companion: str = "", sim: str = "") -> str:
+    return LONG + f"\n[companion]\n{companion}\n[sim]\n{sim}\n"
+
+
+def assert_docked(result: dict[str, Any], out: str) -> None:
+    assert result["outcome"] == "docked", (result, out)
+    assert result["mouth_offset_m"] < 0.6 - HULL_RADIUS, result
+    assert result["approach_angle_deg"] < 20.0, result
+
+
+def states(log: Path) -> list[tuple[int, dict[str, Any]]]:
+    return read_topics(log, "/guidance/state")["/guidance/state"]
+
+
+def test_docks_with_5_percent_packet_loss_each_way(tmp_path: Path) -> None:
+    text = with_sections(sim="[sim.faults]\nloss_in = 0.05\nloss_out = 0.05")
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator()
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    assert result["faults"]["dropped_in"] > 20 and result["faults"]["dropped_out"] > 100
+
+
+def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(tmp_path: Path) -> None:
+    text = with_sections(companion="link_timeout_s = 1.0",
+                         sim="[sim.faults]\nblackout_start_s = 15.0\nblackout_duration_s = 3.0")
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator()
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    log = lp.session_log()
+    st = [m for _lt, m in states(log)]
+    lost = [m for m in st if m["state"] == "link_lost"]
+    assert len(lost) == 1, st
+    i = st.index(lost[0])
+    back = st[i + 1]
+    assert back["state"] in ("tracking", "planning") and "telemetry back" in back["reason"], st
+    t_lost = lost[0]["t_boot_s"]
+    assert 15.0 < t_lost < 15.0 + 1.0 + 0.5, f"want link loss noticed ~1 s in, got {t_lost}"
+    sps = [m["t_boot_s"] for _lt, m in read_topics(log, "/setpoint")["/setpoint"]]
+    during = [t for t in sps if t_lost + 0.1 < t < back["t_boot_s"]]
+    assert not during, f"want no setpoint while the link is lost, got {during[:5]}"
+
+
+def test_operator_leaving_guided_for_5_s_pauses_the_stream(tmp_path: Path) -> None:
+    op_port = free_udp_port()
+    with loop(tmp_path, with_sections()) as lp:
+        lp.start_emulator("--mavlink", f"udpin:127.0.0.1:{op_port}")
+        op = Client(f"udpout:127.0.0.1:{op_port}")
+        try:
+            op.autopilot_heartbeat(lambda m: m.custom_mode == 4 and m.base_mode & 128,
+                                   want="GUIDED and armed", vehicle_s=30.0, wall_s=30.0)
+            op.run_for(8.0)
+            assert op.command(176, 1, 2).result == 0  # ALT_HOLD
+            op.run_for(5.0)
+            assert op.command(176, 1, 4).result == 0  # GUIDED again
+        finally:
+            op.close()
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    log = lp.session_log()
+    t = read_topics(log, "/vehicle/state", "/setpoint")
+    modes = [(lt, m["mode"]) for lt, m in t["/vehicle/state"]]
+    out_at = next(lt for lt, mode in modes if mode == "ALT_HOLD")
+    back_at = next(lt for lt, mode in modes if lt > out_at and mode == "GUIDED")
+    sent = [lt for lt, _m in t["/setpoint"] if out_at <= lt < back_at]
+    assert not sent, f"want no setpoint while out of GUIDED, got {len(sent)}"
+    reasons = [m["reason"] for _lt, m in states(log)]
+    assert any("operator took over (mode ALT_HOLD)" in r for r in reasons), reasons
+    assert any(r.startswith("GUIDED and armed again") for r in reasons), reasons
+
+
+def test_dock_3_m_off_revealed_by_landing_target_replans_and_docks(tmp_path: Path) -> None:
+    text = with_sections(sim="[sim.dock_truth]\noffset_m = [0.0, 3.0, 0.0]\n"
+                             "[sim.beacon]\nmax_range_m = 60.0")
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator()
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    assert result["true_dock_position_ned_m"] == pytest.approx([75.0, 11.0, 10.0])
+    log = lp.session_log()
+    t = read_topics(log, "/plan", "/dock/estimate")
+    est = np.asarray(t["/dock/estimate"][-1][1]["position_ned_m"])
+    assert np.allclose(est, [75.0, 11.0, 10.0], atol=0.2), est
+    triggers = [m["trigger"] for _lt, m in t["/plan"]]
+    assert any(tr.startswith("dock moved") for tr in triggers), triggers
+
+
+def _throw_junk(port: int, n: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for i in range(n):
+            size = int(rng.integers(1, 280))
+            junk = bytes([0xFD]) + rng.integers(0, 256, size, dtype=np.uint8).tobytes()
+            s.sendto(junk, ("127.0.0.1", port))
+            if i % 200 == 199:
+                time.sleep(0.005)  # spread over about a quarter of a second
+
+
+def test_docks_while_10000_malformed_datagrams_hit_its_port(tmp_path: Path) -> None:
+    with loop(tmp_path, with_sections()) as lp:
+        lp.start_emulator()
+        deadline = time.monotonic() + 30.0
+        while "-> tracking" not in lp.output():
+            assert time.monotonic() < deadline, lp.output()
+            time.sleep(0.02)
+        _throw_junk(lp.port, 10_000, seed=7)
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    stats = read_topics(lp.session_log(), "/link/stats")["/link/stats"]
+    bad = stats[-1][1]["bad_packets"]
+    assert bad >= 9_000, f"want the junk counted (>= 9000 of 10000 after socket drops), got {bad}"
+
+
+def test_docks_with_signing_at_both_ends_and_ignores_unsigned_setpoints(tmp_path: Path) -> None:
+    key = tmp_path / "key.bin"
+    key.write_bytes(os.urandom(32))  # a raw 32-byte key: both ends must read it the same way
+    text = with_sections(companion=f'signing_key_file = "{key}"\nsigning_required = true',
+                         sim=f'signing_key_file = "{key}"')
+    third = free_udp_port()
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator("--mavlink", f"udpin:127.0.0.1:{third}")
+        intruder = Client(f"udpout:127.0.0.1:{third}")
+        try:
+            deadline = time.monotonic() + 30.0
+            while "-> tracking" not in lp.output():
+                assert time.monotonic() < deadline, lp.output()
+                time.sleep(0.02)
+            for _ in range(30):  # unsigned setpoints far off the approach
+                intruder.mav.set_position_target_local_ned_send(
+                    0, 1, 1, 1, 2496, 0.0, -40.0, 20.0, 0.0, -1.0, 0.0, 0, 0, 0, 0.0, 0)
+                time.sleep(0.01)
+        finally:
+            intruder.close()
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    assert result["links"][0]["signed"] and result["links"][0]["rejected_unsigned"] == 0
+    assert result["links"][1]["rejected_guarded"] >= 30, result["links"][1]
+    stats = read_topics(lp.session_log(), "/link/stats")["/link/stats"]
+    assert stats[-1][1]["rejected_signatures"] == 0
+
+
+@pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy is not installed")
+def test_docks_through_mavproxy_as_router(tmp_path: Path) -> None:
+    emu_port = free_udp_port()
+    text = with_sections(sim='failsafe_gcs = "warn"')
+    with loop(tmp_path, text) as lp:
+        out = (tmp_path / "mavproxy.log").open("wb")
+        router = subprocess.Popen(
+            [sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{emu_port}",
+             f"--out=udpout:127.0.0.1:{lp.port}", "--daemon", "--non-interactive",
+             "--streamrate=-1", "--no-state", f"--state-basedir={tmp_path}"],
+            cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT)
+        out.close()
+        try:
+            lp.start_emulator(url=f"udpin:127.0.0.1:{emu_port}")
+            result = lp.wait_result(120.0)
+            assert lp.wait_daemon(20.0) == 0, lp.output()
+        finally:
+            stop(router)
+    assert_docked(result, lp.output())
