@@ -11,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from companion import __version__, plan_cli, run_cli
+from companion import __version__, demo, plan_cli, run_cli
 from companion.review import cli_review
 
 
@@ -30,6 +30,9 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("run", help="the onboard daemon: plan, stream setpoints, dock")
     run_cli.add_arguments(d)
     d.set_defaults(run=run_cli.run)
+    m = sub.add_parser("demo", help="emulator and daemon on loopback, then the review")
+    demo.add_arguments(m)
+    m.set_defaults(run=demo.run)
     r = sub.add_parser("review", help="summarise, plot and export a session log")
     cli_review.add_review_arguments(r)
     r.set_defaults(run=cli_review.run_review)

@@ -240,6 +240,7 @@ class Daemon:
             planner.close()
             raise
         self._link, self._slog = link, slog
+        self._tell("ready", log_path=str(slog.path) if slog is not None else "")
         g = self.guidance
         next_stats = time.monotonic()
         code = 0

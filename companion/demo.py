@@ -1,0 +1,151 @@
+"""``companion demo [CONFIG] [--speedup K] [--out DIR]``: the whole loop on this machine.
+
+Starts the daemon (in this process) listening on a free loopback port, then the emulator
+(``python -m sitl_sim``, sped up) sending to it, prints what happens (state changes, the
+distance to the dock, the dock's verdict), and ends with the review of the session: the
+summary and the plots, written to a folder it names. Without CONFIG it flies the paper's
+scenario (shipped with the package). Exit 0 when the vehicle docked, 1 otherwise, 2 for bad
+input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import math
+import socket
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from companion.config import load_scenario
+from companion.daemon import Daemon, DaemonOptions
+from companion.errors import CompanionError
+
+PROGRESS_PERIOD_S = 5.0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", nargs="?", metavar="CONFIG",
+                   help="scenario TOML file (default: the paper's scenario)")
+    p.add_argument("--speedup", type=float, default=20.0, metavar="K",
+                   help="emulator speed-up (default 20)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="folder for the logs, the review and the plots "
+                        "(default ./companion-demo-<UTC time>)")
+
+
+def _say(text: str, *, err: bool = False) -> None:
+    stream = sys.stderr if err else sys.stdout
+    stream.write(text + "\n")
+    stream.flush()
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class _Progress:
+    """Prints the run as it goes and starts the emulator when the daemon is ready."""
+
+    def __init__(self, argv: list[str], out_dir: Path, dock: tuple[float, float, float]
+                 ) -> None:
+        self.argv = argv
+        self.out_dir = out_dir
+        self.dock = dock
+        self.emulator: subprocess.Popen[bytes] | None = None
+        self._next_t = 0.0
+        self._verdict = ""
+
+    def __call__(self, kind: str, data: dict[str, Any]) -> None:
+        if kind == "ready":
+            log = (self.out_dir / "emulator.log").open("wb")
+            self.emulator = subprocess.Popen(self.argv, stdout=log, stderr=subprocess.STDOUT)
+            log.close()
+            _say(f"emulator started (pid {self.emulator.pid}); session log {data['log_path']}")
+        elif kind == "state":
+            _say(f"[t {data['t_boot_s']:6.1f} s] {data['state']:<14} {data['reason']}")
+        elif kind == "plan":
+            ok = "feasible" if data["feasible"] else f"infeasible ({data['message']})"
+            _say(f"             plan ({data['trigger']}): {ok}, {data['wall_time_s']:.2f} s "
+                  "to compute")
+        elif kind == "setpoint" and data["t_boot_s"] >= self._next_t:
+            self._next_t = data["t_boot_s"] + PROGRESS_PERIOD_S
+            d = math.dist(data["position_ned_m"], self.dock)
+            _say(f"[t {data['t_boot_s']:6.1f} s]   {d:6.1f} m to the dock mouth")
+        elif kind == "statustext" and data["text"].startswith("Dock:"):
+            self._verdict = data["text"]
+
+
+def run(ns: argparse.Namespace) -> int:
+    if ns.config is None:
+        ref = resources.files("companion") / "data" / "paper.toml"
+        with resources.as_file(ref) as path:
+            config = Path(path)
+    else:
+        config = Path(ns.config)
+    try:
+        sc = load_scenario(config)
+    except CompanionError as exc:
+        _say(f"companion demo: {exc}", err=True)
+        return 2
+    if not (math.isfinite(ns.speedup) and 0.0 < ns.speedup <= 100.0):
+        _say(f"companion demo: --speedup must be in (0, 100], got {ns.speedup}",
+              err=True)
+        return 2
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    out_dir = (ns.out or Path(f"companion-demo-{stamp}")).resolve()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _say(f"companion demo: --out {out_dir}: {exc.strerror or exc}", err=True)
+        return 2
+    port = _free_port()
+    result_path, truth_path = out_dir / "result.json", out_dir / "truth.mcap"
+    argv = [sys.executable, "-m", "sitl_sim", str(config), "--mavlink",
+            f"udpout:127.0.0.1:{port}", "--speedup", str(ns.speedup), "--exit-on-dock",
+            "--max-time", "600", "--result", str(result_path), "--log", str(truth_path)]
+    progress = _Progress(argv, out_dir, sc.dock.position_ned_m)
+    _say(f"demo: scenario '{sc.name}' from {config}, emulator at {ns.speedup:g}x, "
+          f"output in {out_dir}")
+    daemon = Daemon(sc, DaemonOptions(url=f"udpin:127.0.0.1:{port}", log_dir=out_dir / "logs",
+                                      auto_start=True, max_time_s=600.0), progress)
+    daemon.install_signal_handlers()
+    try:
+        res = daemon.run()
+    except CompanionError as exc:
+        _say(f"companion demo: {exc}", err=True)
+        return 1
+    finally:
+        emu = progress.emulator
+        if emu is not None:
+            try:
+                emu.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                emu.terminate()
+                emu.wait(timeout=10.0)
+    verdict = json.loads(result_path.read_text()) if result_path.exists() else {}
+    outcome = verdict.get("outcome", "no verdict")
+    _say(f"outcome: {outcome}" + (
+        f" (mouth offset {verdict['mouth_offset_m']:.2f} m, approach angle "
+        f"{verdict['approach_angle_deg']:.1f} deg, {verdict['speed_mps']:.2f} m/s, at "
+        f"{verdict['sim_time_s']:.1f} s); guidance {res.state.value}: {res.reason}"
+        if outcome != "no verdict" and verdict.get("mouth_offset_m") is not None
+        else f"; guidance {res.state.value}: {res.reason}"))
+    if res.log_path is None:
+        return 1
+    from companion.cli import main  # noqa: PLC0415 (the review's plotting imports are slow)
+
+    plots = out_dir / "review"
+    _say(f"\nreview of {res.log_path} (plots in {plots}):")
+    args = ["review", str(res.log_path), "--plots", str(plots)]
+    if truth_path.exists():
+        args += ["--truth", str(truth_path)]
+    main(args)
+    _say(f"\ndemo finished: {outcome}; everything is in {out_dir}")
+    return 0 if outcome == "docked" else 1
