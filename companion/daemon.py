@@ -62,6 +62,7 @@ from companion.telemetry import LandingTarget, StatusText, VehicleState
 log = logging.getLogger(__name__)
 
 POLL_MAX_WAIT_S = 0.02
+POLL_MAX_MESSAGES = 16  # small batches: a setpoint due is never behind a long burst
 STATS_PERIOD_WALL_S = 1.0
 Listener = Callable[[str, dict[str, Any]], None]
 
@@ -248,7 +249,7 @@ class Daemon:
         try:
             while not self._stop.is_set():
                 wait = self._wait_s()
-                events = link.poll(timeout_s=wait)
+                events = link.poll(max_messages=POLL_MAX_MESSAGES, timeout_s=wait)
                 t_in = time.perf_counter_ns()
                 inputs = self._inputs(events)
                 for req, result in planner.done():

@@ -462,7 +462,13 @@ class Guidance:
     def _send(self, st: _Step) -> None:
         cfg, m = self.config, st.m
         assert m.reference is not None
-        t = st.now
+        # stamp the slot that fell due (a fixed grid in vehicle time), the latest one if a
+        # slot was missed altogether; the reference is sampled for that instant
+        period = cfg.setpoint_period_s
+        slot = m.next_setpoint_t_s
+        if slot < st.now - period or not math.isfinite(slot):
+            slot = st.now
+        t = slot
         here = m.vehicle.position_ned_m if m.vehicle is not None else None
         s = sample(m.reference, t + cfg.setpoint_lead_s, here, cfg.cruise_speed_mps)
         sp = Setpoint(t_boot_s=max(t, 0.0), position_ned_m=s.position_ned_m,
@@ -470,10 +476,7 @@ class Guidance:
                       accel_ned_mps2=s.accel_ned_mps2 if cfg.send_acceleration else None,
                       yaw_rad=s.yaw_rad)
         st.actions.append(SendSetpoint(sp))
-        nxt = m.next_setpoint_t_s + cfg.setpoint_period_s
-        if nxt <= t:
-            nxt = t + cfg.setpoint_period_s
-        st.set(next_setpoint_t_s=nxt, setpoints=m.setpoints + 1)
+        st.set(next_setpoint_t_s=slot + period, setpoints=m.setpoints + 1)
 
     def _waiting(self, st: _Step) -> None:
         cfg, m = self.config, st.m

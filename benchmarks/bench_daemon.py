@@ -1,0 +1,142 @@
+"""Daemon speed: telemetry-to-setpoint processing latency, setpoint period jitter at a
+speed-up, and CPU use at real-time speed (targets: p99 <= 2 ms, jitter <= 10 %, <= 5 % of a
+core).
+
+    python benchmarks/bench_daemon.py [--speedup 20] [--cpu-window 20] [--config FILE]
+
+The daemon runs in this process (so its latency samples and CPU time can be read), the
+emulator as a subprocess on loopback. Latency is measured per setpoint from the return of
+``link.poll`` with the telemetry that made it due to the setpoint's frame handed to the
+socket (decode, session log, guidance step, encode, send). Jitter is measured on the
+setpoints' vehicle time (``time_boot_ms``) and on their host send times scaled by the
+speed-up. CPU is this process's (all threads: loop and log writer), over a window of
+tracking; the planning worker process is reported apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mcap.reader import make_reader  # noqa: E402
+
+from companion.config import load_scenario  # noqa: E402
+from companion.daemon import Daemon, DaemonOptions  # noqa: E402
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _children_cpu_s(pid: int) -> float:
+    """CPU seconds of ``pid``'s child processes other than the emulator (the planner)."""
+    total = 0.0
+    tick = os.sysconf("SC_CLK_TCK")
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and "spawn" in (stat.parent / "cmdline").read_text():
+            total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
+def run_session(config: Path, speedup: float, out: Path, *, stop_after_tracking_s: float | None
+                = None) -> dict[str, Any]:
+    sc = load_scenario(config)
+    port = _free_port()
+    emu: dict[str, subprocess.Popen[bytes]] = {}
+    marks: dict[str, float] = {}
+    daemon_box: list[Daemon] = []
+
+    def listener(kind: str, data: dict[str, Any]) -> None:
+        if kind == "ready":
+            emu["p"] = subprocess.Popen(
+                [sys.executable, "-m", "sitl_sim", str(config), "--mavlink",
+                 f"udpout:127.0.0.1:{port}", "--speedup", str(speedup), "--exit-on-dock",
+                 "--max-time", "600"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL)
+        elif kind == "state" and data["state"] == "tracking" and "cpu0" not in marks:
+            marks["cpu0"], marks["wall0"] = time.process_time(), time.monotonic()
+            marks["plan0"] = _children_cpu_s(os.getpid())
+            if stop_after_tracking_s is not None:
+                def stop() -> None:
+                    marks["cpu1"], marks["wall1"] = time.process_time(), time.monotonic()
+                    marks["plan1"] = _children_cpu_s(os.getpid())
+                    daemon_box[0].request_stop()
+                threading.Timer(stop_after_tracking_s, stop).start()
+
+    d = Daemon(sc, DaemonOptions(url=f"udpin:127.0.0.1:{port}", log_dir=out, auto_start=True,
+                                 max_time_s=600.0), listener)
+    daemon_box.append(d)
+    try:
+        res = d.run()
+    finally:
+        p = emu.get("p")
+        if p is not None:
+            p.terminate()
+            p.wait(timeout=10)
+    lat = np.asarray(d.latency_ns, dtype=float) * 1e-6
+    t_boot, wall = [], []
+    assert res.log_path is not None
+    with res.log_path.open("rb") as f:
+        for _s, _c, m in make_reader(f).iter_messages(topics=["/setpoint"]):
+            t_boot.append(json.loads(m.data)["t_boot_s"])
+            wall.append(m.log_time * 1e-9)
+    out_d: dict[str, Any] = {"state": res.state.value, "setpoints": len(t_boot),
+                             "latency_ms_p50": float(np.percentile(lat, 50)),
+                             "latency_ms_p99": float(np.percentile(lat, 99)),
+                             "latency_ms_max": float(lat.max())}
+    period = 1.0 / sc.companion.setpoint_rate_hz
+    for name, series, scale in (("vehicle", t_boot, 1.0), ("wall", wall, speedup)):
+        gaps = np.diff(np.asarray(series)[5:-5]) * scale
+        out_d[f"period_{name}_mean_s"] = float(gaps.mean())
+        out_d[f"jitter_{name}_std_pct"] = float(100 * gaps.std() / period)
+        out_d[f"jitter_{name}_p99_pct"] = float(100 * np.percentile(np.abs(gaps - period),
+                                                                    99) / period)
+    if "cpu1" in marks:
+        window = marks["wall1"] - marks["wall0"]
+        out_d["cpu_window_s"] = window
+        out_d["cpu_pct_of_core"] = 100 * (marks["cpu1"] - marks["cpu0"]) / window
+        out_d["planner_cpu_pct_of_core"] = 100 * (marks["plan1"] - marks["plan0"]) / window
+    return out_d
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "paper.toml")
+    ap.add_argument("--speedup", type=float, default=20.0)
+    ap.add_argument("--cpu-window", type=float, default=20.0, help="wall seconds at 1x")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        fast = run_session(args.config, args.speedup, Path(tmp) / "fast")
+        print(f"at {args.speedup:g}x: {json.dumps(fast, indent=1)}")
+        slow = run_session(args.config, 1.0, Path(tmp) / "slow",
+                           stop_after_tracking_s=args.cpu_window)
+        print(f"at 1x: {json.dumps(slow, indent=1)}")
+    print(f"latency p99 {fast['latency_ms_p99']:.3f} ms (target <= 2 ms); "
+          f"jitter at {args.speedup:g}x: vehicle-time p99 {fast['jitter_vehicle_p99_pct']:.1f} %"
+          f", wall-time std {fast['jitter_wall_std_pct']:.1f} % (target <= 10 %); "
+          f"CPU at 1x {slow.get('cpu_pct_of_core', float('nan')):.2f} % of a core "
+          f"(target <= 5 %)")
+
+
+if __name__ == "__main__":
+    main()
