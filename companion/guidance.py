@@ -252,6 +252,9 @@ class Guidance:
                                     f"{gap:.1f} m from it")
             else:
                 st.event("warning", f"replan ({p.trigger}) infeasible, keeping the plan: {why}")
+        else:
+            st.event("info", f"plan ({p.trigger}) came in {latency:.1f} s, in state "
+                             f"{st.m.state.value}: not used")
 
     def _adopt(self, m: Memory, r: PlanResult, t_start_s: float) -> tuple[Reference, float]:
         """The new plan timed from its point nearest the vehicle (a plan is a path first:
@@ -285,7 +288,10 @@ class Guidance:
             dock = st.m.dock_ned_m
             problem = problem.with_dock_position(dock)
         rid = st.m.next_request_id
-        warm = ref.plan if ref.kind == "plan" else None
+        moved = math.dist(dock, cfg.problem.dock.position_ned_m
+                          if st.m.plan_dock_ned_m is None else st.m.plan_dock_ned_m)
+        # a plan to another dock is a poor start for the search: plan afresh then
+        warm = ref.plan if ref.kind == "plan" and moved <= cfg.dock_moved_m else None
         st.actions.append(RequestPlan(rid, problem, warm, trigger, t_start))
         st.set(next_request_id=rid + 1, last_plan_t_s=st.now, pending=PendingPlan(
             rid, trigger, st.now, t_start, dock, preflight))

@@ -124,10 +124,9 @@ def test_operator_leaving_guided_for_5_s_pauses_the_stream(tmp_path: Path) -> No
 
 
 def test_dock_3_m_off_revealed_by_landing_target_replans_and_docks(tmp_path: Path) -> None:
-    text = with_sections(sim="[sim.dock_truth]\noffset_m = [0.0, 3.0, 0.0]\n"
-                             "[sim.beacon]\nmax_range_m = 60.0")
+    text = with_sections(sim="[sim.dock_truth]\noffset_m = [0.0, 3.0, 0.0]")
     with loop(tmp_path, text) as lp:
-        lp.start_emulator()
+        lp.start_emulator(speedup=10.0)  # the replan must land before the terminal run
         result = lp.wait_result(90.0)
         assert lp.wait_daemon(20.0) == 0, lp.output()
     assert_docked(result, lp.output())
@@ -136,8 +135,12 @@ def test_dock_3_m_off_revealed_by_landing_target_replans_and_docks(tmp_path: Pat
     t = read_topics(log, "/plan", "/dock/estimate")
     est = np.asarray(t["/dock/estimate"][-1][1]["position_ned_m"])
     assert np.allclose(est, [75.0, 11.0, 10.0], atol=0.2), est
-    triggers = [m["trigger"] for _lt, m in t["/plan"]]
-    assert any(tr.startswith("dock moved") for tr in triggers), triggers
+    moved = [m for _lt, m in t["/plan"] if m["trigger"].startswith("dock moved")]
+    assert moved, [m["trigger"] for _lt, m in t["/plan"]]
+    end = np.asarray(moved[-1]["trajectory"]["position_ned_m"][-1])
+    assert np.allclose(end, [75.0, 11.0, 10.0], atol=0.01), f"want the true dock, got {end}"
+    events = [m["message"] for _lt, m in read_topics(log, "/log")["/log"]]
+    assert any(e.startswith("replanned (dock moved") for e in events), events
 
 
 def _throw_junk(port: int, n: int, seed: int) -> None:
