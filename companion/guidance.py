@@ -35,7 +35,6 @@ fail), failed (no feasible plan: nothing streamed, the reason said).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Iterable
 
@@ -44,13 +43,16 @@ import numpy as np
 from companion.config import Vec3
 from companion.guidance_clock import clock_at, clock_on_telemetry
 from companion.guidance_reference import (
-    RefSample,
+    adopt,
     axis_line,
     coast_line,
     dock_frame,
+    nearest,
+    retime,
     sample,
     start_of,
 )
+from companion.guidance_step import Step, dock_seen, guided, send_setpoint
 from companion.guidance_types import (
     EXIT_DOCKED,
     EXIT_GAVE_UP,
@@ -60,12 +62,10 @@ from companion.guidance_types import (
     STREAMING_STATES,
     Action,
     Arm,
-    DockEstimate,
     DockSeen,
     GuidanceConfig,
     GuidanceInput,
     GuidanceState,
-    LogEvent,
     Memory,
     PendingPlan,
     PlanDone,
@@ -73,7 +73,6 @@ from companion.guidance_types import (
     RequestPlan,
     SendSetpoint,
     SetMode,
-    StateChanged,
     StatusSeen,
     Telemetry,
 )
@@ -87,37 +86,6 @@ S = GuidanceState
 _DOCK_FILTER = 0.5
 _ARRIVED_M = 3.0
 _CONE_CHECK_M = 3.0
-
-
-class _Step:
-    """The scratch state of one :meth:`Guidance.step` (not kept between calls)."""
-
-    __slots__ = ("actions", "m")
-
-    def __init__(self, m: Memory) -> None:
-        self.m = m
-        self.actions: list[Action] = []
-
-    def set(self, **changes: object) -> None:
-        self.m = dataclasses.replace(self.m, **changes)  # type: ignore[arg-type]
-
-    @property
-    def now(self) -> float:
-        return self.m.clock.now_t_boot_s
-
-    def go(self, state: GuidanceState, reason: str, **changes: object) -> None:
-        prev = self.m.state
-        self.set(state=state, reason=reason, **changes)
-        self.actions.append(StateChanged(max(self.now, 0.0), state, prev, reason))
-        if state in STREAMING_STATES and prev not in STREAMING_STATES:
-            self.set(next_setpoint_t_s=self.now)
-
-    def event(self, level: str, message: str) -> None:
-        self.actions.append(LogEvent(max(self.now, 0.0), level, message))
-
-
-def _guided(v: VehicleState) -> bool:
-    return v.custom_mode == GUIDED_MODE and v.armed
 
 
 class Guidance:
@@ -139,7 +107,7 @@ class Guidance:
     # ------------------------------------------------------------------ the step
     def step(self, memory: Memory, wall_s: float,
              inputs: Iterable[GuidanceInput] = ()) -> tuple[Memory, list[Action]]:
-        st = _Step(memory)
+        st = Step(memory)
         if memory.state in FINAL_STATES:
             return memory, []
         pre = memory.preflight
@@ -151,7 +119,7 @@ class Guidance:
             if isinstance(item, Telemetry):
                 self._telemetry(st, item.state, wall_s)
             elif isinstance(item, DockSeen):
-                self._dock_seen(st, item)
+                dock_seen(st, item)
             elif isinstance(item, StatusSeen):
                 self._status(st, item.text)
             elif isinstance(item, PlanDone):
@@ -166,25 +134,25 @@ class Guidance:
         return st.m, st.actions
 
     # ------------------------------------------------------------------ clock
-    def _telemetry(self, st: _Step, v: VehicleState, wall_s: float) -> None:
+    def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
         st.set(clock=clock_on_telemetry(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
         state = st.m.state
         if state == S.WAITING_LINK:
             st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "
                                     f"{'armed' if v.armed else 'disarmed'})")
         elif state == S.LINK_LOST:
-            if st.m.preflight_ok and _guided(v):
+            if st.m.preflight_ok and guided(v):
                 self._start_planning(st, "link return", "telemetry back in GUIDED")
             elif st.m.reference is None:
                 st.go(S.WAITING_GUIDED, "telemetry back")
             else:
                 st.go(S.PAUSED, f"telemetry back, vehicle in {v.mode_name}")
-        elif state in STREAMING_STATES and not _guided(v):
+        elif state in STREAMING_STATES and not guided(v):
             why = "disarmed" if not v.armed else f"mode {v.mode_name}"
             st.go(S.PAUSED, f"operator took over ({why}): stop streaming")
-        elif state == S.PAUSED and _guided(v):
+        elif state == S.PAUSED and guided(v):
             self._start_planning(st, "mode return", "GUIDED and armed again")
-        elif state == S.WAITING_GUIDED and st.m.preflight_ok and _guided(v):
+        elif state == S.WAITING_GUIDED and st.m.preflight_ok and guided(v):
             self._start_planning(st, "start", "vehicle in GUIDED and armed")
         elif state in (S.TRACKING, S.TERMINAL, S.ABORT):
             self._check_progress(st, v)
@@ -193,15 +161,7 @@ class Guidance:
         return m.clock.now_t_boot_s - m.clock.last_t_boot_s > self.config.link_timeout_s
 
     # ------------------------------------------------------------------ inputs
-    def _dock_seen(self, st: _Step, d: DockSeen) -> None:
-        old = st.m.dock_ned_m
-        new = d.position_ned_m if old is None else tuple(
-            o + _DOCK_FILTER * (n - o) for o, n in zip(old, d.position_ned_m, strict=True))
-        pos = (float(new[0]), float(new[1]), float(new[2]))
-        st.set(dock_ned_m=pos)
-        st.actions.append(DockEstimate(max(st.now, 0.0), pos, "landing_target"))
-
-    def _status(self, st: _Step, text: str) -> None:
+    def _status(self, st: Step, text: str) -> None:
         if not text.startswith("Dock:"):
             return
         words = text.split()
@@ -211,7 +171,7 @@ class Guidance:
         elif st.m.state in (S.TRACKING, S.TERMINAL):
             self._abort(st, f"dock reports: {text}")
 
-    def _plan_done(self, st: _Step, done: PlanDone) -> None:
+    def _plan_done(self, st: Step, done: PlanDone) -> None:
         p = st.m.pending
         if p is None or p.request_id != done.request_id:
             st.event("debug", f"plan {done.request_id} no longer wanted")
@@ -230,7 +190,7 @@ class Guidance:
                 st.event("info", f"preflight plan feasible ({r.flight_time_s:.1f} s, "
                                  f"{r.path_length_m:.0f} m, planned in {latency:.1f} s)")
                 v = st.m.vehicle
-                if v is not None and st.m.state == S.WAITING_GUIDED and _guided(v):
+                if v is not None and st.m.state == S.WAITING_GUIDED and guided(v):
                     self._start_planning(st, "start", "vehicle in GUIDED and armed")
             return
         if st.m.state == S.PLANNING:
@@ -238,12 +198,12 @@ class Guidance:
                 code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
                 st.go(S.FAILED, f"no feasible plan ({p.trigger}): {why}", exit_code=code)
                 return
-            ref, gap = self._adopt(st.m, r, p.t_start_s)
+            ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
             st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
             st.go(S.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
                               f"mouth, planned in {latency:.1f} s, {gap:.1f} m off it")
         elif st.m.state == S.TRACKING:
-            ref, gap = self._adopt(st.m, r, p.t_start_s)
+            ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
             if r.feasible and gap <= self.config.replan_error_m:
                 st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
                 st.event("info", f"replanned ({p.trigger}) in {latency:.1f} s")
@@ -256,17 +216,6 @@ class Guidance:
             st.event("info", f"plan ({p.trigger}) came in {latency:.1f} s, in state "
                              f"{st.m.state.value}: not used")
 
-    def _adopt(self, m: Memory, r: PlanResult, t_start_s: float) -> tuple[Reference, float]:
-        """The new plan timed from its point nearest the vehicle (a plan is a path first:
-        its clock follows the vehicle), and the vehicle's distance from it."""
-        v, tr = m.vehicle, r.trajectory
-        if v is None or tr is None:
-            return Reference("plan", t_start_s, plan=r), 0.0
-        gaps = np.linalg.norm(tr.position_ned_m - np.asarray(v.position_ned_m), axis=1)
-        i = int(np.argmin(gaps))
-        return (Reference("plan", v.position_t_boot_s - float(tr.t_s[i]), plan=r),
-                float(gaps[i]))
-
     # ------------------------------------------------------------------ planning
     def lead_s(self, m: Memory) -> float:
         """The planning latency to plan ahead for (vehicle seconds)."""
@@ -278,7 +227,7 @@ class Guidance:
         learnt = max(guesses) + self.config.setpoint_period_s
         return min(learnt, self.config.plan_lead_max_s)
 
-    def _request(self, st: _Step, trigger: str, ref: Reference, *, preflight: bool = False,
+    def _request(self, st: Step, trigger: str, ref: Reference, *, preflight: bool = False,
                  use_config_dock: bool = False) -> None:
         cfg = self.config
         t_start = st.now + self.lead_s(st.m)
@@ -301,27 +250,26 @@ class Guidance:
         return coast_line(v, p.current_ned_mps, self.config.cruise_speed_mps,
                           p.limits.surge_max_mps)
 
-    def _join(self, st: _Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
+    def _join(self, st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
               max_gap_m: float, what: str, reason: str) -> bool:
         """Track ``plan`` from its point nearest the vehicle when the vehicle is on it (within
         ``max_gap_m``, heading within 30 deg, half of it still ahead): no planning delay."""
         if plan is None or plan.trajectory is None:
             return False
         tr = plan.trajectory
-        gaps = np.linalg.norm(tr.position_ned_m - np.asarray(v.position_ned_m), axis=1)
-        i = int(np.argmin(gaps))
+        i, gap = nearest(tr, v.position_ned_m)
         heading = abs(math.remainder(float(tr.yaw_rad[i]) - v.yaw_rad, 2.0 * math.pi))
-        if gaps[i] > max_gap_m or heading > math.radians(30.0) or (
+        if gap > max_gap_m or heading > math.radians(30.0) or (
                 float(tr.t_s[i]) > 0.5 * tr.duration_s):
             return False
         t0 = v.position_t_boot_s - float(tr.t_s[i])
         st.set(reference=Reference("plan", t0, plan=plan), plan_dock_ned_m=dock,
                last_plan_t_s=st.now)
-        st.go(S.TRACKING, f"{reason}, on the {what} ({gaps[i]:.1f} m off, "
+        st.go(S.TRACKING, f"{reason}, on the {what} ({gap:.1f} m off, "
                           f"{float(tr.t_s[i]):.1f} s in): tracking it")
         return True
 
-    def _start_planning(self, st: _Step, trigger: str, reason: str) -> None:
+    def _start_planning(self, st: Step, trigger: str, reason: str) -> None:
         v = st.m.vehicle
         assert v is not None
         m, cfg = st.m, self.config
@@ -333,6 +281,7 @@ class Guidance:
         if trigger != "start" and ref is not None and ref.kind == "plan" and self._join(
                 st, v, ref.plan, self._dock(m), max_gap_m=cfg.replan_error_m,
                 what="last plan", reason=reason):
+            assert st.m.reference is not None
             self._request(st, trigger, st.m.reference)  # a fresh plan, the old one streams
             return
         ref = self._coast(v)
@@ -344,7 +293,7 @@ class Guidance:
     def _dock(self, m: Memory) -> tuple[float, float, float]:
         return m.plan_dock_ned_m or m.dock_ned_m or self.config.problem.dock.position_ned_m
 
-    def _check_progress(self, st: _Step, v: VehicleState) -> None:
+    def _check_progress(self, st: Step, v: VehicleState) -> None:
         cfg, m = self.config, st.m
         ref = m.reference
         if ref is None:
@@ -360,7 +309,9 @@ class Guidance:
             return
         want = sample(ref, v.position_t_boot_s, v.position_ned_m)
         if ref.kind == "plan" and cfg.retime_gain > 0.0:
-            ref, want = self._retime(st, ref, want, v)
+            ref = retime(ref, want, v.position_ned_m, cfg.retime_gain)
+            st.set(reference=ref)
+            want = sample(ref, v.position_t_boot_s, v.position_ned_m)
         error = math.dist(v.position_ned_m, want.position_ned_m)
         if error > cfg.abort_error_m:
             self._abort(st, f"tracking error {error:.1f} m > {cfg.abort_error_m:g} m")
@@ -387,22 +338,7 @@ class Guidance:
         if m.state == S.TRACKING and m.pending is None:
             self._maybe_replan(st, error)
 
-    def _retime(self, st: _Step, ref: Reference, want: RefSample, v: VehicleState
-                ) -> tuple[Reference, RefSample]:
-        """Slide the plan's time origin so the reference stays abreast of the vehicle: the
-        path is kept, its timing follows the vehicle (a vehicle that fell behind a plan
-        riding the surge limit could never catch up, and would arrive too fast)."""
-        vel = np.asarray(want.velocity_ned_mps)
-        speed = float(np.linalg.norm(vel))
-        if speed < 0.1:
-            return ref, want
-        along = float((np.asarray(v.position_ned_m) - np.asarray(want.position_ned_m)) @ vel)
-        shift = self.config.retime_gain * along / (speed * speed)
-        ref = dataclasses.replace(ref, t0_s=ref.t0_s - shift)
-        st.set(reference=ref)
-        return ref, sample(ref, v.position_t_boot_s)
-
-    def _maybe_replan(self, st: _Step, error: float) -> None:
+    def _maybe_replan(self, st: Step, error: float) -> None:
         cfg, m = self.config, st.m
         ref = m.reference
         assert ref is not None
@@ -428,7 +364,7 @@ class Guidance:
             return
         self._request(st, trigger, ref)
 
-    def _abort(self, st: _Step, reason: str) -> None:
+    def _abort(self, st: Step, reason: str) -> None:
         cfg, m = self.config, st.m
         if m.retries >= cfg.max_retries:
             v = m.vehicle
@@ -447,7 +383,7 @@ class Guidance:
               retries=m.retries + 1, pending=None)
 
     # ------------------------------------------------------------------ timers
-    def _timed(self, st: _Step) -> None:
+    def _timed(self, st: Step) -> None:
         cfg, m = self.config, st.m
         if m.state == S.WAITING_GUIDED:
             self._waiting(st)
@@ -463,28 +399,9 @@ class Guidance:
                 st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")
         if st.now + 1e-9 < m.next_setpoint_t_s:
             return
-        self._send(st)
+        send_setpoint(st, self.config)
 
-    def _send(self, st: _Step) -> None:
-        cfg, m = self.config, st.m
-        assert m.reference is not None
-        # stamp the slot that fell due (a fixed grid in vehicle time), the latest one if a
-        # slot was missed altogether; the reference is sampled for that instant
-        period = cfg.setpoint_period_s
-        slot = m.next_setpoint_t_s
-        if slot < st.now - period or not math.isfinite(slot):
-            slot = st.now
-        t = slot
-        here = m.vehicle.position_ned_m if m.vehicle is not None else None
-        s = sample(m.reference, t + cfg.setpoint_lead_s, here, cfg.cruise_speed_mps)
-        sp = Setpoint(t_boot_s=max(t, 0.0), position_ned_m=s.position_ned_m,
-                      velocity_ned_mps=s.velocity_ned_mps,
-                      accel_ned_mps2=s.accel_ned_mps2 if cfg.send_acceleration else None,
-                      yaw_rad=s.yaw_rad)
-        st.actions.append(SendSetpoint(sp))
-        st.set(next_setpoint_t_s=slot + period, setpoints=m.setpoints + 1)
-
-    def _waiting(self, st: _Step) -> None:
+    def _waiting(self, st: Step) -> None:
         cfg, m = self.config, st.m
         v = m.vehicle
         if v is None:

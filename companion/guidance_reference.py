@@ -17,7 +17,7 @@ import numpy as np
 
 from companion.config import Vec3
 from companion.guidance_types import Reference
-from companion.planner import DockingProblem, VehicleStart
+from companion.planner import DockingProblem, PlanResult, Trajectory, VehicleStart
 from companion.telemetry import VehicleState
 
 AXIS_LEAD_S = 0.0
@@ -122,3 +122,33 @@ def dock_frame(problem: DockingProblem, dock_ned_m: Vec3, p_ned_m: Vec3) -> tupl
     rel = np.asarray(p_ned_m) - np.asarray(dock_ned_m)
     along = float(rel @ axis)
     return along, float(np.linalg.norm(rel - along * axis))
+
+
+def nearest(traj: Trajectory, position_ned_m: Vec3) -> tuple[int, float]:
+    """Index of the plan sample nearest ``position_ned_m`` and its distance."""
+    gaps = np.linalg.norm(traj.position_ned_m - np.asarray(position_ned_m), axis=1)
+    i = int(np.argmin(gaps))
+    return i, float(gaps[i])
+
+
+def adopt(vehicle: VehicleState | None, plan: PlanResult, t_start_s: float
+          ) -> tuple[Reference, float]:
+    """A new plan timed from its point nearest the vehicle (a plan is a path first: its
+    clock follows the vehicle), and the vehicle's distance from it."""
+    tr = plan.trajectory
+    if vehicle is None or tr is None:
+        return Reference("plan", t_start_s, plan=plan), 0.0
+    i, gap = nearest(tr, vehicle.position_ned_m)
+    return Reference("plan", vehicle.position_t_boot_s - float(tr.t_s[i]), plan=plan), gap
+
+
+def retime(ref: Reference, want: RefSample, position_ned_m: Vec3, gain: float) -> Reference:
+    """Slide the plan's time origin so the reference stays abreast of the vehicle: the path
+    is kept, its timing follows the vehicle (a vehicle that fell behind a plan riding the
+    surge limit could never catch up, and would reach the mouth too fast)."""
+    vel = np.asarray(want.velocity_ned_mps)
+    speed2 = float(vel @ vel)
+    if speed2 < 0.01:
+        return ref
+    along = float((np.asarray(position_ned_m) - np.asarray(want.position_ned_m)) @ vel)
+    return Reference("plan", ref.t0_s - gain * along / speed2, plan=ref.plan)

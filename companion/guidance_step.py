@@ -1,0 +1,90 @@
+"""The scratch state of one guidance step: the memory being replaced and the actions out.
+
+Not kept between steps (the guidance stays pure); see ``companion.guidance``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from companion.guidance_reference import sample
+from companion.guidance_types import (
+    GUIDED_MODE,
+    STREAMING_STATES,
+    Action,
+    DockEstimate,
+    DockSeen,
+    GuidanceConfig,
+    GuidanceState,
+    LogEvent,
+    Memory,
+    SendSetpoint,
+    StateChanged,
+)
+from companion.setpoint import Setpoint
+from companion.telemetry import VehicleState
+
+DOCK_FILTER = 0.5
+
+
+class Step:
+    """One step's memory and actions."""
+
+    __slots__ = ("actions", "m")
+
+    def __init__(self, m: Memory) -> None:
+        self.m = m
+        self.actions: list[Action] = []
+
+    def set(self, **changes: object) -> None:
+        self.m = dataclasses.replace(self.m, **changes)  # type: ignore[arg-type]
+
+    @property
+    def now(self) -> float:
+        return self.m.clock.now_t_boot_s
+
+    def go(self, state: GuidanceState, reason: str, **changes: object) -> None:
+        prev = self.m.state
+        self.set(state=state, reason=reason, **changes)
+        self.actions.append(StateChanged(max(self.now, 0.0), state, prev, reason))
+        if state in STREAMING_STATES and prev not in STREAMING_STATES:
+            self.set(next_setpoint_t_s=self.now)
+
+    def event(self, level: str, message: str) -> None:
+        self.actions.append(LogEvent(max(self.now, 0.0), level, message))
+
+
+def guided(v: VehicleState) -> bool:
+    return v.custom_mode == GUIDED_MODE and v.armed
+
+
+def send_setpoint(st: Step, cfg: GuidanceConfig) -> None:
+    """Stream the reference: one setpoint for the vehicle-time slot that fell due."""
+    m = st.m
+    assert m.reference is not None
+    # stamp the slot that fell due (a fixed grid in vehicle time), the latest one if a
+    # slot was missed altogether; the reference is sampled for that instant
+    period = cfg.setpoint_period_s
+    slot = m.next_setpoint_t_s
+    if slot < st.now - period or not math.isfinite(slot):
+        slot = st.now
+    t = slot
+    here = m.vehicle.position_ned_m if m.vehicle is not None else None
+    s = sample(m.reference, t + cfg.setpoint_lead_s, here, cfg.cruise_speed_mps)
+    sp = Setpoint(t_boot_s=max(t, 0.0), position_ned_m=s.position_ned_m,
+                  velocity_ned_mps=s.velocity_ned_mps,
+                  accel_ned_mps2=s.accel_ned_mps2 if cfg.send_acceleration else None,
+                  yaw_rad=s.yaw_rad)
+    st.actions.append(SendSetpoint(sp))
+    st.set(next_setpoint_t_s=slot + period, setpoints=m.setpoints + 1)
+
+
+def dock_seen(st: Step, d: DockSeen) -> None:
+    """Fold a dock report into the estimate (a first-order filter) and log it."""
+    old = st.m.dock_ned_m
+    new = d.position_ned_m if old is None else tuple(
+        o + DOCK_FILTER * (n - o) for o, n in zip(old, d.position_ned_m, strict=True))
+    pos = (float(new[0]), float(new[1]), float(new[2]))
+    st.set(dock_ned_m=pos)
+    st.actions.append(DockEstimate(max(st.now, 0.0), pos, "landing_target"))
