@@ -1,0 +1,424 @@
+"""The docking guidance: a pure state machine (no sockets, no clocks, no files).
+
+API (also used in-process by closed-loop simulations)::
+
+    g = Guidance(GuidanceConfig.from_scenario(scenario, auto_start=True))
+    memory = g.initial()
+    memory, actions = g.step(memory, wall_s, inputs)   # call often (every loop turn)
+
+``inputs`` are :class:`Telemetry` (a fused ``VehicleState``), :class:`DockSeen`
+(LANDING_TARGET), :class:`StatusSeen` (STATUSTEXT) and :class:`PlanDone` (the answer to a
+:class:`RequestPlan`). ``wall_s`` is a monotonic host clock: it only extrapolates vehicle
+time between telemetry samples (at the observed rate, so a sped-up emulator needs no
+flag) and notices a dead link. Every other timer runs on vehicle time. ``actions`` are
+executed by the caller in order: :class:`SendSetpoint`, :class:`RequestPlan` (plan it
+anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`SetMode`,
+:class:`Arm`, :class:`StateChanged` (every change, with its reason), :class:`LogEvent`,
+:class:`DockEstimate`. ``memory.exit_code`` is set once a final state is reached
+(``docked`` 0, ``failed``: 3 no feasible plan, 4 gave up after the retries).
+
+States (``GuidanceState``): waiting_link -> waiting_guided (a preflight plan checks the
+scenario is feasible before anything is streamed; with ``auto_start`` it then asks for
+GUIDED and arms) -> planning (streams the "coast" line: straight on at cruise speed,
+while the first plan is computed from the state predicted one planning latency ahead)
+-> tracking (the plan sampled at vehicle time; replans on tracking error, dock moved,
+period) -> terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan,
+then down the dock axis through the funnel) -> docked (the dock's report
+``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock latch --
+or the vehicle past the throat inside the funnel radius). Side states: paused (left
+GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
+stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
+error past ``abort_error_m`` or the approach lost near the mouth: back off to the stand-off
+point on the dock axis, then plan again, at most ``max_retries`` times, then hold and
+fail), failed (no feasible plan: nothing streamed, the reason said).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from companion.config import Vec3
+from companion.guidance_clock import clock_at, clock_on_telemetry
+from companion.guidance_reference import (
+    adopt,
+    axis_line,
+    coast_line,
+    dock_frame,
+    nearest,
+    retime,
+    sample,
+    start_of,
+)
+from companion.guidance_step import Step, dock_seen, guided, send_setpoint
+from companion.guidance_types import (
+    EXIT_DOCKED,
+    EXIT_GAVE_UP,
+    EXIT_NO_PLAN,
+    FINAL_STATES,
+    GUIDED_MODE,
+    STREAMING_STATES,
+    Action,
+    Arm,
+    DockSeen,
+    GuidanceConfig,
+    GuidanceInput,
+    GuidanceState,
+    Memory,
+    PendingPlan,
+    PlanDone,
+    Reference,
+    RequestPlan,
+    SendSetpoint,
+    SetMode,
+    StatusSeen,
+    Telemetry,
+)
+from companion.planner import PlanResult
+from companion.setpoint import Setpoint
+from companion.telemetry import VehicleState
+
+__all__ = ["Guidance", "GuidanceConfig", "GuidanceState", "Memory"]
+
+S = GuidanceState
+_DOCK_FILTER = 0.5
+_ARRIVED_M = 3.0
+_CONE_CHECK_M = 3.0
+
+
+class Guidance:
+    """The state machine's rules for one configuration; keeps no state between calls."""
+
+    def __init__(self, config: GuidanceConfig) -> None:
+        self.config = config
+        self._half_angle = 0.5 * config.problem.dock.entrance_angle_rad
+
+    def initial(self, preflight: PlanResult | None = None) -> Memory:
+        """The starting memory. ``preflight``: a plan from the scenario's configured start,
+        made before the link was up; without it the guidance asks for one from the live
+        state before anything is streamed. An infeasible one fails at the first step."""
+        if preflight is None:
+            return Memory()
+        return Memory(preflight=preflight, preflight_ok=preflight.feasible,
+                      plan_wall_s=(preflight.wall_time_s,))
+
+    # ------------------------------------------------------------------ the step
+    def step(self, memory: Memory, wall_s: float,
+             inputs: Iterable[GuidanceInput] = ()) -> tuple[Memory, list[Action]]:
+        st = Step(memory)
+        if memory.state in FINAL_STATES:
+            return memory, []
+        pre = memory.preflight
+        if pre is not None and not pre.feasible:
+            st.go(S.FAILED, "no feasible plan for this scenario: "
+                            f"{pre.message or pre.status.value}", exit_code=EXIT_NO_PLAN)
+            return st.m, st.actions
+        for item in inputs:
+            if isinstance(item, Telemetry):
+                self._telemetry(st, item.state, wall_s)
+            elif isinstance(item, DockSeen):
+                dock_seen(st, item)
+            elif isinstance(item, StatusSeen):
+                self._status(st, item.text)
+            elif isinstance(item, PlanDone):
+                self._plan_done(st, item)
+            if st.m.state in FINAL_STATES:
+                return st.m, st.actions
+        st.set(clock=clock_at(st.m.clock, wall_s))
+        if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and self._stale(st.m):
+            st.go(S.LINK_LOST, f"no telemetry for {st.now - st.m.clock.last_t_boot_s:.1f} s "
+                               "of vehicle time: stop streaming, the autopilot holds")
+        self._timed(st)
+        return st.m, st.actions
+
+    # ------------------------------------------------------------------ clock
+    def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
+        st.set(clock=clock_on_telemetry(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
+        state = st.m.state
+        if state == S.WAITING_LINK:
+            st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "
+                                    f"{'armed' if v.armed else 'disarmed'})")
+        elif state == S.LINK_LOST:
+            if st.m.preflight_ok and guided(v):
+                self._start_planning(st, "link return", "telemetry back in GUIDED")
+            elif st.m.reference is None:
+                st.go(S.WAITING_GUIDED, "telemetry back")
+            else:
+                st.go(S.PAUSED, f"telemetry back, vehicle in {v.mode_name}")
+        elif state in STREAMING_STATES and not guided(v):
+            why = "disarmed" if not v.armed else f"mode {v.mode_name}"
+            st.go(S.PAUSED, f"operator took over ({why}): stop streaming")
+        elif state == S.PAUSED and guided(v):
+            self._start_planning(st, "mode return", "GUIDED and armed again")
+        elif state == S.WAITING_GUIDED and st.m.preflight_ok and guided(v):
+            self._start_planning(st, "start", "vehicle in GUIDED and armed")
+        elif state in (S.TRACKING, S.TERMINAL, S.ABORT):
+            self._check_progress(st, v)
+
+    def _stale(self, m: Memory) -> bool:
+        return m.clock.now_t_boot_s - m.clock.last_t_boot_s > self.config.link_timeout_s
+
+    # ------------------------------------------------------------------ inputs
+    def _status(self, st: Step, text: str) -> None:
+        if not text.startswith("Dock:"):
+            return
+        words = text.split()
+        outcome = words[1] if len(words) > 1 else ""
+        if outcome == "docked":
+            st.go(S.DOCKED, f"dock reports: {text}", exit_code=EXIT_DOCKED)
+        elif st.m.state in (S.TRACKING, S.TERMINAL):
+            self._abort(st, f"dock reports: {text}")
+
+    def _plan_done(self, st: Step, done: PlanDone) -> None:
+        p = st.m.pending
+        if p is None or p.request_id != done.request_id:
+            st.event("debug", f"plan {done.request_id} no longer wanted")
+            return
+        latency = max(st.now - p.t_request_s, 0.0)
+        r = done.result
+        st.set(pending=None, latencies_s=(*st.m.latencies_s[-4:], latency),
+               plan_wall_s=(*st.m.plan_wall_s[-4:], r.wall_time_s))
+        why = r.message or r.status.value
+        if p.preflight:
+            if not r.feasible:
+                st.go(S.FAILED, f"no feasible plan for this scenario: {why}",
+                      exit_code=EXIT_NO_PLAN)
+            else:
+                st.set(preflight_ok=True, preflight=r, preflight_t0_s=p.t_start_s)
+                st.event("info", f"preflight plan feasible ({r.flight_time_s:.1f} s, "
+                                 f"{r.path_length_m:.0f} m, planned in {latency:.1f} s)")
+                v = st.m.vehicle
+                if v is not None and st.m.state == S.WAITING_GUIDED and guided(v):
+                    self._start_planning(st, "start", "vehicle in GUIDED and armed")
+            return
+        if st.m.state == S.PLANNING:
+            if not r.feasible:
+                code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
+                st.go(S.FAILED, f"no feasible plan ({p.trigger}): {why}", exit_code=code)
+                return
+            ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
+            st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
+            st.go(S.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
+                              f"mouth, planned in {latency:.1f} s, {gap:.1f} m off it")
+        elif st.m.state == S.TRACKING:
+            ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
+            if r.feasible and gap <= self.config.replan_error_m:
+                st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
+                st.event("info", f"replanned ({p.trigger}) in {latency:.1f} s")
+            elif r.feasible:
+                st.event("warning", f"replan ({p.trigger}) discarded: the vehicle is "
+                                    f"{gap:.1f} m from it")
+            else:
+                st.event("warning", f"replan ({p.trigger}) infeasible, keeping the plan: {why}")
+        else:
+            st.event("info", f"plan ({p.trigger}) came in {latency:.1f} s, in state "
+                             f"{st.m.state.value}: not used")
+
+    # ------------------------------------------------------------------ planning
+    def lead_s(self, m: Memory) -> float:
+        """The planning latency to plan ahead for (vehicle seconds)."""
+        guesses = [1.25 * max(m.latencies_s[-3:])] if m.latencies_s else []
+        if m.plan_wall_s and m.clock.rate_known:
+            guesses.append(1.25 * max(m.plan_wall_s[-3:]) * m.clock.rate)
+        if not guesses:
+            return self.config.plan_lead_s
+        learnt = max(guesses) + self.config.setpoint_period_s
+        return min(learnt, self.config.plan_lead_max_s)
+
+    def _request(self, st: Step, trigger: str, ref: Reference, *, preflight: bool = False,
+                 use_config_dock: bool = False) -> None:
+        cfg = self.config
+        t_start = st.now + self.lead_s(st.m)
+        problem = cfg.problem.with_start(start_of(ref, t_start))
+        dock = cfg.problem.dock.position_ned_m
+        if st.m.dock_ned_m is not None and not use_config_dock:
+            dock = st.m.dock_ned_m
+            problem = problem.with_dock_position(dock)
+        rid = st.m.next_request_id
+        moved = math.dist(dock, cfg.problem.dock.position_ned_m
+                          if st.m.plan_dock_ned_m is None else st.m.plan_dock_ned_m)
+        # a plan to another dock is a poor start for the search: plan afresh then
+        warm = ref.plan if ref.kind == "plan" and moved <= cfg.dock_moved_m else None
+        st.actions.append(RequestPlan(rid, problem, warm, trigger, t_start))
+        st.set(next_request_id=rid + 1, last_plan_t_s=st.now, pending=PendingPlan(
+            rid, trigger, st.now, t_start, dock, preflight))
+
+    def _coast(self, v: VehicleState) -> Reference:
+        p = self.config.problem
+        return coast_line(v, p.current_ned_mps, self.config.cruise_speed_mps,
+                          p.limits.surge_max_mps)
+
+    def _join(self, st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
+              max_gap_m: float, what: str, reason: str) -> bool:
+        """Track ``plan`` from its point nearest the vehicle when the vehicle is on it (within
+        ``max_gap_m``, heading within 30 deg, half of it still ahead): no planning delay."""
+        if plan is None or plan.trajectory is None:
+            return False
+        tr = plan.trajectory
+        i, gap = nearest(tr, v.position_ned_m)
+        heading = abs(math.remainder(float(tr.yaw_rad[i]) - v.yaw_rad, 2.0 * math.pi))
+        if gap > max_gap_m or heading > math.radians(30.0) or (
+                float(tr.t_s[i]) > 0.5 * tr.duration_s):
+            return False
+        t0 = v.position_t_boot_s - float(tr.t_s[i])
+        st.set(reference=Reference("plan", t0, plan=plan), plan_dock_ned_m=dock,
+               last_plan_t_s=st.now)
+        st.go(S.TRACKING, f"{reason}, on the {what} ({gap:.1f} m off, "
+                          f"{float(tr.t_s[i]):.1f} s in): tracking it")
+        return True
+
+    def _start_planning(self, st: Step, trigger: str, reason: str) -> None:
+        v = st.m.vehicle
+        assert v is not None
+        m, cfg = st.m, self.config
+        if trigger == "start" and self._join(
+                st, v, m.preflight, cfg.problem.dock.position_ned_m,
+                max_gap_m=0.5 * cfg.replan_error_m, what="preflight plan", reason=reason):
+            return
+        ref = m.reference
+        if trigger != "start" and ref is not None and ref.kind == "plan" and self._join(
+                st, v, ref.plan, self._dock(m), max_gap_m=cfg.replan_error_m,
+                what="last plan", reason=reason):
+            assert st.m.reference is not None
+            self._request(st, trigger, st.m.reference)  # a fresh plan, the old one streams
+            return
+        ref = self._coast(v)
+        st.set(reference=ref)
+        st.go(S.PLANNING, reason if trigger == "start" else f"{reason}: replan")
+        self._request(st, trigger, ref)
+
+    # ------------------------------------------------------------------ progress
+    def _dock(self, m: Memory) -> tuple[float, float, float]:
+        return m.plan_dock_ned_m or m.dock_ned_m or self.config.problem.dock.position_ned_m
+
+    def _check_progress(self, st: Step, v: VehicleState) -> None:
+        cfg, m = self.config, st.m
+        ref = m.reference
+        if ref is None:
+            return
+        if m.state == S.ABORT:
+            along, _ = dock_frame(cfg.problem, self._dock(m), v.position_ned_m)
+            gap = math.dist(v.position_ned_m, ref.origin_ned_m)
+            away = float(np.asarray(v.velocity_ned_mps) @ cfg.problem.dock.axis_ned) < 0.0
+            if gap < _ARRIVED_M or (along < -cfg.standoff_m and away):
+                self._start_planning(st, f"retry {m.retries}",
+                                     f"at the stand-off point: retry {m.retries} of "
+                                     f"{cfg.max_retries}")
+            return
+        want = sample(ref, v.position_t_boot_s, v.position_ned_m)
+        if ref.kind == "plan" and cfg.retime_gain > 0.0:
+            ref = retime(ref, want, v.position_ned_m, cfg.retime_gain)
+            st.set(reference=ref)
+            want = sample(ref, v.position_t_boot_s, v.position_ned_m)
+        error = math.dist(v.position_ned_m, want.position_ned_m)
+        if error > cfg.abort_error_m:
+            self._abort(st, f"tracking error {error:.1f} m > {cfg.abort_error_m:g} m")
+            return
+        dock = self._dock(m)
+        along, radial = dock_frame(cfg.problem, dock, v.position_ned_m)
+        if along >= 0.0:
+            if radial > cfg.mouth_radius_m:
+                self._abort(st, f"crossed the mouth plane {radial:.2f} m off the axis")
+            elif along > cfg.dock_length_m:
+                st.go(S.DOCKED, f"past the throat ({along:.2f} m inside, {radial:.2f} m off "
+                                "the axis): assumed docked", exit_code=EXIT_DOCKED)
+            return
+        if m.state == S.TERMINAL:
+            limit = cfg.mouth_radius_m - cfg.hull_radius_m + -along * math.tan(self._half_angle)
+            if -along < _CONE_CHECK_M and radial > limit:
+                self._abort(st, f"approach lost: {radial:.2f} m off the axis {-along:.1f} m "
+                                f"before the mouth (limit {limit:.2f} m)")
+            return
+        if m.state == S.TRACKING and math.dist(v.position_ned_m, dock) < cfg.terminal_distance_m:
+            st.go(S.TERMINAL, f"{math.dist(v.position_ned_m, dock):.1f} m from the mouth: "
+                              "terminal run down the dock axis")
+            return
+        if m.state == S.TRACKING and m.pending is None:
+            self._maybe_replan(st, error)
+
+    def _maybe_replan(self, st: Step, error: float) -> None:
+        cfg, m = self.config, st.m
+        ref = m.reference
+        assert ref is not None
+        since = st.now - m.last_plan_t_s
+        trigger = ""
+        moved = 0.0
+        if m.dock_ned_m is not None and m.plan_dock_ned_m is not None:
+            moved = math.dist(m.dock_ned_m, m.plan_dock_ned_m)
+        if moved > cfg.dock_moved_m:
+            trigger = f"dock moved {moved:.1f} m"
+        elif error > cfg.replan_error_m and since >= cfg.min_replan_gap_s:
+            trigger = f"tracking error {error:.1f} m"
+        elif since >= cfg.replan_period_s:
+            trigger = "period"
+        if not trigger:
+            return
+        t_start = st.now + self.lead_s(m)
+        if error > cfg.replan_error_m and m.vehicle is not None:
+            ref = self._coast(m.vehicle)  # off the plan: start from where the vehicle is
+        start = sample(ref, t_start).position_ned_m
+        if math.dist(start, self._dock(m)) < cfg.terminal_distance_m + 1.0:
+            st.set(last_plan_t_s=st.now)  # too near the dock to plan: the terminal run
+            return
+        self._request(st, trigger, ref)
+
+    def _abort(self, st: Step, reason: str) -> None:
+        cfg, m = self.config, st.m
+        if m.retries >= cfg.max_retries:
+            v = m.vehicle
+            if v is not None:
+                st.actions.append(SendSetpoint(Setpoint.hold(v.position_ned_m, v.yaw_rad,
+                                                             max(st.now, 0.0)), hold=True))
+            st.go(S.FAILED, f"{reason}; gave up after {m.retries} retries: holding",
+                  exit_code=EXIT_GAVE_UP)
+            return
+        axis = cfg.problem.dock.axis_ned
+        standoff = np.asarray(self._dock(m)) - cfg.standoff_m * axis
+        point = Reference("point", st.now, origin_ned_m=(float(standoff[0]),
+                                                          float(standoff[1]),
+                                                          float(standoff[2])))
+        st.go(S.ABORT, f"{reason}: back off to the stand-off point", reference=point,
+              retries=m.retries + 1, pending=None)
+
+    # ------------------------------------------------------------------ timers
+    def _timed(self, st: Step) -> None:
+        cfg, m = self.config, st.m
+        if m.state == S.WAITING_GUIDED:
+            self._waiting(st)
+            return
+        if m.state not in STREAMING_STATES or m.reference is None:
+            return
+        if m.state == S.TERMINAL:
+            dock = self._dock(m)
+            if m.dock_ned_m is not None and math.dist(m.dock_ned_m, dock) > cfg.dock_moved_m:
+                dock = m.dock_ned_m
+            if m.reference.kind != "axis" or dock != self._dock(m):
+                st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock)
+                st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")
+        if st.now + 1e-9 < m.next_setpoint_t_s:
+            return
+        send_setpoint(st, self.config)
+
+    def _waiting(self, st: Step) -> None:
+        cfg, m = self.config, st.m
+        v = m.vehicle
+        if v is None:
+            return
+        if not m.preflight_ok:
+            if m.pending is None:
+                self._request(st, "preflight", self._coast(v), preflight=True,
+                              use_config_dock=True)
+            return
+        if not cfg.auto_start:
+            return
+        if v.custom_mode != GUIDED_MODE:
+            if st.now - m.last_mode_request_t_s >= cfg.mode_request_period_s:
+                st.actions.append(SetMode(GUIDED_MODE))
+                st.event("info", "auto-start: asking for GUIDED")
+                st.set(last_mode_request_t_s=st.now)
+        elif not v.armed and st.now - m.last_arm_request_t_s >= cfg.mode_request_period_s:
+            st.actions.append(Arm())
+            st.event("info", "auto-start: arming")
+            st.set(last_arm_request_t_s=st.now)
