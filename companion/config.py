@@ -247,6 +247,7 @@ class CompanionConfig:
     terminal_distance_m: float = 0.0  # 0 means: the dock's approach_length
     plan_lead_s: float = 3.0  # first guess of the planning latency (vehicle s); then learnt
     setpoint_lead_s: float = 0.0  # setpoints sample the plan this far ahead of vehicle time
+    velocity_lead_s: float = 1.0  # the velocity feed-forward leads the position this much
 
 
 @dataclass(frozen=True, slots=True)
@@ -379,6 +380,8 @@ def _companion(r: TableReader) -> CompanionConfig:
                                         non_negative=True),
         plan_lead_s=r.get_float("plan_lead_s", d.plan_lead_s, non_negative=True, high=600.0),
         setpoint_lead_s=r.get_float("setpoint_lead_s", d.setpoint_lead_s, non_negative=True,
+                                    high=10.0),
+        velocity_lead_s=r.get_float("velocity_lead_s", d.velocity_lead_s, non_negative=True,
                                     high=10.0),
     )
     r.done()

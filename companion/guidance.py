@@ -23,8 +23,9 @@ GUIDED and arms) -> planning (streams the "coast" line: straight on at cruise sp
 while the first plan is computed from the state predicted one planning latency ahead)
 -> tracking (the plan sampled at vehicle time; replans on tracking error, dock moved,
 period) -> terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan,
-then down the dock axis through the funnel) -> docked (the dock's report
-``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock latch --
+which ends in the mouth on an admissible course, then on along its final velocity through
+the funnel; down the dock axis instead when the dock has moved since the plan was made)
+-> docked (the dock's report ``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock latch --
 or the vehicle past the throat inside the funnel radius). Side states: paused (left
 GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
 stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
@@ -333,7 +334,7 @@ class Guidance:
             return
         if m.state == S.TRACKING and math.dist(v.position_ned_m, dock) < cfg.terminal_distance_m:
             st.go(S.TERMINAL, f"{math.dist(v.position_ned_m, dock):.1f} m from the mouth: "
-                              "terminal run down the dock axis")
+                              "terminal run: the rest of the plan into the mouth")
             return
         if m.state == S.TRACKING and m.pending is None:
             self._maybe_replan(st, error)
@@ -394,7 +395,11 @@ class Guidance:
             dock = self._dock(m)
             if m.dock_ned_m is not None and math.dist(m.dock_ned_m, dock) > cfg.dock_moved_m:
                 dock = m.dock_ned_m
-            if m.reference.kind != "axis" or dock != self._dock(m):
+            # the plan already ends in the mouth on an admissible course: fly it in; only a
+            # plan to a dock that has since moved gives way to the run down the axis
+            plan_fits = (m.reference.kind == "plan" and m.plan_dock_ned_m is not None
+                         and math.dist(m.plan_dock_ned_m, dock) <= cfg.dock_moved_m)
+            if not plan_fits and (m.reference.kind != "axis" or dock != self._dock(m)):
                 st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock)
                 st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")
         if st.now + 1e-9 < m.next_setpoint_t_s:

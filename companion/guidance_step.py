@@ -72,8 +72,12 @@ def send_setpoint(st: Step, cfg: GuidanceConfig) -> None:
     t = slot
     here = m.vehicle.position_ned_m if m.vehicle is not None else None
     s = sample(m.reference, t + cfg.setpoint_lead_s, here, cfg.cruise_speed_mps)
+    velocity = s.velocity_ned_mps
+    if cfg.velocity_lead_s > 0.0:
+        velocity = sample(m.reference, t + cfg.setpoint_lead_s + cfg.velocity_lead_s, here,
+                          cfg.cruise_speed_mps).velocity_ned_mps
     sp = Setpoint(t_boot_s=max(t, 0.0), position_ned_m=s.position_ned_m,
-                  velocity_ned_mps=s.velocity_ned_mps,
+                  velocity_ned_mps=velocity,
                   accel_ned_mps2=s.accel_ned_mps2 if cfg.send_acceleration else None,
                   yaw_rad=s.yaw_rad)
     st.actions.append(SendSetpoint(sp))

@@ -52,6 +52,9 @@ class GuidanceConfig:
     learnt from the plans made); a plan starts from the state predicted that far ahead.
     ``plan_lead_max_s`` caps the learnt latency (a plan that comes later is sampled late).
     ``setpoint_lead_s``: setpoints sample the reference this much ahead of vehicle time.
+    ``velocity_lead_s``: the velocity feed-forward is the reference's velocity this much
+    later still: the vehicle's speed answers a demand about a second late (propeller lag
+    and inertia), and without the lead it enters the dock faster than planned.
     ``cruise_speed_mps``: water speed of the straight "coast" line flown while a first
     plan is computed (never below the vehicle's ``surge_min``).
     """
@@ -71,6 +74,7 @@ class GuidanceConfig:
     plan_lead_s: float = 3.0
     plan_lead_max_s: float = 15.0
     setpoint_lead_s: float = 0.0
+    velocity_lead_s: float = 1.0
     cruise_speed_mps: float = 1.0
     mode_request_period_s: float = 3.0
     dock_length_m: float = 1.2
@@ -91,7 +95,7 @@ class GuidanceConfig:
             send_acceleration=c.send_acceleration,
             terminal_distance_m=c.terminal_distance_m or d.approach_length_m,
             auto_start=auto_start, plan_lead_s=c.plan_lead_s,
-            setpoint_lead_s=c.setpoint_lead_s,
+            setpoint_lead_s=c.setpoint_lead_s, velocity_lead_s=c.velocity_lead_s,
             cruise_speed_mps=max(d.approach_speed_mps, sc.vehicle.surge_min_mps),
             dock_length_m=d.length_m, mouth_radius_m=d.mouth_radius_m,
             hull_radius_m=sc.vehicle.radius_m)
