@@ -1,0 +1,151 @@
+"""How close to time-optimal the IDVD plans are: the flight-time gap to the minimum-time
+reference of :mod:`benchmarks.collocation` (CasADi + IPOPT), and the solve times of both.
+
+For each problem: the IDVD plan (default solver, cold; its time is the median of ``reps``
+calls on the paper scenario, one call on the suite), then the reference solved twice, from
+the IDVD plan and from the planner's coarse route; the optimum is the better of the
+successful solves (IPOPT finds local optima), and the reported reference solve time is that
+of the solve initialised from the IDVD plan. Gap = IDVD flight time / optimum - 1.
+
+Run from the repository root: ``python -m benchmarks.bench_optimality [--quick]``
+(needs ``pip install '.[bench]'``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+
+import numpy as np
+
+from benchmarks.bench_planner import PAPER, SUITE_SEED
+from benchmarks.collocation import VARIANTS, CollocationResult, check_solution, solve_min_time
+from benchmarks.stats import summary, timed
+from companion.config import Scenario, load_scenario
+from companion.planner import plan, problem_from_scenario
+from companion.planner.problem import DockingProblem
+from companion.scenarios import suite
+
+NO_FLY_TOL_M = 0.02  # corner cutting between the reference's nodes that is accepted
+
+
+def _best(problem: DockingProblem, variant: str, runs: list[CollocationResult]
+          ) -> CollocationResult | None:
+    ok = []
+    for r in runs:
+        chk = check_solution(problem, r)
+        if r.success and chk["no_fly"] <= NO_FLY_TOL_M:
+            ok.append(r)
+    return min(ok, key=lambda r: r.flight_time_s) if ok else None
+
+
+def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps: int = 1,
+            intervals: int = 80) -> dict:
+    """IDVD against the reference on one problem: one dict per variant."""
+    idvd = plan(problem)
+    t_idvd = statistics.median(timed(lambda: plan(problem), reps)) if reps > 1 else (
+        idvd.wall_time_s)
+    out: dict = {"idvd_feasible": idvd.feasible, "idvd_flight_s": idvd.flight_time_s,
+                 "idvd_solve_s": t_idvd}
+    for variant in variants:
+        runs = []
+        from_idvd = None
+        if idvd.trajectory is not None:
+            from_idvd = solve_min_time(problem, variant, idvd.trajectory, intervals=intervals)
+            runs.append(from_idvd)
+        from_route = solve_min_time(problem, variant, None, intervals=intervals)
+        runs.append(from_route)
+        best = _best(problem, variant, runs)
+        timing = from_idvd or from_route
+        row = {"ref_success": best is not None,
+               "ref_flight_s": best.flight_time_s if best else float("nan"),
+               "ref_solve_s": timing.solve_time_s, "ref_iterations": timing.iterations,
+               "ref_from": ("idvd" if best is from_idvd else "route") if best else "",
+               "ref_flights_s": [r.flight_time_s if r.success else float("nan")
+                                 for r in runs]}
+        if best is not None:
+            row["ref_check"] = check_solution(problem, best)
+            if idvd.feasible:
+                row["gap"] = idvd.flight_time_s / best.flight_time_s - 1.0
+                row["speed_ratio"] = timing.solve_time_s / t_idvd
+        out[variant] = row
+    return out
+
+
+def run(quick: bool = False, suite_count: int | None = None, base: Scenario | None = None,
+        reps: int = 5) -> dict:
+    base = base or load_scenario(PAPER)
+    count = suite_count if suite_count is not None else (3 if quick else 20)
+    paper = compare(problem_from_scenario(base), VARIANTS, reps)
+    rows = [compare(problem_from_scenario(sc), ("matched",))
+            for sc in suite(base, count, SUITE_SEED)]
+    gaps = [r["matched"]["gap"] for r in rows if "gap" in r["matched"]]
+    ratios = [r["matched"]["speed_ratio"] for r in rows if "speed_ratio" in r["matched"]]
+    return {
+        "paper": paper,
+        "suite": {
+            "count": count, "seed": SUITE_SEED,
+            "compared": len(gaps),
+            "idvd_infeasible": sum(not r["idvd_feasible"] for r in rows),
+            "ref_failed": sum(not r["matched"]["ref_success"] for r in rows),
+            "gap": summary(gaps), "speed_ratio": summary(ratios),
+            "idvd_solve_s": summary([r["idvd_solve_s"] for r in rows]),
+            "ref_solve_s": summary([r["matched"]["ref_solve_s"] for r in rows]),
+            "within_5pct": sum(g <= 0.05 for g in gaps),
+            "within_2pct": sum(g <= 0.02 for g in gaps),
+        },
+    }
+
+
+def _pct(x: float) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:+.1f} %"
+
+
+def markdown(res: dict) -> str:
+    """The optimality table (markdown)."""
+    p = res["paper"]
+    lines = ["| problem | IDVD flight | reference optimum | gap | IDVD solve | reference solve "
+             "| reference / IDVD time |", "|---|---|---|---|---|---|---|"]
+    for v in VARIANTS:
+        row = p.get(v)
+        if row is None:
+            continue
+        lines.append(
+            f"| paper, {v} | {p['idvd_flight_s']:.2f} s | {row['ref_flight_s']:.2f} s "
+            f"| {_pct(row.get('gap', float('nan')))} | {1e3 * p['idvd_solve_s']:.0f} ms "
+            f"| {row['ref_solve_s']:.2f} s | {row.get('speed_ratio', float('nan')):.1f}x |")
+    s = res["suite"]
+    g, r = s["gap"], s["speed_ratio"]
+    lines.append(
+        f"| suite of {s['count']} (seed {s['seed']}), matched: median / worst "
+        f"| | | {_pct(g['median'])} / {_pct(g['max'])} "
+        f"| {1e3 * s['idvd_solve_s']['median']:.0f} ms median "
+        f"| {s['ref_solve_s']['median']:.2f} s median "
+        f"| {r['median']:.1f}x median, {r['min']:.1f}x least |")
+    lines.append("")
+    lines.append(f"Suite: {s['compared']} compared; IDVD infeasible on {s['idvd_infeasible']}, "
+                 f"reference failed on {s['ref_failed']}; gap <= 5 % on {s['within_5pct']}, "
+                 f"<= 2 % on {s['within_2pct']}.")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--suite", type=int, default=None, help="suite size (default 20)")
+    a = ap.parse_args(argv)
+    if a.suite is not None and a.suite < 0:
+        ap.error("--suite must be >= 0")
+    res = run(a.quick, a.suite)
+    print(markdown(res))
+    worst = max((v for v in res["paper"]["matched"].get("ref_check", {}).values()),
+                default=float("nan"))
+    print(f"\npaper, matched: worst residual of the reference's own constraints "
+          f"{worst:.2e} (dense re-integration); flights from each start "
+          f"{np.round(res['paper']['matched']['ref_flights_s'], 2).tolist()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
