@@ -73,6 +73,20 @@ def free_run(tmp: Path, sim_s: float) -> dict[str, float]:
     return {"sim_s": done, "wall_s_incl_startup": wall, "real_time_factor": done / wall}
 
 
+def run(quick: bool = False) -> dict:
+    """One paced run (10 or 30 wall s at 20x) and free runs (1 x 30 or 3 x 200 sim s)."""
+    import statistics  # noqa: PLC0415
+
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        pace = paced(tmp, 20.0, 10.0 if quick else 30.0)
+        free = [free_run(tmp, 30.0 if quick else 200.0) for _ in range(1 if quick else 3)]
+    factors = [f["real_time_factor"] for f in free]
+    return {"paced": pace, "free_run": free[-1], "free_reps": len(free),
+            "real_time_factor": statistics.median(factors),
+            "spread": (max(factors) - min(factors)) / statistics.median(factors)}
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--speedup", type=float, default=20.0)

@@ -91,7 +91,8 @@ def _traffic(seconds: float, log: SessionLog | None) -> tuple[float, float, int]
     return time.process_time() - cpu0, time.monotonic() - wall0, n
 
 
-def bench_cpu(seconds: float) -> None:
+def measure_cpu(seconds: float) -> dict[str, float]:
+    """Logging CPU share (% of one core) with the traffic's own cost subtracted."""
     base_cpu, base_wall, _ = _traffic(seconds, None)
     with tempfile.TemporaryDirectory() as d:
         log = SessionLog.open(d, "bench", "", "bench", {})
@@ -99,14 +100,25 @@ def bench_cpu(seconds: float) -> None:
         size = log.path.stat().st_size
         dropped = log.dropped()
     extra = cpu - base_cpu * wall / base_wall
-    print(f"logging CPU: {100 * cpu / wall:.2f}% of one core with the log, "
-          f"{100 * base_cpu / base_wall:.2f}% without -> logging costs "
-          f"{100 * extra / wall:.2f}% of one core")
-    print(f"  {n} messages in {wall:.1f} s ({n / wall:.0f}/s), {1e6 * extra / n:.1f} us CPU "
-          f"each, file {size / 1e6:.2f} MB ({size / wall / 1e3:.1f} kB/s), dropped {dropped}")
+    return {"with_pct": 100 * cpu / wall, "without_pct": 100 * base_cpu / base_wall,
+            "logging_pct": 100 * extra / wall, "messages": n, "wall_s": wall,
+            "us_per_message": 1e6 * extra / n, "size_mb": size / 1e6,
+            "kb_per_s": size / wall / 1e3, "dropped": dropped}
 
 
-def bench_review(hours: float) -> None:
+def bench_cpu(seconds: float) -> None:
+    r = measure_cpu(seconds)
+    n, wall = r["messages"], r["wall_s"]
+    print(f"logging CPU: {r['with_pct']:.2f}% of one core with the log, "
+          f"{r['without_pct']:.2f}% without -> logging costs "
+          f"{r['logging_pct']:.2f}% of one core")
+    print(f"  {n} messages in {wall:.1f} s ({n / wall:.0f}/s), {r['us_per_message']:.1f} us "
+          f"CPU each, file {r['size_mb']:.2f} MB ({r['kb_per_s']:.1f} kB/s), dropped "
+          f"{r['dropped']}")
+
+
+def measure_review(hours: float) -> dict:
+    """Write a synthetic session of ``hours``, then time open + decode + summary and the CLI."""
     with tempfile.TemporaryDirectory() as d:
         t0 = time.monotonic()
         w = write_synthetic_session(d, flight_s=hours * 3600.0, telemetry_hz=50.0,
@@ -125,11 +137,26 @@ def bench_review(hours: float) -> None:
         with contextlib.redirect_stdout(io.StringIO()):
             code = review_main([str(w.session)])
         t_cli = time.monotonic() - t0
-    print(f"companion review LOG (session topics only, exit {code}): {t_cli:.2f} s")
-    print(f"all topics kept, {hours:g} h synthetic session ({total} messages, {size / 1e6:.1f} MB; "
-          f"written in {t_write:.1f} s): {t_all:.2f} s total (read {t_open:.2f} s, decode "
-          f"{t_decode:.2f} s, summary {t_all - t_open - t_decode:.2f} s); outcome "
-          f"{summary['outcome']['outcome']}")
+    return {"hours": hours, "messages": total, "size_mb": size / 1e6, "write_s": t_write,
+            "cli_s": t_cli, "cli_exit": code, "total_s": t_all, "open_s": t_open,
+            "decode_s": t_decode, "summary_s": t_all - t_open - t_decode,
+            "outcome": summary["outcome"]["outcome"]}
+
+
+def bench_review(hours: float) -> None:
+    r = measure_review(hours)
+    print(f"companion review LOG (session topics only, exit {r['cli_exit']}): "
+          f"{r['cli_s']:.2f} s")
+    print(f"all topics kept, {hours:g} h synthetic session ({r['messages']} messages, "
+          f"{r['size_mb']:.1f} MB; written in {r['write_s']:.1f} s): {r['total_s']:.2f} s "
+          f"total (read {r['open_s']:.2f} s, decode {r['decode_s']:.2f} s, summary "
+          f"{r['summary_s']:.2f} s); outcome {r['outcome']}")
+
+
+def run(quick: bool = False) -> dict:
+    """Logging CPU (5 or 20 wall s) and review time of a synthetic session (3 or 15 min)."""
+    return {"cpu": measure_cpu(5.0 if quick else 20.0),
+            "review": measure_review(0.05 if quick else 0.25)}
 
 
 def main() -> None:

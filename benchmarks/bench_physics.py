@@ -20,14 +20,14 @@ SIM_SECONDS = 600.0
 REPS = 3
 
 
-def run_once() -> tuple[float, int]:
+def run_once(sim_seconds: float = SIM_SECONDS) -> tuple[float, int]:
     params = load_vehicle_params()
     ocean = Ocean(OceanParams(speed_mps=0.3, direction_rad=1.0, mu_speed=0.01,
                               noise_speed=0.02, speed_max_mps=0.5, noise_direction=0.02,
                               direction_dev_max_rad=0.5), seed=1)
     radius, speed = 40.0, 1.5
     sim = VehicleSim(params, ocean, (0.0, 0.0, 10.0), 0.0, speed_mps=speed)
-    steps = round(SIM_SECONDS / sim.dt_s)
+    steps = round(sim_seconds / sim.dt_s)
     targets = []
     for k in range(0, steps, 10):
         a = speed * k * sim.dt_s / radius
@@ -38,6 +38,17 @@ def run_once() -> tuple[float, int]:
     for k in range(steps):
         sim.step(targets[k // 10], True)
     return time.perf_counter() - t0, steps
+
+
+def run(quick: bool = False) -> dict[str, float]:
+    """Median of ``REPS`` runs (60 simulated s each when ``quick``) as a dict."""
+    sim_s = 60.0 if quick else SIM_SECONDS
+    runs = [run_once(sim_s) for _ in range(REPS)]
+    walls = [r[0] for r in runs]
+    wall = statistics.median(walls)
+    return {"sim_s": sim_s, "reps": REPS, "steps": runs[0][1], "wall_s": wall,
+            "us_per_step": wall / runs[0][1] * 1e6, "real_time_factor": sim_s / wall,
+            "spread": (max(walls) - min(walls)) / wall}
 
 
 def main() -> None:

@@ -81,7 +81,12 @@ def _suite_summary(rows: list[dict]) -> dict:
     out = {"count": len(rows), "cold": summary(med),
            "cold_feasible": sum(r["cold_feasible"] for r in rows),
            "warm": summary(warm) if warm else None,
-           "warm_feasible": sum(bool(r.get("warm_feasible")) for r in rows)}
+           "warm_feasible": sum(bool(r.get("warm_feasible")) for r in rows),
+           "warm_used": sum(bool(r.get("warm_used")) for r in rows),
+           # the typical relative spread of one scenario's repetitions: the suite's noise
+           "cold_spread": float(np.median([summary(r["cold_s"])["spread"] for r in rows])),
+           "warm_spread": float(np.median([summary(r["warm_s"])["spread"] for r in rows
+                                           if "warm_s" in r])) if warm else float("nan")}
     nm = [r for r in rows if "nm_s" in r]
     if nm:
         ratio = [float(np.median(r["nm_s"]) / np.median(r["cold_s"])) for r in nm]

@@ -1,0 +1,147 @@
+"""Smoke tests: every benchmark runs on a tiny input and returns its figures. No timing is
+asserted (speed belongs to the benchmark scripts); the collocation reference, when CasADi
+is installed, must satisfy its own constraints."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from benchmarks import bench_planner, run_all
+from benchmarks.stats import summary, timed
+from companion.config import load_scenario
+from companion.planner import plan, problem_from_scenario
+from companion.planner.problem import DockingProblem
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "configs" / "paper.toml"
+
+
+@pytest.fixture(scope="module")
+def paper_problem() -> DockingProblem:
+    return problem_from_scenario(load_scenario(PAPER))
+
+
+@pytest.fixture(scope="module")
+def paper_plan(paper_problem):
+    return plan(paper_problem)
+
+
+def test_stats_summary_and_timed() -> None:
+    s = summary([1.0, 2.0, 3.0, 4.0])
+    assert s["median"] == 2.5
+    assert s["max"] == 4.0
+    assert math.isclose(s["spread"], 3.0 / 2.5)
+    assert len(timed(lambda: None, 5)) == 5
+    assert summary([])["n"] == 0
+
+
+def test_replan_start_is_on_the_plan(paper_problem, paper_plan) -> None:
+    start = bench_planner.replan_start(paper_plan, 1.5)
+    sample = paper_plan.trajectory.sample(1.5)
+    assert start.position_ned_m == sample.position_ned_m
+    p2 = bench_planner.warm_problem(paper_problem, paper_plan, 1.5)
+    assert p2.start == start and p2.dock == paper_problem.dock
+
+
+def test_planner_benchmark_tiny(paper_problem) -> None:
+    out = bench_planner.measure_problem(paper_problem, reps=1, baseline_reps=0)
+    assert len(out["cold_s"]) == 1 and out["cold_s"][0] > 0.0
+    assert out["cold_feasible"]
+    assert "warm_s" in out and "nm_s" not in out
+
+
+def test_run_all_figures_and_table() -> None:
+    figs = run_all.run_benchmark("daemon", quick=True) + run_all.run_benchmark(
+        "physics", quick=True)
+    names = {f.benchmark for f in figs}
+    assert names == {"daemon", "physics"}
+    physics = next(f for f in figs if f.benchmark == "physics" and f.name != "_note")
+    assert physics.median > 0.0
+    text = run_all.table(figs, run_all.machine(), quick=True)
+    assert "| physics |" in text and "numpy" in text
+    cmp_text, ok = run_all.compare_runs([physics], [physics])
+    assert ok and "yes" in cmp_text
+
+
+def test_run_all_reports_a_failing_benchmark_as_a_row(monkeypatch) -> None:
+    def boom(quick: bool) -> dict:
+        raise RuntimeError("broken on purpose")
+
+    import benchmarks.bench_physics as physics  # noqa: PLC0415
+
+    monkeypatch.setattr(physics, "run", boom)
+    figs = run_all.run_benchmark("physics", quick=True)
+    assert figs[0].text.startswith("failed: RuntimeError")
+
+
+def test_run_all_rejects_unknown_benchmark(capsys) -> None:
+    with pytest.raises(SystemExit) as e:
+        run_all.main(["--only", "nonsense"])
+    assert e.value.code == 2
+    assert "unknown benchmark 'nonsense'" in capsys.readouterr().err
+
+
+def test_link_and_log_benchmarks_tiny() -> None:
+    from benchmarks import bench_link, bench_log  # noqa: PLC0415
+
+    link = bench_link.measure(frames=200, garbage_batches=1)
+    assert link["frames_per_s"] > 0.0
+    review = bench_log.measure_review(0.002)
+    assert review["cli_exit"] == 0 and review["messages"] > 0
+
+
+def test_collocation_satisfies_its_own_constraints(paper_problem, paper_plan) -> None:
+    pytest.importorskip("casadi")
+    from benchmarks.collocation import check_solution, solve_min_time  # noqa: PLC0415
+
+    res = solve_min_time(paper_problem, "matched", paper_plan.trajectory, intervals=30)
+    assert res.success, res.return_status
+    viol = check_solution(paper_problem, res)
+    # the boundary conditions and limits hold to the solver's tolerance; between the nodes
+    # the path may cut a sphere's surface by a few centimetres (30 coarse intervals)
+    for name, v in viol.items():
+        limit = 0.1 if name in ("no_fly", "defect_m") else 1e-5
+        assert v <= limit, (name, v)
+    # a minimum-time solution is no slower than the feasible plan it started from
+    assert res.flight_time_s <= paper_plan.flight_time_s + 1e-6
+    assert res.states.shape == (31, 6) and res.controls.shape == (30, 5)
+
+
+def test_collocation_loose_is_no_slower_than_matched(paper_problem, paper_plan) -> None:
+    pytest.importorskip("casadi")
+    from benchmarks.collocation import solve_min_time  # noqa: PLC0415
+
+    matched = solve_min_time(paper_problem, "matched", paper_plan.trajectory, intervals=30)
+    loose = solve_min_time(paper_problem, "loose", matched_traj(paper_problem, matched),
+                           intervals=30)
+    assert loose.success
+    assert loose.flight_time_s <= matched.flight_time_s + 1e-3
+
+
+def matched_traj(problem, res):
+    """The matched solution as a Trajectory, to warm-start the loose variant."""
+    import numpy as np  # noqa: PLC0415
+
+    from benchmarks.collocation import dense_states  # noqa: PLC0415
+    from companion.geometry import body_to_ned  # noqa: PLC0415
+    from companion.planner.result import Trajectory  # noqa: PLC0415
+
+    t, x, u = dense_states(problem, res, per_interval=2)
+    order = np.argsort(t, kind="stable")
+    t, x, u = t[order], x[order], u[order]
+    keep = np.concatenate([[True], np.diff(t) > 1e-9])
+    t, x, u = t[keep], x[keep], u[keep]
+    body = np.column_stack([x[:, 5], u[:, 3], u[:, 4]])
+    vel = body_to_ned(x[:, 3], x[:, 4], body) + problem.current_ned_mps
+    return Trajectory(t, x[:, :3], vel, np.zeros_like(vel), x[:, 3], x[:, 4], u[:, 0], body)
+
+
+def test_collocation_rejects_unknown_variant(paper_problem) -> None:
+    pytest.importorskip("casadi")
+    from benchmarks.collocation import solve_min_time  # noqa: PLC0415
+
+    with pytest.raises(ValueError, match="unknown variant"):
+        solve_min_time(paper_problem, "nonsense")
