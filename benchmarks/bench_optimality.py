@@ -27,16 +27,12 @@ from companion.planner import plan, problem_from_scenario
 from companion.planner.problem import DockingProblem
 from companion.scenarios import suite
 
-NO_FLY_TOL_M = 0.02  # corner cutting between the reference's nodes that is accepted
 
-
-def _best(problem: DockingProblem, variant: str, runs: list[CollocationResult]
-          ) -> CollocationResult | None:
-    ok = []
-    for r in runs:
-        chk = check_solution(problem, r)
-        if r.success and chk["no_fly"] <= NO_FLY_TOL_M:
-            ok.append(r)
+def _best(runs: list[CollocationResult]) -> CollocationResult | None:
+    """The fastest converged solve. Between its nodes a solution may cut a sphere's surface
+    by a little (reported as ``no_fly`` of its check, in metres): it is kept, which makes the
+    reference a little less constrained, so still a lower bound."""
+    ok = [r for r in runs if r.success]
     return min(ok, key=lambda r: r.flight_time_s) if ok else None
 
 
@@ -56,7 +52,7 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
             runs.append(from_idvd)
         from_route = solve_min_time(problem, variant, None, intervals=intervals)
         runs.append(from_route)
-        best = _best(problem, variant, runs)
+        best = _best(runs)
         timing = from_idvd or from_route
         row = {"ref_success": best is not None,
                "ref_flight_s": best.flight_time_s if best else float("nan"),
@@ -94,6 +90,8 @@ def run(quick: bool = False, suite_count: int | None = None, base: Scenario | No
             "ref_solve_s": summary([r["matched"]["ref_solve_s"] for r in rows]),
             "within_5pct": sum(g <= 0.05 for g in gaps),
             "within_2pct": sum(g <= 0.02 for g in gaps),
+            "worst_cut_m": max((r["matched"]["ref_check"]["no_fly"] for r in rows
+                                if "ref_check" in r["matched"]), default=float("nan")),
         },
     }
 
@@ -126,7 +124,8 @@ def markdown(res: dict) -> str:
     lines.append("")
     lines.append(f"Suite: {s['compared']} compared; IDVD infeasible on {s['idvd_infeasible']}, "
                  f"reference failed on {s['ref_failed']}; gap <= 5 % on {s['within_5pct']}, "
-                 f"<= 2 % on {s['within_2pct']}.")
+                 f"<= 2 % on {s['within_2pct']}; the reference's paths cut a grown sphere by at "
+                 f"most {100 * s['worst_cut_m']:.1f} cm between its nodes.")
     return "\n".join(lines)
 
 
