@@ -26,8 +26,8 @@ period) -> terminal (within ``terminal_distance_m`` of the mouth: the rest of th
 which ends in the mouth on an admissible course, then on along its final velocity through
 the funnel; down the dock axis instead when the dock has moved since the plan was made)
 -> docked (the dock's report ``Dock: docked`` -- the emulator's ground truth; a real
-vehicle would use a dock latch -- or the vehicle past the throat inside the funnel radius). Side states: paused (left
-GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
+vehicle would use a dock latch -- or the vehicle past the throat inside the funnel radius).
+Side states: paused (left GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
 stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
 error past ``abort_error_m`` or the approach lost near the mouth: back off to the stand-off
 point on the dock axis, then plan again, at most ``max_retries`` times, then hold and
