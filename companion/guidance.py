@@ -19,19 +19,19 @@ anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`
 
 States (``GuidanceState``): waiting_link -> waiting_guided (a preflight plan checks the
 scenario is feasible before anything is streamed; with ``auto_start`` it then asks for
-GUIDED and arms) -> planning (streams the "coast" line: straight on at cruise speed,
-while the first plan is computed from the state predicted one planning latency ahead)
--> tracking (the plan sampled at vehicle time; replans on tracking error, dock moved,
-period) -> terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan,
-which ends in the mouth on an admissible course, then on along its final velocity through
-the funnel; down the dock axis instead when the dock has moved since the plan was made)
--> docked (the dock's report ``Dock: docked`` -- the emulator's ground truth; a real
-vehicle would use a dock latch -- or the vehicle past the throat inside the funnel radius).
-Side states: paused (left GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
+GUIDED and arms) -> planning (streams the "coast" line: straight on at cruise speed, while
+the first plan is computed from the state predicted one planning latency ahead) -> tracking
+(the plan sampled at vehicle time; replans on tracking error, dock moved, period) ->
+terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan, which ends in
+the mouth on an admissible course, then on along its final velocity through the funnel; down
+the dock axis instead when the dock has moved since the plan was made) -> docked (the dock's
+report ``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock
+latch -- or the vehicle past the throat inside the funnel radius). Side states: paused (left
+GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
 stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
 error past ``abort_error_m`` or the approach lost near the mouth: back off to the stand-off
-point on the dock axis, then plan again, at most ``max_retries`` times, then hold and
-fail), failed (no feasible plan: nothing streamed, the reason said).
+point on the dock axis, then plan again, at most ``max_retries`` times, then hold and fail),
+failed (no feasible plan: nothing streamed, the reason said).
 """
 
 from __future__ import annotations
