@@ -31,7 +31,7 @@ Progress = Callable[[int, int], None]
 INPUT_COLUMNS = ("start_x_m", "start_y_m", "start_z_m", "start_yaw_deg", "dock_x_m",
                  "dock_y_m", "dock_z_m", "dock_yaw_deg", "current_speed_mps",
                  "current_direction_deg")
-CLOSED_LOOP_COLUMNS = ("outcome", "docked", "mouth_offset_m", "approach_angle_deg",
+CLOSED_LOOP_COLUMNS = ("outcome", "flight_reason", "docked", "mouth_offset_m", "approach_angle_deg",
                        "entry_speed_mps", "replans", "flown_rmsd_m", "flown_time_s",
                        "closed_loop_wall_s")
 ROW_COLUMNS = ("experiment", "run", "seed", "redraws", "redraw_causes", *INPUT_COLUMNS,
@@ -79,9 +79,23 @@ def _blank(spec: CampaignSpec, experiment: str, run_index: int) -> dict[str, Any
     row.update(experiment=experiment, run=run_index, seed=spec.seed, redraws=0,
                redraw_causes="", status="error", solver=spec.solver or "", feasible=False,
                success=False, failure="", evaluations=0)
-    if spec.closed_loop:
-        row.update(outcome="not_flown", docked=False, replans=0)  # infeasible: never flown
+    if spec.closed_loop:  # an infeasible plan is never flown
+        row.update(outcome="not_flown", flight_reason="", docked=False, replans=0)
     return row
+
+
+# the dock judge's reasons, shortened for the failure classes
+JUDGE_REASONS = {"passed outside the mouth": "outside_mouth",
+                 "hull struck the mouth rim": "rim",
+                 "approach steeper than the funnel": "angle",
+                 "entry faster than the maximum": "too_fast",
+                 "no crossing of the mouth plane in time": "no_crossing"}
+
+
+def flight_failure(outcome: str, reason: str) -> str:
+    """``flight:OUTCOME`` and, for a judge's verdict, ``:CAUSE`` (angle, too_fast, ...)."""
+    code = JUDGE_REASONS.get(reason)
+    return f"flight:{outcome}:{code}" if code else f"flight:{outcome}"
 
 
 def _fly(d: Draw, spec: CampaignSpec, result: PlanResult) -> dict[str, Any]:
@@ -111,7 +125,7 @@ def run_one(base: Scenario, spec: CampaignSpec, experiment: str, run_index: int
             row.update(flown)
             row["success"] = bool(flown["docked"])
             if not row["success"]:
-                row["failure"] = f"flight:{flown['outcome']}"
+                row["failure"] = flight_failure(flown["outcome"], flown["flight_reason"])
     except Exception as exc:
         log.debug("run %s/%d failed: %s", experiment, run_index, traceback.format_exc())
         row.update(status="error", success=False,

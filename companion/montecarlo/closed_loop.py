@@ -227,17 +227,17 @@ class LockstepRun:
         end = k * dt
         if verdict is None and memory.state is GuidanceState.FAILED:
             outcome = "no_plan" if memory.exit_code == 3 else "gave_up"
-            verdict = None
-        elif verdict is None:
-            verdict = self.judge.timeout(end)
-            outcome = str(verdict.outcome)
+            reason = memory.reason
         else:
-            outcome = str(verdict.outcome)
+            if verdict is None:
+                verdict = self.judge.timeout(end)
+            outcome, reason = str(verdict.outcome), verdict.reason
         # plans made: those asked for in flight, and the preflight plan if it was flown
         made = sum(1 for trig, _ in self.plans if trig != "preflight") + (
             pre is not None and id(pre) in tracker.plans)
         return {
             "outcome": outcome,
+            "flight_reason": reason,
             "docked": verdict is not None and verdict.outcome == Outcome.DOCKED,
             "mouth_offset_m": verdict.mouth_offset_m if verdict else float("nan"),
             "approach_angle_deg": verdict.approach_angle_deg if verdict else float("nan"),

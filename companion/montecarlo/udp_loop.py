@@ -151,7 +151,8 @@ def fly_udp(scenario: Scenario, *, solver: str | None = None,
         return float(v) if isinstance(v, int | float) else math.nan
 
     outcome = str(verdict.get("outcome", "unknown"))
-    return {"outcome": outcome, "docked": outcome == "docked",
+    return {"outcome": outcome, "flight_reason": str(verdict.get("reason", "")),
+            "docked": outcome == "docked",
             "mouth_offset_m": num("mouth_offset_m"),
             "approach_angle_deg": num("approach_angle_deg"), "entry_speed_mps": num("speed_mps"),
             "replans": replans, "flown_rmsd_m": rmsd, "flown_time_s": num("sim_time_s"),

@@ -14,7 +14,11 @@ import pytest
 from companion.cli import main
 from companion.config import load_scenario, parse_scenario
 from companion.montecarlo import CampaignSpec, draw, run_campaign
-from companion.montecarlo.campaign import CLOSED_LOOP_COLUMNS, WALL_CLOCK_COLUMNS
+from companion.montecarlo.campaign import (
+    CLOSED_LOOP_COLUMNS,
+    WALL_CLOCK_COLUMNS,
+    flight_failure,
+)
 from companion.montecarlo.closed_loop import LockstepRun
 from companion.montecarlo.plots import CLOSED_LOOP_PANELS, fig6
 from companion.montecarlo.scenario_toml import scenario_toml
@@ -47,7 +51,8 @@ def test_flight_reaches_the_mouth_along_the_plan(rows) -> None:
         assert r["success"] == (r["outcome"] == "docked") == r["docked"]
         assert (r["failure"] == "") == r["success"]
         if not r["success"]:
-            assert r["failure"] == f"flight:{r['outcome']}"
+            assert r["failure"].startswith(f"flight:{r['outcome']}")
+        assert r["flight_reason"]
 
 
 def test_closed_loop_is_deterministic(rows) -> None:
@@ -60,6 +65,7 @@ def test_closed_loop_is_deterministic(rows) -> None:
 def test_a_short_time_limit_gives_a_timeout(fast) -> None:
     row = LockstepRun(fast, max_time_s=5.0).run()
     assert row["outcome"] == "timeout" and not row["docked"]
+    assert flight_failure(row["outcome"], row["flight_reason"]) == "flight:timeout:no_crossing"
     assert row["flown_time_s"] == pytest.approx(5.0)
     assert math.isfinite(row["flown_rmsd_m"])
 
