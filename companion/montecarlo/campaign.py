@@ -2,6 +2,7 @@
 
 Runs go to local processes by default (:class:`concurrent.futures.ProcessPoolExecutor`), or
 to a Dask distributed cluster (the optional ``dask`` extra) given its scheduler address.
+Every worker process runs its BLAS on one thread (:mod:`companion.montecarlo.blas`).
 Each run is a pure function of the base scenario and ``(seed, experiment, run index)``, so
 the rows do not depend on where or in which order they ran (only ``plan_time_s`` and the
 other wall-clock columns do). A run that raises becomes a row with status ``error`` and its
@@ -20,6 +21,7 @@ from typing import Any
 
 from companion.config import Scenario
 from companion.errors import CompanionError
+from companion.montecarlo.blas import limit_blas_threads
 from companion.montecarlo.draws import EXPERIMENTS, Draw, DrawError, check_experiment, draw
 from companion.montecarlo.metrics import NAN, PLAN_METRICS, plan_metrics
 from companion.planner import CONSTRAINTS, PlanResult, plan, problem_from_scenario
@@ -147,7 +149,8 @@ def _run_local(base: Scenario, spec: CampaignSpec, workers: int,
             if progress:
                 progress(len(rows), len(tasks))
         return rows
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
+                             initializer=limit_blas_threads, initargs=(1,)) as pool:
         futures = {pool.submit(run_one, base, spec, e, i): (e, i) for e, i in tasks}
         for fut in as_completed(futures):
             e, i = futures[fut]
@@ -177,6 +180,7 @@ def _run_dask(base: Scenario, spec: CampaignSpec, address: str,
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
     rows: list[dict[str, Any]] = []
     try:
+        client.run(limit_blas_threads, 1)  # as locally: one BLAS thread per worker
         base_f = client.scatter(base, broadcast=True)
         futures = [client.submit(run_one, base_f, spec, e, i, pure=False) for e, i in tasks]
         where = {f.key: t for f, t in zip(futures, tasks, strict=True)}

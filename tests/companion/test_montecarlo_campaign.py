@@ -3,6 +3,7 @@ feasible row passes the dense check; no run is dropped."""
 
 from __future__ import annotations
 
+import ctypes
 import importlib.util
 import math
 from dataclasses import replace
@@ -12,6 +13,7 @@ import pytest
 
 from companion.config import NoFlyZone, load_scenario
 from companion.montecarlo import CampaignSpec, draw, run_campaign
+from companion.montecarlo.blas import limit_blas_threads, loaded_openblas
 from companion.montecarlo.campaign import WALL_CLOCK_COLUMNS
 from companion.planner import dense_check, plan, problem_from_scenario
 
@@ -112,3 +114,28 @@ def test_spec_validation() -> None:
         CampaignSpec(experiments=("1",), runs=0)
     with pytest.raises(ValueError, match="unknown experiment"):
         CampaignSpec(experiments=("9",), runs=1)
+
+
+def _blas_threads() -> list[tuple[ctypes.CDLL, str]]:
+    out = []
+    for path in loaded_openblas():
+        lib = ctypes.CDLL(path)
+        for name in ("openblas_get_num_threads", "openblas_get_num_threads64_",
+                     "scipy_openblas_get_num_threads", "scipy_openblas_get_num_threads64_"):
+            if hasattr(lib, name):
+                out.append((lib, name))
+                break
+    return out
+
+
+def test_workers_limit_blas_to_one_thread() -> None:
+    libs = _blas_threads()
+    if not libs:
+        pytest.skip("no OpenBLAS with a thread-count entry point in this process")
+    before = [getattr(lib, name)() for lib, name in libs]
+    try:
+        assert limit_blas_threads(1) == len(libs)
+        assert [getattr(lib, name)() for lib, name in libs] == [1] * len(libs)
+    finally:
+        for (lib, name), n in zip(libs, before, strict=True):
+            getattr(lib, name.replace("get", "set"))(ctypes.c_int(n))
