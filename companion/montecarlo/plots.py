@@ -4,7 +4,9 @@ Each panel has a box per experiment (median, quartiles, whiskers at 1.5 IQR) ove
 metric's population (``summary.POPULATIONS``: the plan's shape over the feasible plans, the
 violation percentage and plan time over every planned run, the flight's metrics over the
 flown runs), with every run drawn as a point on top (gid ``"METRIC/EXPERIMENT"``,
-so the figure's data can be read back). Off-screen (Agg) rendering only.
+so the figure's data can be read back). A last panel gives the success rate per experiment
+(bars with gid ``"success/EXPERIMENT"``; closed loop, beside the share of feasible plans,
+``"feasible/EXPERIMENT"``). Off-screen (Agg) rendering only.
 """
 
 from __future__ import annotations
@@ -41,8 +43,9 @@ def fig6(rows: list[dict[str, Any]], title: str = "") -> Figure:
     """The figure for ``rows`` (a campaign's rows, any experiments)."""
     panels = PANELS + tuple(p for p in CLOSED_LOOP_PANELS if rows and p[0] in rows[0])
     exps = [e for e in EXPERIMENTS if any(r["experiment"] == e for r in rows)]
-    ncol = 3
-    nrow = math.ceil(len(panels) / ncol)
+    n = len(panels) + 1  # and the success rates
+    ncol = 4 if n in (7, 8) else 3
+    nrow = math.ceil(n / ncol)
     fig = Figure(figsize=(4.2 * ncol, 3.4 * nrow), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
@@ -62,11 +65,41 @@ def fig6(rows: list[dict[str, Any]], title: str = "") -> Figure:
         ax.set_xlim(0.4, len(exps) + 0.6)
         ax.set_title(label)
         ax.grid(True, axis="y", alpha=0.3)
-    for ax in axes[len(panels):]:
+    _success_panel(axes[len(panels)], rows, exps)
+    for ax in axes[n:]:
         ax.set_visible(False)
     if title:
         fig.suptitle(title)
     return fig
+
+
+def success_rates(rows: list[dict[str, Any]], experiment: str) -> tuple[float, float]:
+    """(% of runs with a feasible plan, % of successful runs) of ``experiment``."""
+    group = [r for r in rows if r["experiment"] == experiment]
+    if not group:
+        return math.nan, math.nan
+    return (100.0 * sum(bool(r.get("feasible")) for r in group) / len(group),
+            100.0 * sum(bool(r.get("success")) for r in group) / len(group))
+
+
+def _success_panel(ax: Any, rows: list[dict[str, Any]], exps: list[str]) -> None:
+    pos = np.arange(1, len(exps) + 1)
+    rates = np.array([success_rates(rows, e) for e in exps]).reshape(-1, 2)
+    closed = bool(rows) and "docked" in rows[0]
+    if closed:
+        bars = ax.bar(pos - 0.2, rates[:, 0], 0.4, color="tab:gray", label="feasible plan")
+        for b, e in zip(bars, exps, strict=True):
+            b.set_gid(f"feasible/{e}")
+    bars = ax.bar(pos + (0.2 if closed else 0.0), rates[:, 1], 0.4 if closed else 0.55,
+                  color="tab:green", label="docked" if closed else "feasible plan")
+    for b, e in zip(bars, exps, strict=True):
+        b.set_gid(f"success/{e}")
+    ax.set_xticks(pos, [LABELS[e] for e in exps])
+    ax.set_xlim(0.4, len(exps) + 0.6)
+    ax.set_ylim(0.0, 105.0)
+    ax.set_title("success (%)")
+    ax.legend(loc="lower left", fontsize="small")
+    ax.grid(True, axis="y", alpha=0.3)
 
 
 def save_fig6(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> Figure:

@@ -109,11 +109,13 @@ def _rows() -> list[dict]:
     for e in ("standard", "1", "3"):
         for i in range(5):
             t = float(rng.uniform(40, 60))
-            rows.append({"experiment": e, "run": i, "feasible": True, "flight_time_s": t,
+            rows.append({"experiment": e, "run": i, "feasible": True, "success": True,
+                         "flight_time_s": t,
                          "path_length_m": 2 * t, "avg_speed_mps": 2.0,
                          "violation_pct": 0.0, "rmsd_m": 1e-12, "plan_time_s": 0.5})
     rows[-1]["flight_time_s"] = math.nan  # a run with no plan: not drawn
     rows[0]["feasible"] = False  # an infeasible plan: its flight time is not drawn either
+    rows[1]["success"] = rows[0]["success"] = False
     return rows
 
 
@@ -121,7 +123,9 @@ def test_figure_panels_hold_the_rows_values() -> None:
     rows = _rows()
     fig = fig6(rows)
     axes = [ax for ax in fig.axes if ax.get_visible()]
-    assert [ax.get_title() for ax in axes] == [label for _, label in PANELS]
+    assert [ax.get_title() for ax in axes] == [label for _, label in PANELS] + ["success (%)"]
+    bars = {p.get_gid(): p.get_height() for p in axes[-1].patches}
+    assert bars == {"success/standard": 60.0, "success/1": 100.0, "success/3": 100.0}
     ax_t = axes[0]
     assert [t.get_text() for t in ax_t.get_xticklabels()] == ["standard", "exp. 1", "exp. 3"]
     for e in ("standard", "1", "3"):

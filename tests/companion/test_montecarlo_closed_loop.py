@@ -71,8 +71,12 @@ def test_a_short_time_limit_gives_a_timeout(fast) -> None:
 
 
 def test_closed_loop_figure_has_the_extra_panels(rows) -> None:
-    titles = [ax.get_title() for ax in fig6(rows).axes if ax.get_visible()]
+    axes = [ax for ax in fig6(rows).axes if ax.get_visible()]
+    titles = [ax.get_title() for ax in axes]
     assert all(label in titles for _, label in CLOSED_LOOP_PANELS)
+    bars = {p.get_gid(): p.get_height() for p in axes[-1].patches}
+    assert bars == {"feasible/standard": 100.0,
+                    "success/standard": 50.0 * sum(r["docked"] for r in rows)}
 
 
 def test_cli_closed_loop_columns(fast, tmp_path: Path, capsys) -> None:
