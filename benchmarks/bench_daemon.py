@@ -119,6 +119,24 @@ def run_session(config: Path, speedup: float, out: Path, *, stop_after_tracking_
     return out_d
 
 
+def run(quick: bool = False) -> dict[str, Any]:
+    """The three figures for ``benchmarks.run_all``: latency and jitter at 20x, CPU at 1x."""
+    config = ROOT / "configs" / "paper.toml"
+    with tempfile.TemporaryDirectory() as tmp:
+        fast = run_session(config, 20.0, Path(tmp) / "fast")
+        slow = run_session(config, 1.0, Path(tmp) / "slow",
+                           stop_after_tracking_s=5.0 if quick else 20.0)
+    return {"latency p50 at 20x (ms)": fast["latency_ms_p50"],
+            "latency p99 at 20x (ms, target <= 2)": fast["latency_ms_p99"],
+            "latency p99 at 1x (ms)": slow["latency_ms_p99"],
+            "setpoint jitter at 20x, vehicle time p99 (%)": fast["jitter_vehicle_p99_pct"],
+            "setpoint jitter at 20x, wall time std (%, target <= 10)":
+                fast["jitter_wall_std_pct"],
+            "setpoint jitter at 1x, wall time std (%)": slow["jitter_wall_std_pct"],
+            "CPU at 1x (% of a core, target <= 5)": slow.get("cpu_pct_of_core", float("nan")),
+            "outcome at 20x": fast["state"]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", type=Path, default=ROOT / "configs" / "paper.toml")

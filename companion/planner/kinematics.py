@@ -26,8 +26,8 @@ from companion.planner.reference import ReferenceBasis
 # limits) passes despite the profile's approximations (course rate for heading rate under
 # current, ground speed for surge).
 PROFILE_SPEED = 0.998
-PROFILE_RATE = 0.95
-PROFILE_ACCEL = 0.96
+PROFILE_RATE = 0.98
+PROFILE_ACCEL = 0.98
 MIN_SPEED_MPS = 0.05
 REPAIR_PASSES = 4
 REPAIR_GAIN = 1.05
