@@ -21,14 +21,15 @@ from tests.sitl.emulator_harness import ROOT, VEHICLE_SECTIONS, free_udp_port
 
 SPEEDUP = 20.0
 
-# a short docking run (about 35 s of vehicle time), one no-fly zone off to the side
-SHORT = VEHICLE_SECTIONS + """
+def docking_scenario(dock_north_m: float) -> str:
+    """A docking run to a dock ``dock_north_m`` ahead, one no-fly zone off to the side."""
+    return VEHICLE_SECTIONS + f"""
 [start]
 position = [0.0, 0.0, 8.0]
 yaw_deg = 10.0
 speed = 1.0
 [dock]
-position = [45.0, 8.0, 10.0]
+position = [{dock_north_m}, 8.0, 10.0]
 yaw_deg = 0.0
 length = 1.2
 mouth_radius = 0.6
@@ -43,6 +44,9 @@ direction_deg = 45.0
 center = [20.0, 12.0, 8.0]
 radius = 3.0
 """
+
+
+SHORT = docking_scenario(45.0)  # about 35 s of vehicle time from start to mouth
 
 
 def stop(proc: subprocess.Popen[bytes], timeout_s: float = 5.0) -> None:

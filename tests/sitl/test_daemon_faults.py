@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tests.sitl.daemon_harness import VEHICLE_SECTIONS, loop, read_topics, stop
+from tests.sitl.daemon_harness import docking_scenario, loop, read_topics, stop
 from tests.sitl.emulator_harness import Client, free_udp_port
 
 pytestmark = pytest.mark.sitl
@@ -24,28 +24,7 @@ pytestmark = pytest.mark.sitl
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
 HULL_RADIUS = 0.095
 
-# about 50 s of vehicle time from start to mouth
-LONG = VEHICLE_SECTIONS + """
-[start]
-position = [0.0, 0.0, 8.0]
-yaw_deg = 10.0
-speed = 1.0
-[dock]
-position = [75.0, 8.0, 10.0]
-yaw_deg = 0.0
-length = 1.2
-mouth_radius = 0.6
-throat_radius = 0.15
-entrance_angle_deg = 40.0
-approach_speed = 1.0
-approach_length = 15.0
-[current]
-speed = 0.2
-direction_deg = 45.0
-[[no_fly]]
-center = [20.0, 12.0, 8.0]
-radius = 3.0
-"""
+LONG = docking_scenario(75.0)  # about 50 s of vehicle time from start to mouth
 
 
 def with_sections(companion: str = "", sim: str = "") -> str:
