@@ -50,19 +50,27 @@ __all__ = [
 ]
 
 MAX_DENSE = 20000
-DENSE_SLACK = 1.1  # the coarse steps bound the dense ones only roughly
+DENSE_SLACK = 1.05  # the coarse steps bound the dense ones only roughly
 TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
 
 
 def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
-    coarse = evaluate(problem, uniform_basis(problem.options.nodes, problem.options.harmonics),
-                      theta[None])
-    # uniform in s is not uniform in arc length or time: scale by the widest coarse step
-    darc, dt = np.diff(coarse.arc_m[0]), np.diff(coarse.t_s[0])
-    per_m = problem.options.dense_per_m * float(darc.max()) * (darc.size) * DENSE_SLACK
-    per_s = 10.0 * float(dt.max()) * dt.size * DENSE_SLACK
-    n = int(np.clip(max(per_m, per_s, 200.0), 200, MAX_DENSE))
-    return evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None])
+    """The plan at ``dense_per_m`` samples per metre and 10 per second at the least.
+
+    Uniform in s is not uniform in arc length or time: the sample count is scaled by the
+    widest step of a coarser evaluation, and raised once more if a step still exceeds
+    either bound (the steps shrink in proportion to the count)."""
+    kin = evaluate(problem, uniform_basis(problem.options.nodes, problem.options.harmonics),
+                   theta[None])
+    n = 0
+    for _ in range(3):
+        darc, dt = np.diff(kin.arc_m[0]), np.diff(kin.t_s[0])
+        over = max(float(darc.max()) * problem.options.dense_per_m, float(dt.max()) * 10.0)
+        if n and over <= 1.0:
+            break
+        n = int(np.clip(max((n or darc.size) * over * DENSE_SLACK, 200.0), 200, MAX_DENSE))
+        kin = evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None])
+    return kin
 
 
 def dense_check(problem: DockingProblem, theta: np.ndarray) -> tuple[dict[str, float],
