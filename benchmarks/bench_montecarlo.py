@@ -57,6 +57,22 @@ def campaign(sc, spec: CampaignSpec, workers: int, out: Path | None, tag: str) -
     return wall
 
 
+def run(quick: bool = False) -> dict[str, float | str]:
+    """Wall times for ``benchmarks.run_all``: all four experiments planner-only, and
+    experiment 1 flown in lockstep (quick: 10 runs each instead of 100)."""
+    sc = load_scenario(ROOT / "configs" / "paper.toml")
+    runs = 10 if quick else 100
+    workers = os.cpu_count() or 1
+    planner = campaign(sc, CampaignSpec(EXPERIMENTS, runs, 0), workers, None, "planner")
+    out: dict[str, float | str] = {
+        f"4 x {runs} runs planner-only (s, target 30 for 4 x 100)": planner}
+    if not closed_loop_unavailable(udp=False):
+        closed = campaign(sc, CampaignSpec(("1",), runs, 0, closed_loop=True), workers, None,
+                          "closed_loop")
+        out[f"{runs} closed-loop runs (s, target 300 for 100)"] = closed
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))

@@ -45,7 +45,7 @@ LM_TOL = 1e-6
 TRUST = 0.3  # SLSQP polishes within this box (in units of each variable's scale)
 MAX_CANDIDATES = 3
 PENALTY_ITER = 40
-WARM_ITER = 6  # a replan starts near its optimum: a few iterations polish it
+WARM_ITER = 2  # a replan starts near its optimum: measured, more iterations gain nothing
 
 
 @dataclass
