@@ -14,7 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from companion.config import Scenario, TableReader
+from companion.config import Scenario
+from companion.table_reader import TableReader
 
 ARDUSUB_VERSIONS = ("4.7", "4.8")
 FAILSAFE_ACTIONS = ("disabled", "warn", "disarm", "depth_hold", "surface")

@@ -16,8 +16,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from companion.config import TableReader
 from companion.errors import ConfigError
+from companion.table_reader import TableReader
 
 _PACKAGED = "remus100.toml"
 
