@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from companion import __version__, demo, plan_cli, run_cli
 from companion.montecarlo import cli as montecarlo_cli
@@ -21,25 +21,28 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message}\n")
 
 
+SUBCOMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None],
+                         Callable[[argparse.Namespace], int]], ...] = (
+    ("plan", "plan a docking trajectory offline from a scenario", plan_cli.add_arguments,
+     plan_cli.run),
+    ("run", "the onboard daemon: plan, stream setpoints, dock", run_cli.add_arguments,
+     run_cli.run),
+    ("demo", "emulator and daemon on loopback, then the review", demo.add_arguments, demo.run),
+    ("review", "summarise, plot and export a session log", cli_review.add_review_arguments,
+     cli_review.run_review),
+    ("montecarlo", "Monte Carlo campaigns of the paper's experiments",
+     montecarlo_cli.add_arguments, montecarlo_cli.run),
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="companion", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"companion {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    p = sub.add_parser("plan", help="plan a docking trajectory offline from a scenario")
-    plan_cli.add_arguments(p)
-    p.set_defaults(run=plan_cli.run)
-    d = sub.add_parser("run", help="the onboard daemon: plan, stream setpoints, dock")
-    run_cli.add_arguments(d)
-    d.set_defaults(run=run_cli.run)
-    m = sub.add_parser("demo", help="emulator and daemon on loopback, then the review")
-    demo.add_arguments(m)
-    m.set_defaults(run=demo.run)
-    r = sub.add_parser("review", help="summarise, plot and export a session log")
-    cli_review.add_review_arguments(r)
-    r.set_defaults(run=cli_review.run_review)
-    mc = sub.add_parser("montecarlo", help="Monte Carlo campaigns of the paper's experiments")
-    montecarlo_cli.add_arguments(mc)
-    mc.set_defaults(run=montecarlo_cli.run)
+    for name, text, add_arguments, run in SUBCOMMANDS:
+        p = sub.add_parser(name, help=text)
+        add_arguments(p)
+        p.set_defaults(run=run)
     return parser
 
 

@@ -18,6 +18,7 @@ caller handed the message over, unless the caller passes its own.
 
 from __future__ import annotations
 
+import atexit
 import json
 import logging
 import math
@@ -25,9 +26,9 @@ import os
 import threading
 import time
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from mcap.writer import CompressionType, Writer
 
@@ -250,3 +251,44 @@ class McapJsonWriter:
                 seq.append(0)
             else:
                 w.add_metadata(item[1], item[2])
+
+
+class JsonLogFile:
+    """A log of JSON topics written through one :class:`McapJsonWriter`, finished on
+    :meth:`close` and, failing that, at interpreter exit. ``topics`` maps each topic to
+    its schema name and a builder of its JSON Schema; handles are in ``self._h``."""
+
+    def __init__(self, writer: McapJsonWriter,
+                 topics: Mapping[str, tuple[str, Callable[[], dict[str, Any]]]]) -> None:
+        self._w = writer
+        self._h = {t: writer.register_json(t, name, build()) for t, (name, build)
+                   in topics.items()}
+        self._closed = False
+        atexit.register(self.close)
+
+    @property
+    def path(self) -> Path:
+        return self._w.path
+
+    def counters(self) -> dict[str, int]:
+        """Messages written so far, per topic (all of them after :meth:`close`)."""
+        return self._w.counters()
+
+    def dropped(self) -> dict[str, int]:
+        """Messages dropped because the writer fell behind, per topic (normally empty)."""
+        return self._w.dropped()
+
+    def close(self) -> None:
+        """Finish the file (summary and footer). Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        self._w.finish()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+

@@ -8,23 +8,13 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import sys
 from pathlib import Path
 
+from companion.arguments import positive_float
 from companion.config import load_scenario
 from companion.daemon import Daemon, DaemonOptions
 from companion.errors import CompanionError, ConfigError, LinkError, LogError
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log-dir", type=Path, metavar="DIR", help="write the session log here")
     p.add_argument("--auto-start", action="store_true",
                    help="switch the vehicle to GUIDED and arm it (else wait for the operator)")
-    p.add_argument("--max-time", type=_positive, metavar="S",
+    p.add_argument("--max-time", type=positive_float, metavar="S",
                    help="give up after S seconds of vehicle time (exit 4)")
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key file (overrides [companion].signing_key_file)")

@@ -13,7 +13,6 @@ but the last second or so (see ``mcap_json``), and ``companion review --repair``
 
 from __future__ import annotations
 
-import atexit
 import datetime as dt
 import json
 import logging
@@ -28,7 +27,7 @@ import numpy as np
 
 from companion import foxglove, log_schemas
 from companion.errors import LogError
-from companion.mcap_json import McapJsonWriter
+from companion.mcap_json import JsonLogFile, McapJsonWriter
 
 _LOG = logging.getLogger(__name__)
 
@@ -64,22 +63,14 @@ def session_file_name(scenario_name: str, utc: dt.datetime) -> str:
     return f"{utc.strftime('%Y%m%dT%H%M%SZ')}_{safe}.mcap"
 
 
-class SessionLog:
+class SessionLog(JsonLogFile):
     """A session log being written; create it with :meth:`open`."""
 
     def __init__(self, writer: McapJsonWriter,
                  clock_ns: Callable[[], int] = time.time_ns) -> None:
-        self._w = writer
+        super().__init__(writer, TOPICS)
         self._clock_ns = clock_ns
-        self._h = {t: writer.register_json(t, name, build()) for t, (name, build)
-                   in TOPICS.items()}
         self._raw = {t: writer.register_raw(t, "mavlink") for t in RAW_TOPICS}
-        self._closed = False
-        atexit.register(self.close)
-
-    @property
-    def path(self) -> Path:
-        return self._w.path
 
     @classmethod
     def open(cls, log_dir: str | Path, scenario_name: str, config_text: str, version: str,
@@ -222,24 +213,3 @@ class SessionLog:
             "blackouts": int(blackouts)}, self._clock_ns())
 
     # ------------------------------------------------------------------ state
-    def counters(self) -> dict[str, int]:
-        """Messages written so far, per topic (all of them after :meth:`close`)."""
-        return self._w.counters()
-
-    def dropped(self) -> dict[str, int]:
-        """Messages dropped because the writer fell behind, per topic (normally empty)."""
-        return self._w.dropped()
-
-    def close(self) -> None:
-        """Finish the file (summary and footer). Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
-        atexit.unregister(self.close)
-        self._w.finish()
-
-    def __enter__(self) -> SessionLog:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

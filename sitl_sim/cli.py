@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
-import math
 import sys
 from pathlib import Path
 from typing import NoReturn
 
+from companion.arguments import positive_float
 from companion.config import load_scenario
 from companion.errors import CompanionError, ConfigError, LinkError
 from sitl_sim import __version__
@@ -26,16 +26,6 @@ from sitl_sim.sim_config import sim_config_of
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"sitl-sim: error: {message}\n")
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
 
 
 def _seed(text: str) -> int:
@@ -62,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mavlink", action="append", required=True, type=_url, metavar="URL",
                    help="pymavlink URL, e.g. udpin:127.0.0.1:14550 or udpout:HOST:PORT; "
                         "repeat for more links")
-    p.add_argument("--speedup", type=_positive, default=1.0, metavar="K",
+    p.add_argument("--speedup", type=positive_float, default=1.0, metavar="K",
                    help="simulated seconds per wall second (default 1)")
     p.add_argument("--free-run", action="store_true",
                    help="run as fast as possible (ignores --speedup)")
@@ -72,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="record the ground truth (state, current, dock, outcome) to MCAP")
     p.add_argument("--exit-on-dock", action="store_true",
                    help="exit once the dock outcome is decided")
-    p.add_argument("--max-time", type=_positive, metavar="S",
+    p.add_argument("--max-time", type=positive_float, metavar="S",
                    help="stop after S simulated seconds (outcome timeout if undecided)")
     p.add_argument("--seed", type=_seed, help="override [sim].seed")
     p.add_argument("--verbose", "-v", action="store_true", help="log at INFO level")

@@ -9,13 +9,12 @@ Writes never block (see :mod:`companion.mcap_json`).
 
 from __future__ import annotations
 
-import atexit
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from companion import log_schemas
-from companion.mcap_json import McapJsonWriter
+from companion.mcap_json import JsonLogFile, McapJsonWriter
 
 PROFILE = "idvd-emulator-truth"
 TOPICS = {
@@ -30,18 +29,11 @@ def _v3(v: Sequence[float]) -> list[float]:
     return [float(v[0]), float(v[1]), float(v[2])]
 
 
-class TruthLog:
+class TruthLog(JsonLogFile):
     """A truth log being written; create it with :meth:`open`."""
 
     def __init__(self, writer: McapJsonWriter) -> None:
-        self._w = writer
-        self._h = {t: writer.register_json(t, n, b()) for t, (n, b) in TOPICS.items()}
-        self._closed = False
-        atexit.register(self.close)
-
-    @property
-    def path(self) -> Path:
-        return self._w.path
+        super().__init__(writer, TOPICS)
 
     @classmethod
     def open(cls, path: str | Path, scenario_text: str, **writer_options: Any) -> TruthLog:
@@ -83,14 +75,3 @@ class TruthLog:
         t = result.get("sim_time_s") if time_s is None else time_s
         self._w.write_json(self._h["/truth/outcome"], {
             "time_s": None if t is None else float(t), "result": dict(result)}, log_time_ns)
-
-    def counters(self) -> dict[str, int]:
-        return self._w.counters()
-
-    def close(self) -> None:
-        """Finish the file. Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
-        atexit.unregister(self.close)
-        self._w.finish()
