@@ -28,6 +28,9 @@ Vec3 = tuple[float, float, float]
 
 SOLVERS = ("route-refine", "nelder-mead")
 HEADING_MODES = ("zero-sway", "quintic")
+APPROACH_SPEED_MODES = ("adapt", "fixed")
+# assumed: a funnel takes a vehicle at up to 1.5 times the approach speed over ground
+ENTRY_SPEED_FACTOR = 1.5
 
 
 # --------------------------------------------------------------------------- sections
@@ -74,6 +77,12 @@ class Dock:
     entrance_angle_rad: float
     approach_speed_mps: float
     approach_length_m: float
+    max_entry_speed_mps: float = 0.0  # 0 means: ENTRY_SPEED_FACTOR x approach_speed
+
+    @property
+    def entry_speed_limit_mps(self) -> float:
+        """Greatest ground speed at which the funnel takes the vehicle (m/s)."""
+        return self.max_entry_speed_mps or ENTRY_SPEED_FACTOR * self.approach_speed_mps
 
     @property
     def axis_ned(self) -> np.ndarray:
@@ -119,6 +128,10 @@ class PlannerConfig:
     penalty_weight: float = 1.0e3
     max_evaluations: int = 20000
     dense_per_m: float = 10.0
+    approach_speed_mode: str = "adapt"
+    approach_margin_deg: float = 5.0
+    approach_crab_max_deg: float = 15.0
+    entry_speed_margin_mps: float = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,6 +222,8 @@ def _dock(r: TableReader) -> Dock:
         ),
         approach_speed_mps=r.get_float("approach_speed", positive=True),
         approach_length_m=r.get_float("approach_length", positive=True),
+        max_entry_speed_mps=(r.get_float("max_entry_speed", positive=True)
+                             if r.has("max_entry_speed") else 0.0),
     )
     r.done()
     if d.throat_radius_m >= d.mouth_radius_m:
@@ -249,6 +264,14 @@ def _planner(r: TableReader) -> PlannerConfig:
         penalty_weight=r.get_float("penalty_weight", d.penalty_weight, positive=True),
         max_evaluations=r.get_int("max_evaluations", d.max_evaluations, low=10),
         dense_per_m=r.get_float("dense_per_m", d.dense_per_m, low=10.0),
+        approach_speed_mode=r.get_str("approach_speed_mode", d.approach_speed_mode,
+                                      choices=APPROACH_SPEED_MODES),
+        approach_margin_deg=r.get_float("approach_margin_deg", d.approach_margin_deg,
+                                        non_negative=True, high=45.0),
+        approach_crab_max_deg=r.get_float("approach_crab_max_deg", d.approach_crab_max_deg,
+                                          non_negative=True, high=45.0),
+        entry_speed_margin_mps=r.get_float("entry_speed_margin", d.entry_speed_margin_mps,
+                                           non_negative=True),
     )
     r.done()
     return p

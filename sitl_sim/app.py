@@ -122,7 +122,7 @@ class Emulator:
             failsafe_action=FailsafeAction.from_name(sim.failsafe_gcs),
             failsafe_timeout_s=sim.failsafe_gcs_timeout_s,
             gcs_system_id=sim.gcs_system_id))
-        max_entry = sim.max_entry_speed_mps or 1.5 * scenario.dock.approach_speed_mps
+        max_entry = sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
         self.judge = DockJudge(scenario.dock, sim.dock_truth, scenario.vehicle.radius_m,
                                max_entry)
         key = load_signing_key(sim.signing_key_file) if sim.signing_key_file else None
@@ -194,7 +194,8 @@ class Emulator:
         truth = self.vehicle.step(target, armed)
         now = self.clock.advance()
         status = self.autopilot.status(now)
-        verdict = self.judge.update(now, truth.position_ned_m, truth.velocity_ned_mps)
+        verdict = self.judge.update(now, truth.position_ned_m, truth.velocity_ned_mps,
+                                    truth.yaw_rad)
         for hook in self.on_step:
             hook(truth, status)
         for severity, text in self.autopilot.take_texts():

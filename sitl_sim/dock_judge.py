@@ -7,6 +7,8 @@ crossing point and velocity are interpolated between two physics steps. There:
 - offset from the mouth centre > mouth radius + hull radius: ``missed`` (clear of the rim);
 - offset > mouth radius - hull radius: ``collision`` (the hull strikes the rim);
 - course against the axis > half the entrance angle: ``collision`` (hits the funnel wall);
+- hull heading against the dock's yaw > half the entrance angle: ``collision`` (assumed: a
+  hull yawed past the funnel's wall, crabbing into a current, strikes it);
 - speed over ground relative to the dock > the maximum entry speed: ``collision``;
 - otherwise ``docked``.
 
@@ -51,6 +53,7 @@ class DockResult:
     hull_radius_m: float
     max_approach_angle_deg: float
     max_entry_speed_mps: float
+    hull_yaw_deg: float = math.nan  # heading against the dock's yaw at the crossing
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -70,6 +73,7 @@ class DockPose:
     mouth_ned_m: np.ndarray  # shape (3,)
     axis_ned: np.ndarray  # unit entry direction, shape (3,)
     velocity_ned_mps: np.ndarray  # the dock's own drift, shape (3,)
+    yaw_rad: float = 0.0
 
 
 def true_dock_pose(dock: Dock, truth: DockTruthConfig, t_s: float) -> DockPose:
@@ -79,7 +83,7 @@ def true_dock_pose(dock: Dock, truth: DockTruthConfig, t_s: float) -> DockPose:
     yaw = dock.yaw_rad + truth.yaw_offset_rad
     cp = math.cos(dock.pitch_rad)
     axis = np.array([cp * math.cos(yaw), cp * math.sin(yaw), -math.sin(dock.pitch_rad)])
-    return DockPose(mouth, axis, drift)
+    return DockPose(mouth, axis, drift, yaw)
 
 
 class DockJudge:
@@ -108,8 +112,10 @@ class DockJudge:
         return true_dock_pose(self.dock, self.truth, t_s)
 
     def update(self, t_s: float, position_ned_m: tuple[float, float, float],
-               velocity_ned_mps: tuple[float, float, float]) -> DockResult | None:
-        """The verdict if the vehicle crossed the mouth plane since the last call."""
+               velocity_ned_mps: tuple[float, float, float],
+               yaw_rad: float | None = None) -> DockResult | None:
+        """The verdict if the vehicle crossed the mouth plane since the last call (the
+        hull's heading ``yaw_rad`` is judged when given)."""
         if self.result is not None:
             return None
         pose = self.pose(t_s)
@@ -129,15 +135,18 @@ class DockJudge:
         radial = rel_x - float(rel_x @ pose.axis_ned) * pose.axis_ned
         if float(np.linalg.norm(radial)) > self.judge_radius_m:
             return None
-        self.result = self._verdict(t_x, rel_x, v_x, pose)
+        self.result = self._verdict(t_x, rel_x, v_x, pose, yaw_rad)
         return self.result
 
-    def _verdict(self, t_s: float, rel: np.ndarray, v: np.ndarray, pose: DockPose) -> DockResult:
+    def _verdict(self, t_s: float, rel: np.ndarray, v: np.ndarray, pose: DockPose,
+                 yaw_rad: float | None) -> DockResult:
         radial = rel - float(rel @ pose.axis_ned) * pose.axis_ned
         offset = float(np.linalg.norm(radial))
         speed = float(np.linalg.norm(v))
         cos_a = float(v @ pose.axis_ned) / speed if speed > 1e-9 else 1.0
         angle = math.acos(max(-1.0, min(1.0, cos_a)))
+        hull = math.nan if yaw_rad is None else abs(math.remainder(yaw_rad - pose.yaw_rad,
+                                                                   2.0 * math.pi))
         R, rh = self.dock.mouth_radius_m, self.hull_radius_m
         if offset > R + rh:
             outcome, reason = Outcome.MISSED, "passed outside the mouth"
@@ -145,6 +154,8 @@ class DockJudge:
             outcome, reason = Outcome.COLLISION, "hull struck the mouth rim"
         elif angle > self.max_angle_rad:
             outcome, reason = Outcome.COLLISION, "approach steeper than the funnel"
+        elif hull > self.max_angle_rad:
+            outcome, reason = Outcome.COLLISION, "hull yawed past the funnel wall"
         elif speed > self.max_entry_speed_mps:
             outcome, reason = Outcome.COLLISION, "entry faster than the maximum"
         else:
@@ -152,14 +163,16 @@ class DockJudge:
         crossing = pose.mouth_ned_m + rel
         return self._result(outcome, t_s, offset, math.degrees(angle), speed=speed,
                             reason=reason, crossing=(float(crossing[0]), float(crossing[1]),
-                                                     float(crossing[2])))
+                                                     float(crossing[2])),
+                            hull_yaw_deg=math.degrees(hull))
 
     def _result(self, outcome: Outcome, t_s: float, offset: float, angle_deg: float, *,
-                speed: float, reason: str,
-                crossing: tuple[float, float, float] | None) -> DockResult:
+                speed: float, reason: str, crossing: tuple[float, float, float] | None,
+                hull_yaw_deg: float = math.nan) -> DockResult:
         return DockResult(outcome, t_s, offset, angle_deg, speed, reason, crossing,
                           self._closest_m, self.dock.mouth_radius_m, self.hull_radius_m,
-                          math.degrees(self.max_angle_rad), self.max_entry_speed_mps)
+                          math.degrees(self.max_angle_rad), self.max_entry_speed_mps,
+                          hull_yaw_deg)
 
     def timeout(self, t_s: float) -> DockResult:
         """The verdict when time runs out before any crossing."""

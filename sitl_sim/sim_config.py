@@ -91,7 +91,7 @@ class SimConfig:
     failsafe_gcs: str = "disarm"
     failsafe_gcs_timeout_s: float = 5.0
     gcs_system_id: int = 255
-    max_entry_speed_mps: float = 0.0  # 0: 1.5 x [dock].approach_speed
+    max_entry_speed_mps: float = 0.0  # 0: the [dock] entry speed limit
     beacon: BeaconConfig = field(default_factory=BeaconConfig)
     dock_truth: DockTruthConfig = field(default_factory=DockTruthConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)

@@ -90,6 +90,7 @@ def _blank(spec: CampaignSpec, experiment: str, run_index: int) -> dict[str, Any
 JUDGE_REASONS = {"passed outside the mouth": "outside_mouth",
                  "hull struck the mouth rim": "rim",
                  "approach steeper than the funnel": "angle",
+                 "hull yawed past the funnel wall": "hull_yaw",
                  "entry faster than the maximum": "too_fast",
                  "no crossing of the mouth plane in time": "no_crossing"}
 

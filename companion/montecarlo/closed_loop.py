@@ -166,7 +166,7 @@ class LockstepRun:
             failsafe_action=FailsafeAction.from_name(self.sim.failsafe_gcs),
             failsafe_timeout_s=self.sim.failsafe_gcs_timeout_s,
             gcs_system_id=self.sim.gcs_system_id))
-        max_entry = self.sim.max_entry_speed_mps or 1.5 * scenario.dock.approach_speed_mps
+        max_entry = self.sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
         self.judge = DockJudge(scenario.dock, self.sim.dock_truth, scenario.vehicle.radius_m,
                                max_entry)
         self.guidance = Guidance(GuidanceConfig.from_scenario(scenario, auto_start=True))
@@ -221,7 +221,8 @@ class LockstepRun:
             armed = self.autopilot.status(now).armed
             truth = self.vehicle.step(target, armed)
             k += 1
-            verdict = self.judge.update(k * dt, truth.position_ned_m, truth.velocity_ned_mps)
+            verdict = self.judge.update(k * dt, truth.position_ned_m, truth.velocity_ned_mps,
+                                       truth.yaw_rad)
             if verdict is not None:
                 break
         end = k * dt

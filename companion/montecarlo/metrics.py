@@ -68,20 +68,22 @@ def terminal_errors(problem: DockingProblem, traj: Trajectory) -> tuple[float, f
     """Planned terminal pose against the dock: (position RMSD over the three axes in
     metres, |heading error| in degrees)."""
     err = traj.position_ned_m[-1] - problem.end_position
-    yaw = abs(math.remainder(float(traj.yaw_rad[-1]) - problem.dock.yaw_rad, 2.0 * math.pi))
+    yaw = abs(math.remainder(float(traj.yaw_rad[-1]) - problem.dock.entry_yaw_rad, 2.0 * math.pi))
     return float(np.sqrt(np.mean(err * err))), math.degrees(yaw)
 
 
 def failure_cause(result: PlanResult) -> str:
     """Empty for a feasible plan; else why: ``bad_problem``, ``current_across_dock`` (the
-    boundary conditions alone break the approach angle), or ``infeasible:`` and the violated
+    boundary conditions alone break the approach angle), ``entry_too_fast`` (they alone
+    break the entry speed limit), or ``infeasible:`` and the violated
     constraints joined by ``+``."""
     if result.status is PlanStatus.FEASIBLE:
         return ""
     if result.status is PlanStatus.BAD_PROBLEM:
         return "bad_problem"
     if result.trajectory is None:
-        return "current_across_dock"
+        return "entry_too_fast" if result.violations["entry_speed"] > 0.0 else (
+            "current_across_dock")
     return "infeasible:" + "+".join(result.violated)
 
 
@@ -102,7 +104,8 @@ def plan_metrics(problem: DockingProblem, result: PlanResult) -> dict[str, Any]:
         row.update({f"viol_{k}_pct": NAN for k in CONSTRAINTS})
         return row
     t, length = traj.duration_s, traj.path_length_m
-    any_pct, per = violation_percentages(violation_masks(problem, result.params))
+    solved = problem if result.options is None else problem.with_options(result.options)
+    any_pct, per = violation_percentages(violation_masks(solved, result.params))
     pos_rmsd, yaw_err = terminal_errors(problem, traj)
     row.update(flight_time_s=t, path_length_m=length,
                avg_speed_mps=length / t if t > 0.0 else NAN, violation_pct=any_pct,

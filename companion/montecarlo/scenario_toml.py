@@ -13,7 +13,8 @@ from typing import Any
 
 from companion.config import Scenario
 
-PLANNER_KEYS = {"safety_margin_m": "safety_margin"}
+PLANNER_KEYS = {"safety_margin_m": "safety_margin",
+                "entry_speed_margin_mps": "entry_speed_margin"}
 
 
 def _value(v: Any) -> str:
@@ -63,7 +64,8 @@ def scenario_toml(sc: Scenario) -> str:
             "pitch_deg": deg(d.pitch_rad), "length": d.length_m,
             "mouth_radius": d.mouth_radius_m, "throat_radius": d.throat_radius_m,
             "entrance_angle_deg": deg(d.entrance_angle_rad),
-            "approach_speed": d.approach_speed_mps, "approach_length": d.approach_length_m}),
+            "approach_speed": d.approach_speed_mps, "approach_length": d.approach_length_m,
+            **({"max_entry_speed": d.max_entry_speed_mps} if d.max_entry_speed_mps else {})}),
         ("current", {"speed": c.speed_mps, "direction_deg": deg(c.direction_rad)}),
         ("planner", {PLANNER_KEYS.get(f.name, f.name): getattr(sc.planner, f.name)
                      for f in fields(sc.planner)}),

@@ -10,11 +10,21 @@ infeasible and the violated constraints are named.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
-from companion.planner.constraints import CONSTRAINTS, EXACT, final_approach_errors, hinges, worst
+from companion.config import PlannerConfig
+from companion.planner.constraints import (
+    CONSTRAINTS,
+    EXACT,
+    SCALES,
+    entry_speed_excess,
+    final_approach_errors,
+    hinges,
+    worst,
+)
 from companion.planner.fit import fit_to_points
 from companion.planner.kinematics import Kinematics, evaluate, n_params
 from companion.planner.problem import (
@@ -52,6 +62,10 @@ __all__ = [
 MAX_DENSE = 20000
 DENSE_SLACK = 1.05  # the coarse steps bound the dense ones only roughly
 TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
+NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near feasible
+SINGULAR_YAW_RATE_FACTOR = 10.0
+MAX_HARMONICS = 12  # the config's bounds
+MAX_NODES = 2000
 
 
 def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
@@ -127,9 +141,52 @@ def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarra
     return np.vstack([previous.params[None], fits])
 
 
+def retry_options(problem: DockingProblem, result: PlanResult) -> list[PlannerConfig]:
+    """Other planner options worth a second solve after an infeasible plan: the quintic
+    heading when the zero-sway heading turned singular (the water-relative velocity near
+    zero in a strong current: a yaw rate many times its limit), and a finer path (more
+    harmonics, then more nodes) when every violation was small, on the scale the
+    optimiser weighs it by."""
+    o = problem.options
+    v = result.violations
+    out = []
+    if o.heading == "zero-sway" and v["yaw_rate"] > (
+            SINGULAR_YAW_RATE_FACTOR * problem.limits.yaw_rate_max_rad_s):
+        out.append(dataclasses.replace(o, heading="quintic"))
+    if all(v[k] <= NEAR_FACTOR * SCALES[k] for k in CONSTRAINTS):
+        out += [dataclasses.replace(o, harmonics=min(o.harmonics + 2, MAX_HARMONICS)),
+                dataclasses.replace(o, nodes=min(int(o.nodes * 1.5), MAX_NODES))]
+    return [x for x in out if x != o]
+
+
 def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
          solver: str | None = None) -> PlanResult:
-    """Plan a docking trajectory. Pure: the same inputs give the same result."""
+    """Plan a docking trajectory. Pure: the same inputs give the same result.
+
+    A replan keeps the options its warm start was found with. A ``route-refine`` plan that
+    ends infeasible is solved again with each of :func:`retry_options` in turn, cold, and
+    the first feasible one is the result (its ``options`` say which)."""
+    t0 = time.perf_counter()
+    if warm_start is not None and warm_start.options is not None:
+        problem = problem.with_options(warm_start.options)
+    result = _plan_once(problem, warm_start, solver)
+    if result.status is not PlanStatus.INFEASIBLE or result.trajectory is None or (
+            result.solver != "route-refine"):
+        return result
+    evaluations, iterations = result.evaluations, result.iterations
+    for opts in retry_options(problem, result):
+        again = _plan_once(problem.with_options(opts), None, solver)
+        evaluations += again.evaluations
+        iterations += again.iterations
+        if again.feasible:
+            result = again
+            break
+    return dataclasses.replace(result, evaluations=evaluations, iterations=iterations,
+                               wall_time_s=time.perf_counter() - t0)
+
+
+def _plan_once(problem: DockingProblem, warm_start: PlanResult | None,
+               solver: str | None) -> PlanResult:
     t0 = time.perf_counter()
     name = solver or problem.options.solver
     violations = dict.fromkeys(CONSTRAINTS, 0.0)
@@ -148,6 +205,15 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
             time.perf_counter() - t0,
             message=(f"the current makes the final course {np.degrees(d_course):.1f} deg off "
                      f"the dock axis (limit {np.degrees(half):.1f} deg): approach_course"))
+    excess = entry_speed_excess(problem)
+    if excess > 0.0:
+        violations["entry_speed"] = excess
+        limit = problem.dock.max_entry_speed_mps
+        return PlanResult(
+            PlanStatus.INFEASIBLE, name, None, violations, float("inf"), 0, 0,
+            time.perf_counter() - t0,
+            message=(f"the current makes the entry speed {limit + excess:.2f} m/s over ground "
+                     f"(limit {limit:.2f} m/s): entry_speed"))
     checked: dict[bytes, tuple[dict[str, float], Kinematics]] = {}
 
     def checked_dense(theta: np.ndarray) -> tuple[dict[str, float], Kinematics]:
@@ -179,4 +245,4 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
     message = "" if feasible else "violated: " + ", ".join(bad)
     return PlanResult(status, name, _trajectory(kin), violations, cost, search.evaluations,
                       search.iterations, time.perf_counter() - t0, params=theta,
-                      message=message, warm_started=warm is not None)
+                      message=message, warm_started=warm is not None, options=problem.options)

@@ -14,20 +14,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.planner.approach import entry_errors
 from companion.planner.kinematics import Kinematics
 from companion.planner.problem import DockingProblem
 
 CONSTRAINTS = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate", "surge_accel",
-               "approach_course", "approach_pitch", "approach_cone", "no_fly")
+               "approach_course", "approach_pitch", "approach_cone", "no_fly", "entry_speed")
 
 TURN_FACTOR = 0.9
 SPHERE_MARGIN_M = 0.05
-STATIC = ("approach_course", "approach_pitch")  # fixed by the boundary conditions
+STATIC = ("approach_course", "approach_pitch", "entry_speed")  # fixed by the boundary conditions
 
 # scale of each hinge in the penalty: a violation of this size costs about `weight` seconds
 SCALES = {"depth": 0.5, "surge": 0.05, "sway": 0.05, "heave": 0.05, "pitch": 0.02,
           "yaw_rate": 0.01, "surge_accel": 0.02, "approach_course": 0.02,
-          "approach_pitch": 0.02, "approach_cone": 0.1, "no_fly": 0.1, "turn": 0.01}
+          "approach_pitch": 0.02, "approach_cone": 0.1, "no_fly": 0.1, "entry_speed": 0.05,
+          "turn": 0.01}
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,11 +60,14 @@ def optimise_margins(problem: DockingProblem, nodes: int) -> Margins:
 def final_approach_errors(problem: DockingProblem) -> tuple[float, float]:
     """Course and flight-path angle of the ground velocity at the mouth against the dock
     axis (rad). The boundary conditions fix them: they are known before any solve."""
-    v = problem.end_velocity
-    course = math.atan2(v[1], v[0])
-    gamma = math.atan2(-v[2], math.hypot(v[0], v[1]))
-    d_course = abs(math.remainder(course - problem.dock.yaw_rad, 2.0 * math.pi))
-    return d_course, abs(gamma - problem.dock.pitch_rad)
+    d_course, d_gamma = entry_errors(problem.dock.yaw_rad, problem.dock.pitch_rad,
+                                     problem.end_velocity)
+    return float(d_course[0]), float(d_gamma[0])
+
+
+def entry_speed_excess(problem: DockingProblem) -> float:
+    """Ground speed at the mouth over the dock's entry speed limit (m/s, <= 0 when met)."""
+    return float(np.linalg.norm(problem.end_velocity)) - problem.dock.max_entry_speed_mps
 
 
 def slacks(problem: DockingProblem, kin: Kinematics, margins: Margins
@@ -89,6 +94,7 @@ def slacks(problem: DockingProblem, kin: Kinematics, margins: Margins
     batch = kin.position.shape[0]
     out["approach_course"] = np.full((batch, 1), half * f - d_course)
     out["approach_pitch"] = np.full((batch, 1), half * f - d_gamma)
+    out["entry_speed"] = np.full((batch, 1), -entry_speed_excess(problem))
     # approach cone: apex at the mouth, axis pointing out of the funnel
     rel = kin.position - problem.end_position
     dist = np.linalg.norm(rel, axis=2)

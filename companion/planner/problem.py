@@ -10,6 +10,7 @@ import numpy as np
 
 from companion.config import PlannerConfig, Scenario, VehicleLimits
 from companion.geometry import body_to_ned, wrap_pi
+from companion.planner.approach import approach_entry
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,7 +26,9 @@ class VehicleStart:
 
 @dataclass(frozen=True, slots=True)
 class DockTarget:
-    """The end of the plan: the dock mouth and the pose and water speed to enter it."""
+    """The end of the plan: the dock mouth and axis, the water speed and the crab (heading
+    at the mouth minus the dock's yaw, rad) to enter it with, and the greatest ground speed
+    the funnel takes (m/s)."""
 
     position_ned_m: tuple[float, float, float]
     yaw_rad: float
@@ -33,6 +36,13 @@ class DockTarget:
     approach_speed_mps: float
     entrance_angle_rad: float
     approach_length_m: float
+    max_entry_speed_mps: float = math.inf
+    crab_rad: float = 0.0
+
+    @property
+    def entry_yaw_rad(self) -> float:
+        """The vehicle's heading at the mouth."""
+        return self.yaw_rad + self.crab_rad
 
     @property
     def axis_ned(self) -> np.ndarray:
@@ -78,21 +88,25 @@ class DockingProblem:
 
     @cached_property
     def end_velocity(self) -> np.ndarray:
-        """Ground velocity at the mouth: ``R(psi_dock, theta_dock) [u_dock, 0, 0] + c``."""
+        """Ground velocity at the mouth: ``R(psi_entry, theta_dock) [u_dock, 0, 0] + c``."""
         body = np.array([[self.dock.approach_speed_mps, 0.0, 0.0]])
-        v = body_to_ned(np.array([self.dock.yaw_rad]), np.array([self.dock.pitch_rad]),
+        v = body_to_ned(np.array([self.dock.entry_yaw_rad]), np.array([self.dock.pitch_rad]),
                         body)[0] + self.current_ned_mps
         v.setflags(write=False)
         return v
 
     @cached_property
     def end_yaw_unwrapped(self) -> float:
-        """Dock heading taken the short way round from the start heading."""
-        return self.start.yaw_rad + float(wrap_pi(self.dock.yaw_rad - self.start.yaw_rad))
+        """Heading at the mouth taken the short way round from the start heading."""
+        return self.start.yaw_rad + float(wrap_pi(self.dock.entry_yaw_rad - self.start.yaw_rad))
 
     @cached_property
     def straight_distance_m(self) -> float:
         return float(np.linalg.norm(self.end_position - self.start_position))
+
+    def with_options(self, options: PlannerConfig) -> DockingProblem:
+        return DockingProblem(self.start, self.dock, self.limits, self.current_ned_mps,
+                              self.sphere_centers_ned_m, self.sphere_radii_m, options)
 
     def with_start(self, start: VehicleStart) -> DockingProblem:
         return DockingProblem(start, self.dock, self.limits, self.current_ned_mps,
@@ -101,7 +115,8 @@ class DockingProblem:
     def with_dock_position(self, position_ned_m: tuple[float, float, float]) -> DockingProblem:
         d = self.dock
         dock = DockTarget(position_ned_m, d.yaw_rad, d.pitch_rad, d.approach_speed_mps,
-                          d.entrance_angle_rad, d.approach_length_m)
+                          d.entrance_angle_rad, d.approach_length_m, d.max_entry_speed_mps,
+                          d.crab_rad)
         return DockingProblem(self.start, dock, self.limits, self.current_ned_mps,
                               self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
 
@@ -118,15 +133,17 @@ def start_from_surge(position_ned_m: tuple[float, float, float], yaw_rad: float,
 
 def problem_from_scenario(sc: Scenario, start: VehicleStart | None = None,
                           options: PlannerConfig | None = None) -> DockingProblem:
-    """The docking problem of a scenario, from its start pose unless ``start`` is given."""
+    """The docking problem of a scenario, from its start pose unless ``start`` is given.
+    The water speed at the mouth is :func:`approach_entry`'s choice."""
     current = sc.current.velocity_ned
     if start is None:
         start = start_from_surge(sc.start.position_ned_m, sc.start.yaw_rad, sc.start.pitch_rad,
                                  sc.start.speed_mps, current)
     opts = options or sc.planner
     d = sc.dock
-    dock = DockTarget(d.position_ned_m, d.yaw_rad, d.pitch_rad, d.approach_speed_mps,
-                      d.entrance_angle_rad, d.approach_length_m)
+    surge, crab = approach_entry(d, current, sc.vehicle, opts)
+    dock = DockTarget(d.position_ned_m, d.yaw_rad, d.pitch_rad, surge, d.entrance_angle_rad,
+                      d.approach_length_m, d.entry_speed_limit_mps, crab)
     centers = np.array([z.center_ned_m for z in sc.no_fly], dtype=float).reshape(-1, 3)
     radii = np.array([z.radius_m for z in sc.no_fly], dtype=float) + (
         sc.vehicle.radius_m + opts.safety_margin_m)

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.config import PlannerConfig
+
 CSV_COLUMNS = ("t", "x", "y", "z", "vn", "ve", "vd", "yaw", "pitch", "yaw_rate", "u", "v", "w")
 
 
@@ -88,7 +90,8 @@ class PlanResult:
 
     ``violations`` maps every constraint name to its worst violation on the dense check
     (0.0 when met; metres, m/s, rad, rad/s or m/s^2 by constraint). ``params`` is the
-    decision vector, kept for warm starts.
+    decision vector, kept for warm starts; ``options`` the planner options it was found
+    with (a retry may have changed them from the problem's).
     """
 
     status: PlanStatus
@@ -103,6 +106,7 @@ class PlanResult:
     message: str = ""
     warm_started: bool = False
     extra: dict[str, float] = field(default_factory=dict)
+    options: PlannerConfig | None = None
 
     @property
     def feasible(self) -> bool:

@@ -107,8 +107,8 @@ def test_random_scenarios_feasible_plans_pass_the_dense_check(paper: Scenario,
     result = plan(problem)
     assert result.status in (PlanStatus.FEASIBLE, PlanStatus.INFEASIBLE)
     if result.feasible:
-        assert result.params is not None
-        violations, _ = dense_check(problem, result.params)
+        assert result.params is not None and result.options is not None
+        violations, _ = dense_check(problem.with_options(result.options), result.params)
         assert max(violations.values()) == 0.0
         assert_trajectory_obeys_the_problem(problem, result)
     else:
@@ -116,13 +116,45 @@ def test_random_scenarios_feasible_plans_pass_the_dense_check(paper: Scenario,
 
 
 def test_cross_current_that_breaks_the_final_course_is_infeasible(paper: Scenario) -> None:
-    # 0.8 m/s across a dock entered at 1 m/s: the course is 38.7 deg off the axis (> 20)
-    sc = dataclasses.replace(paper, current=Current(0.8, math.radians(90.0)))
+    # planner.md's reading as written: 0.8 m/s across a dock entered at 1 m/s along its
+    # axis, the course is 38.7 deg off the axis (> 20)
+    fixed = dataclasses.replace(paper.planner, approach_speed_mode="fixed")
+    sc = dataclasses.replace(paper, current=Current(0.8, math.radians(90.0)), planner=fixed)
     result = plan(problem_from_scenario(sc))
     assert result.status is PlanStatus.INFEASIBLE
     assert result.violations["approach_course"] > 0.0
     assert "approach_course" in result.message
     assert result.trajectory is None
+    # adapted, no entry helps 1.5 m/s across: 2 m/s crabbed 15 deg still drifts 27 deg off
+    sc = dataclasses.replace(paper, current=Current(1.5, math.radians(90.0)))
+    result = plan(problem_from_scenario(sc))
+    assert result.status is PlanStatus.INFEASIBLE and "approach_course" in result.message
+
+
+def test_adapted_entry_into_a_cross_current_is_feasible_with_its_margin(
+        paper: Scenario) -> None:
+    # 0.6 m/s across: 31 deg off the axis at the nominal entry; faster and crabbed, < 15
+    sc = dataclasses.replace(paper, current=Current(0.6, math.radians(90.0)))
+    problem = problem_from_scenario(sc)
+    result = plan(problem)
+    assert result.feasible, result.message
+    assert_trajectory_obeys_the_problem(problem, result)
+    margin = math.radians(sc.planner.approach_margin_deg)
+    course = math.atan2(*result.trajectory.velocity_ned_mps[-1, 1::-1])
+    assert abs(course - sc.dock.yaw_rad) < 0.5 * sc.dock.entrance_angle_rad - margin
+    crab = math.remainder(float(result.trajectory.yaw_rad[-1]) - sc.dock.yaw_rad, 2 * math.pi)
+    assert crab == pytest.approx(problem.dock.crab_rad, abs=1e-9)
+    assert 0.0 < abs(crab) <= math.radians(sc.planner.approach_crab_max_deg) + 1e-12
+
+
+def test_a_following_current_too_fast_for_the_funnel_is_infeasible(paper: Scenario) -> None:
+    # 1.2 m/s down the axis: even at the surge minimum the entry is 1.7 m/s (limit 1.5), so
+    # the planner keeps the nominal 1 m/s and names the excess of its 2.2 m/s
+    sc = dataclasses.replace(paper, current=Current(1.2, paper.dock.yaw_rad))
+    result = plan(problem_from_scenario(sc))
+    assert result.status is PlanStatus.INFEASIBLE
+    assert result.violations["entry_speed"] == pytest.approx(0.7)
+    assert "entry_speed" in result.message and result.trajectory is None
 
 
 def caged_start(paper: Scenario) -> Scenario:

@@ -20,19 +20,19 @@ HULL = 0.095
 
 
 def fly(judge: DockJudge, start: np.ndarray, velocity: np.ndarray, seconds: float,
-        dt: float = 0.05):
+        dt: float = 0.05, *, yaw_rad: float | None = None):
     """Straight-line flight, one judge update per step; the first verdict."""
     for k in range(int(seconds / dt) + 1):
         t = k * dt
         p = start + velocity * t
-        r = judge.update(t, tuple(p), tuple(velocity))
+        r = judge.update(t, tuple(p), tuple(velocity), yaw_rad)
         if r is not None:
             return r
     return None
 
 
 def along_axis(offset_lateral: float = 0.0, angle_deg: float = 0.0, speed: float = 1.0,
-               truth: DockTruthConfig | None = None):
+               truth: DockTruthConfig | None = None, hull_yaw_deg: float | None = None):
     judge = DockJudge(DOCK, truth or DockTruthConfig(), HULL, max_entry_speed_mps=1.5)
     axis = DOCK.axis_ned
     lateral = np.array([-axis[1], axis[0], 0.0])
@@ -40,7 +40,8 @@ def along_axis(offset_lateral: float = 0.0, angle_deg: float = 0.0, speed: float
     direction = math.cos(a) * axis + math.sin(a) * lateral
     mouth = np.asarray(DOCK.position_ned_m) + offset_lateral * lateral
     start = mouth - 10.0 * direction
-    return fly(judge, start, speed * direction, 30.0)
+    yaw = None if hull_yaw_deg is None else DOCK.yaw_rad + math.radians(hull_yaw_deg)
+    return fly(judge, start, speed * direction, 30.0, yaw_rad=yaw)
 
 
 def test_straight_down_the_axis_docks_with_exact_figures() -> None:
@@ -74,6 +75,17 @@ def test_steeper_than_half_the_entrance_angle_collides() -> None:
     steep = along_axis(angle_deg=21.0)
     assert steep is not None and steep.outcome == Outcome.COLLISION
     assert steep.approach_angle_deg == pytest.approx(21.0)
+
+
+def test_a_hull_crabbed_past_the_funnel_wall_collides() -> None:
+    # course down the axis, the hull headed off it (crabbing into a cross current)
+    ok = along_axis(hull_yaw_deg=-19.0)
+    assert ok is not None and ok.outcome == Outcome.DOCKED
+    assert ok.hull_yaw_deg == pytest.approx(19.0)
+    crab = along_axis(hull_yaw_deg=21.0)
+    assert crab is not None and crab.outcome == Outcome.COLLISION
+    assert "yawed" in crab.reason and crab.hull_yaw_deg == pytest.approx(21.0)
+    assert math.isnan(along_axis().hull_yaw_deg)  # not judged without a heading
 
 
 def test_too_fast_collides() -> None:
