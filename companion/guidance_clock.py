@@ -4,6 +4,14 @@ vehicle's clock is seen to run (1 in real time, K under an emulator's speed-up K
 Pure functions over :class:`companion.guidance_types.VehicleClock`. The estimate never runs
 backwards; a telemetry sample more than a second older than the newest seen means the
 autopilot rebooted, and the clock starts again.
+
+Samples reach us late by a varying delay (the autopilot's loop, the link, our own poll), and
+a late sample says the vehicle's clock is behind where it is. So the extrapolation starts
+from the least-delayed recent sample: a new sample becomes the base only when it is ahead
+of the current base's extrapolation at a rate ``BASE_LEAK`` slower than the observed one
+(the leak lets a base age out, and bounds what an error in the rate can accumulate). The
+delay's spread then leaves the setpoint times alone instead of shifting each one by the
+last sample's delay.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ RATE_WINDOW_WALL_S = 0.25
 RATE_MIN = 0.05
 RATE_MAX = 1000.0
 RATE_SMOOTHING = 0.3
+BASE_LEAK = 0.01  # above the rate's error (< 0.5 %: windows of 0.25 s, smoothed)
 
 
 def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
@@ -34,12 +43,16 @@ def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> Vehic
         c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
     if t_boot_s >= c.last_t_boot_s:
         c = dataclasses.replace(c, last_t_boot_s=t_boot_s, last_wall_s=wall_s)
+        held = wall_s - c.base_wall_s
+        if c.base_wall_s == -math.inf or (
+                t_boot_s >= c.base_t_boot_s + held * c.rate * (1.0 - BASE_LEAK)):
+            c = dataclasses.replace(c, base_t_boot_s=t_boot_s, base_wall_s=wall_s)
     return dataclasses.replace(c, now_t_boot_s=max(c.now_t_boot_s, t_boot_s))
 
 
 def clock_at(c: VehicleClock, wall_s: float) -> VehicleClock:
     """The clock extrapolated to ``wall_s`` (unchanged before any telemetry)."""
-    if c.last_wall_s == -math.inf:
+    if c.base_wall_s == -math.inf:
         return c
-    guess = c.last_t_boot_s + max(wall_s - c.last_wall_s, 0.0) * c.rate
+    guess = c.base_t_boot_s + max(wall_s - c.base_wall_s, 0.0) * c.rate
     return dataclasses.replace(c, now_t_boot_s=guess) if guess > c.now_t_boot_s else c

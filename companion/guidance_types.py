@@ -200,6 +200,8 @@ class VehicleClock:
     rate_known: bool = False
     anchor_t_boot_s: float = -math.inf
     anchor_wall_s: float = -math.inf
+    base_t_boot_s: float = -math.inf  # the sample the extrapolation starts from
+    base_wall_s: float = -math.inf
 
 
 @dataclass(frozen=True, slots=True)

@@ -336,6 +336,25 @@ def test_clock_learns_the_speedup_and_never_runs_backwards() -> None:
     assert back.now_t_boot_s >= ahead.now_t_boot_s
 
 
+def test_clock_extrapolates_from_the_least_delayed_samples() -> None:
+    # 20x, a sample every 1 ms of wall time, each late by 0-2 ms (the autopilot's loop, the
+    # link): the clock between samples must not carry each sample's delay
+    rng = np.random.default_rng(1)
+    c = VehicleClock()
+    errors = []
+    for i in range(3000):
+        true_wall = 0.001 * i
+        delay = rng.uniform(0.0, 0.002)
+        c = clock_on_telemetry(c, 20.0 * true_wall, true_wall + delay)
+        if i > 1000:  # the rate learnt; probe between samples, 0.5 ms after this one
+            probe = true_wall + delay + 0.0005
+            errors.append(clock_at(c, probe).now_t_boot_s / 20.0 - probe)
+    err_ms = 1e3 * np.asarray(errors)
+    # taking the newest sample as it comes, the error would spread over the whole 2 ms
+    assert err_ms.std() < 0.35
+    assert np.percentile(np.abs(err_ms - np.median(err_ms)), 99) < 1.0
+
+
 def test_on_the_preflight_plan_it_tracks_at_once_without_planning() -> None:
     rig = make()
     rig.step()
