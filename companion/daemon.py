@@ -20,6 +20,7 @@ import math
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from collections import Counter
@@ -63,6 +64,10 @@ log = logging.getLogger(__name__)
 
 POLL_MAX_WAIT_S = 0.02
 POLL_MAX_MESSAGES = 16  # small batches: a setpoint due is never behind a long burst
+# the interpreter hands the lock between threads every 5 ms by default: with the log writer
+# busy, the loop could wait that long to send a setpoint due (a period is 5 ms at 20x)
+SWITCH_INTERVAL_S = 0.001
+PLANNER_NICE = 10  # the planning worker's niceness above the daemon's
 STATS_PERIOD_WALL_S = 1.0
 Listener = Callable[[str, dict[str, Any]], None]
 
@@ -134,8 +139,12 @@ class _Planner:
 
 
 def _warm_up(parent_pid: int) -> bool:
-    """Import the planner in the worker, and end the worker if the daemon dies."""
+    """Import the planner in the worker, lower the worker's scheduling priority (a replan
+    may keep a core busy for a while: the setpoint loop must not wait for a core behind it),
+    and end the worker if the daemon dies."""
     import companion.planner  # noqa: F401, PLC0415
+
+    os.nice(PLANNER_NICE)
 
     def watch() -> None:
         while os.getppid() == parent_pid:
@@ -246,6 +255,8 @@ class Daemon:
         next_stats = time.monotonic()
         code = 0
         preflight_logged = False
+        switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             while not self._stop.is_set():
                 wait = self._wait_s()
@@ -276,6 +287,7 @@ class Daemon:
             else:
                 self._shutdown_hold()
         finally:
+            sys.setswitchinterval(switch_interval)
             planner.close()
             self._stats()
             link.close()

@@ -195,12 +195,17 @@ class Link:
 
     # -- polling --------------------------------------------------------------------------
     def poll(self, max_messages: int = 256, timeout_s: float = 0.0) -> list[LinkEvent]:
-        """Read up to ``max_messages`` frames (waiting up to ``timeout_s`` for the first),
-        decode them, do the timed duties, and return the events in order."""
+        """Read up to ``max_messages`` frames (waiting up to ``timeout_s`` for the first,
+        and reading no more once ``timeout_s`` has passed, so that whatever the caller has
+        due then is not kept waiting behind a burst), decode them, do the timed duties, and
+        return the events in order."""
         if self._closed:
             raise LinkError("link is closed")
         events, self._pending_events = self._pending_events, []
+        deadline = time.monotonic() + timeout_s
         for i in range(max_messages):
+            if i and time.monotonic() >= deadline:
+                break
             msg = self._read_one()
             if msg is None and i == 0 and timeout_s > 0 and self._conn.select(timeout_s):
                 msg = self._read_one()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,9 +59,10 @@ class Trajectory:
 
     def sample(self, t_s: float) -> TrajectorySample:
         """The plan at time ``t_s`` (clamped to the plan), linearly interpolated."""
-        t = float(np.clip(t_s, 0.0, self.t_s[-1]))
-        i = int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, self.t_s.size - 2))
-        t0, t1 = self.t_s[i], self.t_s[i + 1]
+        ts = self.t_s
+        t = min(max(float(t_s), 0.0), float(ts[-1]))
+        i = min(max(int(np.searchsorted(ts, t, side="right")) - 1, 0), ts.size - 2)
+        t0, t1 = float(ts[i]), float(ts[i + 1])
         f = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
 
         def lerp(a: np.ndarray) -> np.ndarray:
@@ -68,7 +70,7 @@ class Trajectory:
 
         p, v, a = lerp(self.position_ned_m), lerp(self.velocity_ned_mps), lerp(
             self.accel_ned_mps2)
-        dyaw = float(np.angle(np.exp(1j * (self.yaw_rad[i + 1] - self.yaw_rad[i]))))
+        dyaw = math.remainder(float(self.yaw_rad[i + 1] - self.yaw_rad[i]), 2.0 * math.pi)
         return TrajectorySample(
             t_s=t, position_ned_m=(float(p[0]), float(p[1]), float(p[2])),
             velocity_ned_mps=(float(v[0]), float(v[1]), float(v[2])),
