@@ -17,8 +17,8 @@ following one, and heading up into a current too strong across the axis for that
 (the heading at the mouth off the axis, so the hull enters yawed) is bounded by
 ``approach_crab_max_deg`` and by the same margin inside half the entrance angle, the angle
 of the funnel's wall (assumed: a hull yawed past the wall strikes it). When no entry has
-the margin, the same search with half the margin, then with none; when no entry meets
-even the bare limits, the nominal, and the planner reports the problem infeasible.
+the margin in full, the one that keeps the greatest share of it; when no entry meets even
+the bare limits, the nominal, and the planner reports the problem infeasible.
 ``"fixed"`` is planner.md's reading as written: always the nominal surge along the axis.
 """
 
@@ -35,7 +35,6 @@ from companion.geometry import body_to_ned
 SURGE_STEP_MPS = 0.01
 CRAB_STEP_RAD = math.radians(0.5)
 SPEED_TOLERANCE_MPS = 1e-9
-MARGIN_TIERS = (1.0, 0.5, 0.0)  # the margins in full, then halved, then none
 
 
 def entry_velocity_ned(yaw_rad: float | np.ndarray, pitch_rad: float, surge_mps: np.ndarray,
@@ -59,13 +58,19 @@ def entry_errors(yaw_rad: float, pitch_rad: float, velocity_ned_mps: np.ndarray
     return d_course, np.abs(gamma - pitch_rad)
 
 
+def _share(slack: np.ndarray, margin: float) -> np.ndarray:
+    if margin > 0.0:
+        return slack / margin
+    return np.where(slack > 0.0, np.inf, -np.inf)
+
+
 @functools.lru_cache(maxsize=64)
 def _choose(dock: Dock, current_ned_mps: tuple[float, float, float], limits: VehicleLimits,
             options: PlannerConfig) -> tuple[float, float]:
     nominal = dock.approach_speed_mps
     margin = math.radians(options.approach_margin_deg)
     half = 0.5 * dock.entrance_angle_rad
-    crab_max = max(min(math.radians(options.approach_crab_max_deg), half - margin), 0.0)
+    crab_max = max(min(math.radians(options.approach_crab_max_deg), half), 0.0)
     n_crab = int(crab_max / CRAB_STEP_RAD)
     crab_abs = np.arange(n_crab + 1) * CRAB_STEP_RAD
     crabs = np.concatenate([[0.0], np.ravel(np.column_stack([crab_abs, -crab_abs])[1:])])
@@ -79,17 +84,20 @@ def _choose(dock: Dock, current_ned_mps: tuple[float, float, float], limits: Veh
     worst_angle = np.maximum(np.maximum(d_course, d_gamma), np.abs(crab))
     speed = np.linalg.norm(v, axis=1)
     limit = dock.entry_speed_limit_mps
-    in_limits = (u >= limits.surge_min_mps) & (u <= limits.surge_max_mps)
-    for share in MARGIN_TIERS:
-        angle_max = half - share * margin
-        speed_max = limit - share * options.entry_speed_margin_mps
-        ok = np.flatnonzero(in_limits & (worst_angle < angle_max)
-                            & (speed <= speed_max + SPEED_TOLERANCE_MPS))
-        if ok.size:
-            # the least crab (the candidates are ordered by it), then the surge nearest nominal
-            first = ok[np.abs(crab[ok]) == np.abs(crab[ok[0]])]
-            pick = first[np.argmin(np.abs(u[first] - nominal))]
-            return float(u[pick]), float(crab[pick])
+    # the share of the margins an entry keeps: >= 1 has them in full, <= 0 breaks a limit
+    share = np.minimum(_share(half - worst_angle, margin),
+                       _share(limit + SPEED_TOLERANCE_MPS - speed,
+                              options.entry_speed_margin_mps))
+    share[(u < limits.surge_min_mps) | (u > limits.surge_max_mps)] = -np.inf
+    full = np.flatnonzero(share >= 1.0)
+    if full.size:
+        # the least crab (the candidates are ordered by it), then the surge nearest nominal
+        first = full[np.abs(crab[full]) == np.abs(crab[full[0]])]
+        pick = first[np.argmin(np.abs(u[first] - nominal))]
+        return float(u[pick]), float(crab[pick])
+    best = int(np.argmax(share))
+    if share[best] > 0.0:
+        return float(u[best]), float(crab[best])
     return nominal, 0.0
 
 
