@@ -130,7 +130,7 @@ class PlannerConfig:
     dense_per_m: float = 10.0
     approach_speed_mode: str = "adapt"
     approach_margin_deg: float = 5.0
-    approach_crab_max_deg: float = 15.0
+    approach_crab_max_deg: float = 20.0
     entry_speed_margin_mps: float = 0.2
 
 

@@ -19,7 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from companion.planner import CONSTRAINTS, PlanResult, PlanStatus, dense_check
+from companion.planner import (
+    CONSTRAINTS,
+    PlanResult,
+    PlanStatus,
+    dense_check,
+    solved_problem,
+)
 from companion.planner.constraints import EXACT, hinges
 from companion.planner.problem import DockingProblem
 from companion.planner.result import Trajectory
@@ -104,8 +110,8 @@ def plan_metrics(problem: DockingProblem, result: PlanResult) -> dict[str, Any]:
         row.update({f"viol_{k}_pct": NAN for k in CONSTRAINTS})
         return row
     t, length = traj.duration_s, traj.path_length_m
-    solved = problem if result.options is None else problem.with_options(result.options)
-    any_pct, per = violation_percentages(violation_masks(solved, result.params))
+    any_pct, per = violation_percentages(violation_masks(solved_problem(problem, result),
+                                                         result.params))
     pos_rmsd, yaw_err = terminal_errors(problem, traj)
     row.update(flight_time_s=t, path_length_m=length,
                avg_speed_mps=length / t if t > 0.0 else NAN, violation_pct=any_pct,

@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 
-from companion.config import PlannerConfig
 from companion.planner.constraints import (
     CONSTRAINTS,
     EXACT,
@@ -56,6 +55,7 @@ __all__ = [
     "dense_check",
     "plan",
     "problem_from_scenario",
+    "solved_problem",
     "start_from_surge",
 ]
 
@@ -141,41 +141,61 @@ def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarra
     return np.vstack([previous.params[None], fits])
 
 
-def retry_options(problem: DockingProblem, result: PlanResult) -> list[PlannerConfig]:
-    """Other planner options worth a second solve after an infeasible plan: the quintic
+def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]:
+    """Other forms of the problem worth a second solve after an infeasible plan: the entry
+    without its crab (a crabbed entry at a low surge is a hard end to reach), the quintic
     heading when the zero-sway heading turned singular (the water-relative velocity near
     zero in a strong current: a yaw rate many times its limit), and a finer path (more
     harmonics, then more nodes) when every violation was small, on the scale the
     optimiser weighs it by."""
-    o = problem.options
+    o, d = problem.options, problem.dock
     v = result.violations
     out = []
+    if d.crab_rad != 0.0 and np.isfinite(d.uncrabbed_speed_mps):
+        out.append(problem.with_dock(dataclasses.replace(
+            d, approach_speed_mps=d.uncrabbed_speed_mps, crab_rad=0.0)))
     if o.heading == "zero-sway" and v["yaw_rate"] > (
             SINGULAR_YAW_RATE_FACTOR * problem.limits.yaw_rate_max_rad_s):
-        out.append(dataclasses.replace(o, heading="quintic"))
+        out.append(problem.with_options(dataclasses.replace(o, heading="quintic")))
     if all(v[k] <= NEAR_FACTOR * SCALES[k] for k in CONSTRAINTS):
-        out += [dataclasses.replace(o, harmonics=min(o.harmonics + 2, MAX_HARMONICS)),
-                dataclasses.replace(o, nodes=min(int(o.nodes * 1.5), MAX_NODES))]
-    return [x for x in out if x != o]
+        finer = [dataclasses.replace(o, harmonics=min(o.harmonics + 2, MAX_HARMONICS)),
+                 dataclasses.replace(o, nodes=min(int(o.nodes * 1.5), MAX_NODES))]
+        out += [problem.with_options(x) for x in finer if x != o]
+    return out
+
+
+def solved_problem(problem: DockingProblem, result: PlanResult) -> DockingProblem:
+    """The problem ``result`` was found for: ``problem`` with the options and the entry its
+    solve used (``result.params`` belong to it)."""
+    if result.options is not None:
+        problem = problem.with_options(result.options)
+    if result.dock is not None:
+        problem = problem.with_dock(result.dock)
+    return problem
 
 
 def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
          solver: str | None = None) -> PlanResult:
     """Plan a docking trajectory. Pure: the same inputs give the same result.
 
-    A replan keeps the options its warm start was found with. A ``route-refine`` plan that
-    ends infeasible is solved again with each of :func:`retry_options` in turn, cold, and
-    the first feasible one is the result (its ``options`` say which)."""
+    A replan keeps the options and the entry its warm start was found with. A
+    ``route-refine`` plan that ends infeasible is solved again in each of the forms of
+    :func:`retries` in turn, cold, and the first feasible one is the result (its ``options``
+    and ``dock`` say which)."""
     t0 = time.perf_counter()
     if warm_start is not None and warm_start.options is not None:
         problem = problem.with_options(warm_start.options)
+    if warm_start is not None and warm_start.dock is not None:
+        problem = problem.with_dock(dataclasses.replace(
+            problem.dock, approach_speed_mps=warm_start.dock.approach_speed_mps,
+            crab_rad=warm_start.dock.crab_rad))
     result = _plan_once(problem, warm_start, solver)
     if result.status is not PlanStatus.INFEASIBLE or result.trajectory is None or (
             result.solver != "route-refine"):
         return result
     evaluations, iterations = result.evaluations, result.iterations
-    for opts in retry_options(problem, result):
-        again = _plan_once(problem.with_options(opts), None, solver)
+    for retry in retries(problem, result):
+        again = _plan_once(retry, None, solver)
         evaluations += again.evaluations
         iterations += again.iterations
         if again.feasible:
@@ -245,4 +265,5 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None,
     message = "" if feasible else "violated: " + ", ".join(bad)
     return PlanResult(status, name, _trajectory(kin), violations, cost, search.evaluations,
                       search.iterations, time.perf_counter() - t0, params=theta,
-                      message=message, warm_started=warm is not None, options=problem.options)
+                      message=message, warm_started=warm is not None, options=problem.options,
+                      dock=problem.dock)

@@ -14,11 +14,13 @@ on the course and pitch, ``entry_speed_margin`` on the speed over ground); other
 takes the entry that has that margin with the least crab, and among those the surge in
 ``[surge_min, surge_max]`` closest to nominal: faster into a cross current, slower in a
 following one, and heading up into a current too strong across the axis for that. The crab
-(the heading at the mouth off the axis, so the hull enters yawed) is bounded by
-``approach_crab_max_deg`` and by the same margin inside half the entrance angle, the angle
-of the funnel's wall (assumed: a hull yawed past the wall strikes it). When no entry has
-the margin in full, the one that keeps the greatest share of it; when no entry meets even
-the bare limits, the nominal, and the planner reports the problem infeasible.
+(the heading at the mouth off the axis, so the hull enters yawed) is judged like the
+course: within half the entrance angle, the angle of the funnel's wall (assumed: a hull
+yawed past the wall strikes it), with the same margin; ``approach_crab_max_deg`` (default
+20) may bound it further for a vehicle that should not crab so much. When no entry has the
+margin in full, the one that keeps the greatest share of it (the least of the course's,
+the pitch's, the crab's and the speed's slack, each over its margin); when no entry meets
+even the bare limits, the nominal, and the planner reports the problem infeasible.
 ``"fixed"`` is planner.md's reading as written: always the nominal surge along the axis.
 """
 

@@ -262,7 +262,8 @@ def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
         a_ratio = np.abs(kin.surge_accel) / acc_lim
         if r_ratio.max() <= 1.0 and a_ratio.max() <= 1.0:
             break
-        cap = np.where(r_ratio > 1.0, np.minimum(cap, kin.speed / r_ratio), cap)
+        cap = np.where(r_ratio > 1.0,
+                       np.minimum(cap, kin.speed / np.maximum(r_ratio, 1.0)), cap)
         seg_ratio = np.maximum(np.maximum(r_ratio[:, 1:], r_ratio[:, :-1]), a_ratio)
         accel = np.where(seg_ratio > 1.0, accel / (seg_ratio * REPAIR_GAIN), accel)
         kin = _timed(problem, g, speed_profile(g.arc, cap, v_start, v_end, accel))

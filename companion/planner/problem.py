@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -38,6 +39,7 @@ class DockTarget:
     approach_length_m: float
     max_entry_speed_mps: float = math.inf
     crab_rad: float = 0.0
+    uncrabbed_speed_mps: float = math.nan  # the entry's surge were no crab allowed
 
     @property
     def entry_yaw_rad(self) -> float:
@@ -104,6 +106,10 @@ class DockingProblem:
     def straight_distance_m(self) -> float:
         return float(np.linalg.norm(self.end_position - self.start_position))
 
+    def with_dock(self, dock: DockTarget) -> DockingProblem:
+        return DockingProblem(self.start, dock, self.limits, self.current_ned_mps,
+                              self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
+
     def with_options(self, options: PlannerConfig) -> DockingProblem:
         return DockingProblem(self.start, self.dock, self.limits, self.current_ned_mps,
                               self.sphere_centers_ned_m, self.sphere_radii_m, options)
@@ -116,7 +122,7 @@ class DockingProblem:
         d = self.dock
         dock = DockTarget(position_ned_m, d.yaw_rad, d.pitch_rad, d.approach_speed_mps,
                           d.entrance_angle_rad, d.approach_length_m, d.max_entry_speed_mps,
-                          d.crab_rad)
+                          d.crab_rad, d.uncrabbed_speed_mps)
         return DockingProblem(self.start, dock, self.limits, self.current_ned_mps,
                               self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
 
@@ -142,8 +148,10 @@ def problem_from_scenario(sc: Scenario, start: VehicleStart | None = None,
     opts = options or sc.planner
     d = sc.dock
     surge, crab = approach_entry(d, current, sc.vehicle, opts)
+    uncrabbed, _ = approach_entry(d, current, sc.vehicle,
+                                  dataclasses.replace(opts, approach_crab_max_deg=0.0))
     dock = DockTarget(d.position_ned_m, d.yaw_rad, d.pitch_rad, surge, d.entrance_angle_rad,
-                      d.approach_length_m, d.entry_speed_limit_mps, crab)
+                      d.approach_length_m, d.entry_speed_limit_mps, crab, uncrabbed)
     centers = np.array([z.center_ned_m for z in sc.no_fly], dtype=float).reshape(-1, 3)
     radii = np.array([z.radius_m for z in sc.no_fly], dtype=float) + (
         sc.vehicle.radius_m + opts.safety_margin_m)

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from companion.config import PlannerConfig
+from companion.planner.problem import DockTarget
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vn", "ve", "vd", "yaw", "pitch", "yaw_rate", "u", "v", "w")
 
@@ -92,8 +93,9 @@ class PlanResult:
 
     ``violations`` maps every constraint name to its worst violation on the dense check
     (0.0 when met; metres, m/s, rad, rad/s or m/s^2 by constraint). ``params`` is the
-    decision vector, kept for warm starts; ``options`` the planner options it was found
-    with (a retry may have changed them from the problem's).
+    decision vector, kept for warm starts; ``options`` and ``dock`` the planner options
+    and the dock target it was found with (a retry may have changed them from the
+    problem's).
     """
 
     status: PlanStatus
@@ -109,6 +111,7 @@ class PlanResult:
     warm_started: bool = False
     extra: dict[str, float] = field(default_factory=dict)
     options: PlannerConfig | None = None
+    dock: DockTarget | None = None
 
     @property
     def feasible(self) -> bool:

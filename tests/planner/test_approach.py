@@ -67,3 +67,23 @@ def test_a_following_current_is_met_slower(paper: Scenario) -> None:
 def test_fixed_mode_is_the_nominal_entry_whatever_the_current(paper: Scenario) -> None:
     u, crab, _ = entry(paper, 0.7, 90.0, approach_speed_mode="fixed")
     assert (u, crab) == (paper.dock.approach_speed_mps, 0.0)
+
+
+def test_without_an_entry_that_keeps_the_margin_the_largest_share_is_taken(
+        paper: Scenario) -> None:
+    # 0.8 m/s across: no surge and crab keep 5 deg and 0.2 m/s on every limit
+    u, crab, v = entry(paper, 0.8, 90.0)
+    half, limit = 20.0, paper.dock.entry_speed_limit_mps
+
+    def share(course_deg: float, crab_deg: float, speed: float) -> float:
+        return min((half - max(course_deg, abs(crab_deg))) / 5.0, (limit - speed) / 0.2)
+
+    chosen = share(course_off_axis_deg(paper, v), math.degrees(crab), float(np.linalg.norm(v)))
+    assert 0.0 < chosen < 1.0
+    c = v - entry_velocity_ned(paper.dock.yaw_rad + crab, 0.0, np.array([u]), np.zeros(3))[0]
+    for other_u in (0.8, 1.2, 1.6, 2.0):  # no other entry keeps more of the margin
+        for other_crab in (-15.0, -10.0, -5.0, 0.0):
+            w = entry_velocity_ned(paper.dock.yaw_rad + math.radians(other_crab), 0.0,
+                                   np.array([other_u]), c)[0]
+            assert share(course_off_axis_deg(paper, w), other_crab,
+                         float(np.linalg.norm(w))) <= chosen + 1e-9

@@ -19,6 +19,7 @@ from companion.planner import (
     dense_check,
     plan,
     problem_from_scenario,
+    solved_problem,
 )
 from companion.planner.problem import DockingProblem
 from companion.scenarios import random_scenario
@@ -108,7 +109,7 @@ def test_random_scenarios_feasible_plans_pass_the_dense_check(paper: Scenario,
     assert result.status in (PlanStatus.FEASIBLE, PlanStatus.INFEASIBLE)
     if result.feasible:
         assert result.params is not None and result.options is not None
-        violations, _ = dense_check(problem.with_options(result.options), result.params)
+        violations, _ = dense_check(solved_problem(problem, result), result.params)
         assert max(violations.values()) == 0.0
         assert_trajectory_obeys_the_problem(problem, result)
     else:
