@@ -99,8 +99,9 @@ def test_docks_in_paper_scenario_and_logs_a_valid_session(tmp_path: Path) -> Non
     assert json.loads(review.stdout)["outcome"] is not None
 
 def test_infeasible_scenario_sends_no_setpoint_and_exits_3(tmp_path: Path) -> None:
-    # a current across the dock axis stronger than the funnel allows
-    text = SHORT.replace("speed = 0.2\ndirection_deg = 45.0", "speed = 0.9\ndirection_deg = 90.0")
+    # a current across the dock axis stronger than the funnel allows: no surge and crab
+    # bring the course within 20 deg of the axis at 1.5 m/s
+    text = SHORT.replace("speed = 0.2\ndirection_deg = 45.0", "speed = 1.5\ndirection_deg = 90.0")
     with loop(tmp_path, text) as lp:
         lp.start_emulator("--max-time", "20")
         code = lp.wait_daemon(60.0)
