@@ -66,6 +66,7 @@ NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near f
 SINGULAR_YAW_RATE_FACTOR = 10.0
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
+RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 
 
 def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
@@ -179,8 +180,9 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
     """Plan a docking trajectory. Pure: the same inputs give the same result.
 
     A replan keeps the options and the entry its warm start was found with. A
-    ``route-refine`` plan that ends infeasible is solved again in each of the forms of
-    :func:`retries` in turn, cold, and the first feasible one is the result (its ``options``
+    ``route-refine`` plan that ends infeasible (its search stops at ``max_evaluations``) is
+    solved again in each of the forms of :func:`retries` in turn, cold, each on a
+    ``RETRY_SHARE`` of that budget; the first feasible one is the result (its ``options``
     and ``dock`` say which)."""
     t0 = time.perf_counter()
     if warm_start is not None and warm_start.options is not None:
@@ -189,13 +191,15 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
         problem = problem.with_dock(dataclasses.replace(
             problem.dock, approach_speed_mps=warm_start.dock.approach_speed_mps,
             crab_rad=warm_start.dock.crab_rad))
-    result = _plan_once(problem, warm_start, solver)
-    if result.status is not PlanStatus.INFEASIBLE or result.trajectory is None or (
-            result.solver != "route-refine"):
+    name = solver or problem.options.solver
+    result = _plan_once(problem, warm_start, name)
+    if name != "route-refine" or result.status is not PlanStatus.INFEASIBLE or (
+            result.trajectory is None):
         return result
+    budget = max(1, int(problem.options.max_evaluations * RETRY_SHARE))
     evaluations, iterations = result.evaluations, result.iterations
-    for retry in retries(problem, result):
-        again = _plan_once(retry, None, solver)
+    for form in retries(problem, result):
+        again = _plan_once(form, None, name, budget)
         evaluations += again.evaluations
         iterations += again.iterations
         if again.feasible:
@@ -205,10 +209,9 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
                                wall_time_s=time.perf_counter() - t0)
 
 
-def _plan_once(problem: DockingProblem, warm_start: PlanResult | None,
-               solver: str | None) -> PlanResult:
+def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str,
+               max_evaluations: int | None = None) -> PlanResult:
     t0 = time.perf_counter()
-    name = solver or problem.options.solver
     violations = dict.fromkeys(CONSTRAINTS, 0.0)
     why = _bad_problem(problem)
     if why:
@@ -249,9 +252,9 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None,
     if name == "nelder-mead":
         theta, search = solve_nelder_mead(problem, is_feasible, warm)
     elif name == "route-refine":
-        theta, search = solve_route_refine(problem, is_feasible, warm)
+        theta, search = solve_route_refine(problem, is_feasible, warm, max_evaluations)
         if warm is not None and not is_feasible(theta):
-            theta, search2 = solve_route_refine(problem, is_feasible, None)
+            theta, search2 = solve_route_refine(problem, is_feasible, None, max_evaluations)
             search.evaluations += search2.evaluations
             search.iterations += search2.iterations
             warm = None

@@ -201,8 +201,10 @@ def _descend(search: Search, refiner: Refiner, theta: np.ndarray, first_iter: in
 
 
 def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
-                       warm: np.ndarray | None = None) -> tuple[np.ndarray, Search]:
-    """The default solver. ``warm`` (T, P) replaces the cold candidates when given.
+                       warm: np.ndarray | None = None, max_evaluations: int | None = None
+                       ) -> tuple[np.ndarray, Search]:
+    """The default solver. ``warm`` (T, P) replaces the cold candidates when given; no new
+    attempt starts past ``max_evaluations`` (default: the planner option).
 
     The best candidate (the best fit to the route around the no-fly zones, or the best warm
     candidate) is refined by Levenberg-Marquardt on the penalised cost, the weight raised
@@ -229,7 +231,7 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
         cost = float(search.costs(theta[None])[0])
         if cost < best_cost:
             best, best_cost = theta, cost
-        if search.evaluations > problem.options.max_evaluations:
+        if search.evaluations > (max_evaluations or problem.options.max_evaluations):
             break
     return best, search
 
