@@ -66,7 +66,7 @@ NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near f
 SINGULAR_YAW_RATE_FACTOR = 10.0
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
-RETRY_SHARE = 0.25  # of max_evaluations, for each retry
+RETRY_SHARE = 0.5  # of max_evaluations, for each retry
 
 
 def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
