@@ -126,7 +126,7 @@ class PlannerConfig:
     harmonics: int = 4
     safety_margin_m: float = 0.5
     penalty_weight: float = 1.0e3
-    max_evaluations: int = 5000
+    max_evaluations: int = 10000
     dense_per_m: float = 10.0
     approach_speed_mode: str = "adapt"
     approach_margin_deg: float = 5.0

@@ -55,6 +55,7 @@ __all__ = [
     "dense_check",
     "plan",
     "problem_from_scenario",
+    "retries",
     "solved_problem",
     "start_from_surge",
 ]
@@ -66,7 +67,7 @@ NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near f
 SINGULAR_YAW_RATE_FACTOR = 10.0
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
-RETRY_SHARE = 0.5  # of max_evaluations, for each retry
+RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 
 
 def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:

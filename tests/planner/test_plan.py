@@ -12,13 +12,16 @@ from hypothesis import strategies as st
 
 from companion.config import Current, NoFlyZone, PlannerConfig, Scenario
 from companion.geometry import body_to_ned
+from companion.montecarlo.draws import draw
 from companion.planner import (
+    CONSTRAINTS,
     PlanResult,
     PlanStatus,
     VehicleStart,
     dense_check,
     plan,
     problem_from_scenario,
+    retries,
     solved_problem,
 )
 from companion.planner.problem import DockingProblem
@@ -198,3 +201,40 @@ def test_both_solvers_plan_an_open_water_approach(paper: Scenario, solver: str) 
     assert result.solver == solver
     assert result.feasible, result.message
     assert_trajectory_obeys_the_problem(problem, result)
+
+
+def _infeasible(problem: DockingProblem, **violations: float) -> PlanResult:
+    v = dict.fromkeys(CONSTRAINTS, 0.0) | violations
+    return PlanResult(PlanStatus.INFEASIBLE, "route-refine", None, v, 1e9, 0, 0, 0.0)
+
+
+def test_retry_forms_follow_what_the_failed_plan_violated(paper: Scenario) -> None:
+    problem = problem_from_scenario(paper)
+    # a singular zero-sway heading (yaw rate 100 x its limit): the quintic heading
+    (form,) = retries(problem, _infeasible(problem, yaw_rate=100.0, surge_accel=30.0))
+    assert form.options.heading == "quintic"
+    # every violation small on the optimiser's scales: a finer path, harmonics then nodes
+    finer = retries(problem, _infeasible(problem, depth=0.02))
+    assert [(f.options.harmonics, f.options.nodes) for f in finer] == [
+        (problem.options.harmonics + 2, problem.options.nodes),
+        (problem.options.harmonics, int(problem.options.nodes * 1.5))]
+    # a large violation of a geometric limit: nothing else to try
+    assert retries(problem, _infeasible(problem, no_fly=3.0)) == []
+    # a crabbed entry is tried without its crab first
+    crabbed = problem.with_dock(dataclasses.replace(problem.dock, crab_rad=0.2,
+                                                    uncrabbed_speed_mps=1.3))
+    first = retries(crabbed, _infeasible(crabbed, no_fly=3.0))[0]
+    assert (first.dock.crab_rad, first.dock.approach_speed_mps) == (0.0, 1.3)
+
+
+def test_a_plan_found_by_a_retry_says_how_and_passes_the_dense_check(paper: Scenario) -> None:
+    # Monte Carlo experiment 1, run 29 (seed 0): the search as given ends 1 mm above the
+    # depth limit; two more harmonics find a feasible plan
+    sc = draw(paper, "1", 29, 0).scenario
+    problem = problem_from_scenario(sc)
+    result = plan(problem)
+    assert result.feasible, result.message
+    assert result.options is not None and result.options != problem.options
+    violations, _ = dense_check(solved_problem(problem, result), result.params)
+    assert max(violations.values()) == 0.0
+    assert_trajectory_obeys_the_problem(solved_problem(problem, result), result)
