@@ -329,7 +329,7 @@ def check_solution(problem: DockingProblem, result: CollocationResult,
         d = np.linalg.norm(xs[:, None, :3] - problem.sphere_centers_ned_m[None], axis=2)
         v["no_fly"] = float(np.max(problem.sphere_radii_m[None] - d))
     if not loose:
-        v["dock_yaw"] = abs(math.remainder(float(result.states[-1, 3]) - problem.dock.yaw_rad,
-                                           2.0 * math.pi))
+        v["dock_yaw"] = abs(math.remainder(
+            float(result.states[-1, 3]) - problem.dock.entry_yaw_rad, 2.0 * math.pi))
         v["dock_pitch"] = abs(float(result.states[-1, 4]) - problem.dock.pitch_rad)
     return {name: max(val, 0.0) for name, val in v.items()}

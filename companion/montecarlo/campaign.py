@@ -152,7 +152,10 @@ def _run_local(base: Scenario, spec: CampaignSpec, workers: int,
         return rows
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
                              initializer=limit_blas_threads, initargs=(1,)) as pool:
-        futures = {pool.submit(run_one, base, spec, e, i): (e, i) for e, i in tasks}
+        # the most perturbed experiments first: their slow plans then do not come last,
+        # with one core idle while another finishes them
+        first = sorted(tasks, key=lambda t: -EXPERIMENTS.index(t[0]))
+        futures = {pool.submit(run_one, base, spec, e, i): (e, i) for e, i in first}
         for fut in as_completed(futures):
             e, i = futures[fut]
             try:
