@@ -26,8 +26,12 @@ def _check(sc: Scenario) -> bool:
         check_geometry("<suite>", sc)
     except ConfigError:
         return False
-    course, _ = final_approach_errors(problem_from_scenario(sc))
+    # judged at planner.md's fixed entry (1 m/s along the axis), whatever the planner would
+    # adapt: the suite is then the same set of scenarios for every planner build and option;
     # keep a margin so that a feasible plan exists, not only a feasible final course
+    fixed = dataclasses.replace(
+        sc, planner=dataclasses.replace(sc.planner, approach_speed_mode="fixed"))
+    course, _ = final_approach_errors(problem_from_scenario(fixed))
     return course < 0.8 * 0.5 * sc.dock.entrance_angle_rad
 
 
