@@ -17,15 +17,12 @@ from __future__ import annotations
 
 import logging
 import math
-import multiprocessing
-import os
 import signal
 import sys
 import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -55,7 +52,8 @@ from companion.guidance_types import (
     Telemetry,
 )
 from companion.link import Link, connect
-from companion.planner import DockingProblem, PlanResult, plan
+from companion.plan_worker import PlanWorker
+from companion.planner import PlanResult
 from companion.session_log import SessionLog
 from companion.setpoint import Setpoint
 from companion.telemetry import LandingTarget, StatusText, VehicleState
@@ -67,7 +65,6 @@ POLL_MAX_MESSAGES = 16  # small batches: a setpoint due is never behind a long b
 # the interpreter hands the lock between threads every 5 ms by default: with the log writer
 # busy, the loop could wait that long to send a setpoint due (a period is 5 ms at 20x)
 SWITCH_INTERVAL_S = 0.001
-PLANNER_NICE = 10  # the planning worker's niceness above the daemon's
 STATS_PERIOD_WALL_S = 1.0
 Listener = Callable[[str, dict[str, Any]], None]
 
@@ -92,67 +89,6 @@ class DaemonResult:
     frames_out: int
     setpoints_sent: int
     bad_data: int
-
-
-class _Planner:
-    """Plans in a separate process (no GIL shared with the stream); only the newest request
-    waits while one is being computed."""
-
-    def __init__(self) -> None:
-        ctx = multiprocessing.get_context("spawn")
-        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
-        self._busy: tuple[RequestPlan, Future[PlanResult]] | None = None
-        self._next: RequestPlan | None = None
-        self._pool.submit(_warm_up, os.getpid()).result(timeout=60.0)
-
-    def preflight(self, problem: DockingProblem) -> PlanResult:
-        """Plan from the configured start, before the link is up (blocking)."""
-        return self._pool.submit(plan, problem).result()
-
-    def submit(self, req: RequestPlan) -> None:
-        if self._busy is None:
-            self._busy = (req, self._pool.submit(plan, req.problem, req.warm_start))
-        else:
-            self._next = req
-
-    def done(self) -> list[tuple[RequestPlan, PlanResult]]:
-        if self._busy is None or not self._busy[1].done():
-            return []
-        req, fut = self._busy
-        self._busy = None
-        out = []
-        try:
-            out.append((req, fut.result()))
-        except Exception:  # a planner bug must not kill the stream
-            log.exception("planner failed")
-        if self._next is not None:
-            nxt, self._next = self._next, None
-            self.submit(nxt)
-        return out
-
-    def close(self) -> None:
-        workers = list(getattr(self._pool, "_processes", {}).values())
-        self._pool.shutdown(wait=False, cancel_futures=True)
-        for proc in workers:  # a plan being computed is not waited for
-            proc.terminate()
-            proc.join(timeout=2.0)
-
-
-def _warm_up(parent_pid: int) -> bool:
-    """Import the planner in the worker, lower the worker's scheduling priority (a replan
-    may keep a core busy for a while: the setpoint loop must not wait for a core behind it),
-    and end the worker if the daemon dies."""
-    import companion.planner  # noqa: F401, PLC0415
-
-    os.nice(PLANNER_NICE)
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(0.5)
-        os._exit(0)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-    return True
 
 
 class Daemon:
@@ -238,7 +174,7 @@ class Daemon:
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> DaemonResult:
-        planner = _Planner()
+        planner = PlanWorker()
         self.preflight = planner.preflight(self.guidance.config.problem)
         self.memory = self.guidance.initial(self.preflight)
         if self.preflight.feasible:
@@ -323,7 +259,7 @@ class Daemon:
                 self._tell("statustext", text=ev.text)
         return out
 
-    def _execute(self, actions: list[Any], planner: _Planner, t_in_ns: int) -> None:
+    def _execute(self, actions: list[Any], planner: PlanWorker, t_in_ns: int) -> None:
         link = self._link
         assert link is not None
         for a in actions:
