@@ -247,7 +247,9 @@ class Emulator:
             "beacon_dropouts": self.beacon.dropped,
             "faults": {"dropped_in": self.faults.counters.dropped_in,
                        "dropped_out": self.faults.counters.dropped_out,
-                       "blacked_out": self.faults.counters.blacked_out},
+                       "blacked_out": self.faults.counters.blacked_out,
+                       "drawn_in": self.faults.counters.drawn_in,
+                       "drawn_out": self.faults.counters.drawn_out},
             "links": [link.stats() for link in self.links],
             "clock_lag_events": self.clock.lag_events,
         })

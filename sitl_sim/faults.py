@@ -21,6 +21,8 @@ class FaultCounters:
     dropped_in: int = 0
     dropped_out: int = 0
     blacked_out: int = 0
+    drawn_in: int = 0  # frames the random loss was drawn for, each way
+    drawn_out: int = 0
 
 
 @dataclass(order=True, slots=True)
@@ -66,7 +68,10 @@ class Faults:
 
     def drop_in(self) -> bool:
         """A received frame is lost."""
-        if self.config.loss_in > 0.0 and self._rng.random() < self.config.loss_in:
+        if self.config.loss_in <= 0.0:
+            return False
+        self.counters.drawn_in += 1
+        if self._rng.random() < self.config.loss_in:
             self.counters.dropped_in += 1
             return True
         return False
@@ -76,7 +81,10 @@ class Faults:
         if self.in_blackout(now_s):
             self.counters.blacked_out += 1
             return True
-        if self.config.loss_out > 0.0 and self._rng.random() < self.config.loss_out:
+        if self.config.loss_out <= 0.0:
+            return False
+        self.counters.drawn_out += 1
+        if self._rng.random() < self.config.loss_out:
             self.counters.dropped_out += 1
             return True
         return False

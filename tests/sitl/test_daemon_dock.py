@@ -50,7 +50,8 @@ def flown_path_error_rms(log: Path) -> float:
 def test_docks_in_paper_scenario_and_logs_a_valid_session(tmp_path: Path) -> None:
     truth = tmp_path / "truth.mcap"
     with loop(tmp_path, PAPER) as lp:
-        lp.start_emulator("--log", str(truth))
+        # 10x, not 20x: on a busy machine a starved companion tracks worse at 20x
+        lp.start_emulator("--log", str(truth), speedup=10.0)
         result = lp.wait_result(90.0)
         code = lp.wait_daemon(20.0)
         out = lp.output()

@@ -4,6 +4,7 @@ with signing on at both ends."""
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import socket
@@ -48,7 +49,12 @@ def test_docks_with_5_percent_packet_loss_each_way(tmp_path: Path) -> None:
         result = lp.wait_result(90.0)
         assert lp.wait_daemon(20.0) == 0, lp.output()
     assert_docked(result, lp.output())
-    assert result["faults"]["dropped_in"] > 20 and result["faults"]["dropped_out"] > 100
+    # the loss happened at its rate each way: within 4 binomial sigmas of 5 % of the frames
+    faults = result["faults"]
+    for way in ("in", "out"):
+        n, lost = faults[f"drawn_{way}"], faults[f"dropped_{way}"]
+        assert n > 300, faults
+        assert abs(lost / n - 0.05) < 4.0 * math.sqrt(0.05 * 0.95 / n), faults
 
 
 def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(tmp_path: Path) -> None:
@@ -135,7 +141,7 @@ def _throw_junk(port: int, n: int, seed: int) -> None:
 
 def test_docks_while_10000_malformed_datagrams_hit_its_port(tmp_path: Path) -> None:
     with loop(tmp_path, with_sections()) as lp:
-        lp.start_emulator()
+        lp.start_emulator(speedup=10.0)  # the flood takes CPU from the companion: give it time
         deadline = time.monotonic() + 30.0
         while "-> tracking" not in lp.output():
             assert time.monotonic() < deadline, lp.output()
