@@ -11,7 +11,7 @@ import numpy as np
 
 from companion.config import PlannerConfig, Scenario, VehicleLimits
 from companion.geometry import body_to_ned, wrap_pi
-from companion.planner.approach import approach_entry
+from companion.planner.approach import approach_entry, entry_velocity_ned
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,9 +91,8 @@ class DockingProblem:
     @cached_property
     def end_velocity(self) -> np.ndarray:
         """Ground velocity at the mouth: ``R(psi_entry, theta_dock) [u_dock, 0, 0] + c``."""
-        body = np.array([[self.dock.approach_speed_mps, 0.0, 0.0]])
-        v = body_to_ned(np.array([self.dock.entry_yaw_rad]), np.array([self.dock.pitch_rad]),
-                        body)[0] + self.current_ned_mps
+        v = entry_velocity_ned(self.dock.entry_yaw_rad, self.dock.pitch_rad,
+                               np.array([self.dock.approach_speed_mps]), self.current_ned_mps)[0]
         v.setflags(write=False)
         return v
 
@@ -107,24 +106,16 @@ class DockingProblem:
         return float(np.linalg.norm(self.end_position - self.start_position))
 
     def with_dock(self, dock: DockTarget) -> DockingProblem:
-        return DockingProblem(self.start, dock, self.limits, self.current_ned_mps,
-                              self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
+        return dataclasses.replace(self, dock=dock)
 
     def with_options(self, options: PlannerConfig) -> DockingProblem:
-        return DockingProblem(self.start, self.dock, self.limits, self.current_ned_mps,
-                              self.sphere_centers_ned_m, self.sphere_radii_m, options)
+        return dataclasses.replace(self, options=options)
 
     def with_start(self, start: VehicleStart) -> DockingProblem:
-        return DockingProblem(start, self.dock, self.limits, self.current_ned_mps,
-                              self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
+        return dataclasses.replace(self, start=start)
 
     def with_dock_position(self, position_ned_m: tuple[float, float, float]) -> DockingProblem:
-        d = self.dock
-        dock = DockTarget(position_ned_m, d.yaw_rad, d.pitch_rad, d.approach_speed_mps,
-                          d.entrance_angle_rad, d.approach_length_m, d.max_entry_speed_mps,
-                          d.crab_rad, d.uncrabbed_speed_mps)
-        return DockingProblem(self.start, dock, self.limits, self.current_ned_mps,
-                              self.sphere_centers_ned_m, self.sphere_radii_m, self.options)
+        return self.with_dock(dataclasses.replace(self.dock, position_ned_m=position_ned_m))
 
 
 def start_from_surge(position_ned_m: tuple[float, float, float], yaw_rad: float,
