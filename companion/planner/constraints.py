@@ -96,18 +96,21 @@ def slacks(problem: DockingProblem, kin: Kinematics, margins: Margins
     out["approach_pitch"] = np.full((batch, 1), half * f - d_gamma)
     out["entry_speed"] = np.full((batch, 1), -entry_speed_excess(problem))
     # approach cone: apex at the mouth, axis pointing out of the funnel
-    rel = kin.position - problem.end_position
-    dist = np.linalg.norm(rel, axis=2)
-    outward = -problem.dock.axis_ned
-    along = rel @ outward
-    perp = np.linalg.norm(rel - along[..., None] * outward, axis=2)
+    pos = kin.position
+    rel = pos - problem.end_position
+    dist2 = np.einsum("bnd,bnd->bn", rel, rel)
+    dist = np.sqrt(dist2)
+    along = rel @ -problem.dock.axis_ned
+    perp = np.sqrt(np.maximum(dist2 - along * along, 0.0))
     tan_half = math.tan(half * margins.cone_factor)
     inside = np.where(along >= 0.0, tan_half * along - perp, -dist)
     out["approach_cone"] = np.where(dist <= problem.dock.approach_length_m,
                                     np.minimum(inside, 1.0), 1.0)
-    rel_k = kin.position[:, :, None, :] - problem.sphere_centers_ned_m
-    out["no_fly"] = np.sqrt(np.einsum("bnkd,bnkd->bnk", rel_k, rel_k)) - (
-        problem.sphere_radii_m + margins.sphere_m)
+    # |p - c|^2 = |p|^2 - 2 p.c + |c|^2, without a (B, N, K, 3) difference
+    centers = problem.sphere_centers_ned_m
+    d2 = (np.einsum("bnd,bnd->bn", pos, pos)[..., None] - 2.0 * (pos @ centers.T)
+          + np.einsum("kd,kd->k", centers, centers))
+    out["no_fly"] = np.sqrt(np.maximum(d2, 0.0)) - (problem.sphere_radii_m + margins.sphere_m)
     return out
 
 

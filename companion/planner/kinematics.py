@@ -15,6 +15,7 @@ imposed forward and backward in one closed form (the lower envelope of cones
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -34,13 +35,22 @@ REPAIR_GAIN = 1.05
 MIN_ACCEL_FRACTION = 0.1
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product over the last axis of (B, N, 3) arrays, shape (B, N)."""
+    return np.einsum("bnd,bnd->bn", a, b)
+
+
 def n_params(harmonics: int) -> int:
     return 7 + 3 * harmonics
 
 
 @dataclass(frozen=True)
 class Kinematics:
-    """A batch of trajectories at the nodes. Shapes: (B, N) or (B, N, 3); ``t_s`` (B, N)."""
+    """A batch of trajectories at the nodes. Shapes: (B, N) or (B, N, 3); ``t_s`` (B, N).
+
+    The heading ``yaw`` is computed on first use (the search never needs the angle, only
+    its rate and the body velocities): ``yaw_given`` when the heading is prescribed
+    (quintic), else the direction of the water-relative velocity ``water``, unwrapped."""
 
     position: np.ndarray
     velocity: np.ndarray
@@ -48,16 +58,21 @@ class Kinematics:
     speed: np.ndarray
     arc_m: np.ndarray
     t_s: np.ndarray
-    yaw: np.ndarray
     pitch: np.ndarray
     yaw_rate: np.ndarray
     body: np.ndarray
     surge_accel: np.ndarray  # (B, N - 1), per segment
     turn_per_m: np.ndarray  # heading change per metre of path (rad/m), (B, N)
+    water: np.ndarray  # ground velocity minus the current, (B, N, 3)
+    yaw_given: np.ndarray | None = None
 
     @property
     def flight_time_s(self) -> np.ndarray:
         return self.t_s[:, -1]
+
+    @cached_property
+    def yaw(self) -> np.ndarray:
+        return self.yaw_given if self.yaw_given is not None else zero_sway_yaw(self.water)
 
 
 def boundary_vectors(problem: DockingProblem, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,11 +161,11 @@ def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray)
     b, h = boundary_vectors(problem, theta)
     p, ps, pss = path_derivatives(basis, b, h)
     ds = np.diff(basis.s)
-    speed_s = np.maximum(np.linalg.norm(ps, axis=2), 1e-9)
+    speed_s = np.maximum(np.sqrt(_dot(ps, ps)), 1e-9)
     tangent = ps / speed_s[..., None]
     arc = np.zeros(speed_s.shape)
     np.cumsum(0.5 * (speed_s[:, 1:] + speed_s[:, :-1]) * ds, axis=1, out=arc[:, 1:])
-    kappa = (pss - np.sum(pss * tangent, axis=2, keepdims=True) * tangent) / (
+    kappa = (pss - _dot(pss, tangent)[..., None] * tangent) / (
         speed_s[..., None] ** 2)  # curvature vector dT/dS
     yaw_q = None
     if problem.options.heading == "quintic":
@@ -167,6 +182,39 @@ def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray)
     return _Geometry(p, tangent, kappa, arc, yaw_q, yaw_per_m)
 
 
+def zero_sway_yaw(water: np.ndarray) -> np.ndarray:
+    """Heading of the water-relative velocity (..., 3), unwrapped along the last axis of
+    the result."""
+    yaw = np.arctan2(water[..., 1], water[..., 0])
+    return np.unwrap(yaw, axis=-1) if yaw.ndim else yaw
+
+
+def _flight_path_pitch(velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pitch = flight-path angle of the ground velocity (eq. 14), and its cosine and sine."""
+    vh = np.hypot(velocity[..., 0], velocity[..., 1])
+    pitch = np.arctan2(-velocity[..., 2], vh)
+    norm = np.sqrt(vh * vh + velocity[..., 2] ** 2)
+    still = norm <= 0.0
+    safe = np.where(still, 1.0, norm)
+    cp = np.where(still, 1.0, vh / safe)
+    sp = np.where(still, 0.0, -velocity[..., 2] / safe)
+    return pitch, cp, sp
+
+
+def _zero_sway_rates(velocity: np.ndarray, accel: np.ndarray, water: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pitch, yaw rate and body velocities with the heading along the water-relative
+    velocity, without forming the heading angle: ``cos(yaw) |w_h| = w_n`` and
+    ``sin(yaw) |w_h| = w_e``, so ``[u, v, w] = [cp |w_h| - sp w_d, 0, sp |w_h| + cp w_d]``."""
+    pitch, cp, sp = _flight_path_pitch(velocity)
+    wn, we, wd = water[..., 0], water[..., 1], water[..., 2]
+    wh2 = wn * wn + we * we
+    yaw_rate = (wn * accel[..., 1] - we * accel[..., 0]) / np.maximum(wh2, 1e-9)
+    wh = np.sqrt(wh2)
+    body = np.stack([cp * wh - sp * wd, np.zeros_like(wh), sp * wh + cp * wd], axis=-1)
+    return pitch, yaw_rate, body
+
+
 def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarray,
                      yaw: np.ndarray | None = None, yaw_rate: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -180,39 +228,43 @@ def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarra
     the body velocities through the water ``[u, v, w] = R^T (p_dot - c)`` (shape (..., 3)).
     """
     water = velocity - current
-    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
     if yaw is None:
-        yaw = np.arctan2(water[..., 1], water[..., 0])
-        if yaw.ndim:
-            yaw = np.unwrap(yaw, axis=-1)
-        wh2 = np.maximum(water[..., 0] ** 2 + water[..., 1] ** 2, 1e-9)
-        yaw_rate = (water[..., 0] * accel[..., 1] - water[..., 1] * accel[..., 0]) / wh2
-    elif yaw_rate is None:
+        pitch, yaw_rate, body = _zero_sway_rates(velocity, accel, water)
+        return zero_sway_yaw(water), pitch, yaw_rate, body
+    if yaw_rate is None:
         raise ValueError("a given heading needs its rate")
-    body = ned_to_body(yaw, pitch, water)
-    return yaw, pitch, yaw_rate, body
+    pitch = _flight_path_pitch(velocity)[0]
+    return yaw, pitch, yaw_rate, ned_to_body(yaw, pitch, water)
 
 
 def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinematics:
     """Time, derivatives, heading and body velocities of a path with a speed profile."""
     c = problem.current_ned_mps
-    darc = np.diff(g.arc, axis=1)
+    darc = g.arc[:, 1:] - g.arc[:, :-1]
     dt = 2.0 * darc / (speed[:, 1:] + speed[:, :-1])
     t = np.zeros(speed.shape)
     np.cumsum(dt, axis=1, out=t[:, 1:])
     # tangential acceleration V dV/dS = 0.5 dV^2/dS, per segment, averaged onto the nodes
-    seg = 0.5 * np.diff(speed * speed, axis=1) / np.maximum(darc, 1e-12)
+    v2 = speed * speed
+    seg = 0.5 * (v2[:, 1:] - v2[:, :-1]) / np.maximum(darc, 1e-12)
     a_tan = np.empty(speed.shape)
     a_tan[:, 0], a_tan[:, -1] = seg[:, 0], seg[:, -1]
     a_tan[:, 1:-1] = 0.5 * (seg[:, 1:] + seg[:, :-1])
     velocity = speed[..., None] * g.tangent
-    accel = a_tan[..., None] * g.tangent + (speed * speed)[..., None] * g.kappa
-    yaw_rate_q = None if g.yaw_quintic is None else speed * g.yaw_per_m
-    yaw, pitch, yaw_rate, body = inverse_dynamics(velocity, accel, c, g.yaw_quintic, yaw_rate_q)
-    surge_accel = np.diff(body[..., 0], axis=1) / np.maximum(dt, 1e-9)
+    accel = a_tan[..., None] * g.tangent + v2[..., None] * g.kappa
+    water = velocity - c
+    if g.yaw_quintic is None:
+        pitch, yaw_rate, body = _zero_sway_rates(velocity, accel, water)
+    else:
+        yaw_rate = speed * g.yaw_per_m
+        pitch = _flight_path_pitch(velocity)[0]
+        body = ned_to_body(g.yaw_quintic, pitch, water)
+    u = body[..., 0]
+    surge_accel = (u[:, 1:] - u[:, :-1]) / np.maximum(dt, 1e-9)
     return Kinematics(position=g.position, velocity=velocity, accel=accel, speed=speed,
-                      arc_m=g.arc, t_s=t, yaw=yaw, pitch=pitch, yaw_rate=yaw_rate, body=body,
-                      surge_accel=surge_accel, turn_per_m=g.yaw_per_m)
+                      arc_m=g.arc, t_s=t, pitch=pitch, yaw_rate=yaw_rate, body=body,
+                      surge_accel=surge_accel, turn_per_m=g.yaw_per_m, water=water,
+                      yaw_given=g.yaw_quintic)
 
 
 def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_lim: float,
@@ -227,11 +279,11 @@ def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_li
     """
     c = problem.current_ned_mps
     w = cap[..., None] * g.tangent - c
-    wn = np.maximum(np.linalg.norm(w, axis=2), 1e-6)
+    wn = np.maximum(np.sqrt(_dot(w, w)), 1e-6)
     wh2 = np.maximum(w[..., 0] ** 2 + w[..., 1] ** 2, 1e-6)
     v2 = cap * cap
-    du_turn = v2 * np.abs(np.sum(w * g.kappa, axis=2)) / wn
-    du_gain = np.abs(np.sum(w * g.tangent, axis=2)) / wn
+    du_turn = v2 * np.abs(_dot(w, g.kappa)) / wn
+    du_gain = np.abs(_dot(w, g.tangent)) / wn
     cross_t = np.abs(w[..., 0] * g.tangent[..., 1] - w[..., 1] * g.tangent[..., 0]) / wh2
     a_surge = (acc_lim - du_turn) / np.maximum(du_gain, 1e-6)
     a_rate = np.where(cross_t > 1e-9, 0.5 * rate_lim / np.maximum(cross_t, 1e-9), np.inf)

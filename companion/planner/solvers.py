@@ -71,7 +71,8 @@ class Search:
         h["turn"] = np.maximum(-turn_slack(self.problem, kin), 0.0)
         r = residuals(h)
         t = kin.flight_time_s
-        bad = (theta[:, 0] <= 0.0) | ~np.isfinite(t) | ~np.all(np.isfinite(r), axis=1)
+        # a sum is finite only when every term is: one reduction instead of a mask
+        bad = (theta[:, 0] <= 0.0) | ~np.isfinite(t) | ~np.isfinite(r.sum(axis=1))
         t = np.where(bad, 1e9, t)
         r[bad] = 0.0
         return t, r
