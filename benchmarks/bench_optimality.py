@@ -69,31 +69,39 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
     return out
 
 
+SUITE_VARIANTS = ("matched", "body-axis")
+
+
+def _suite_summary(rows: list[dict], variant: str, count: int) -> dict:
+    got = [r[variant] for r in rows]
+    gaps = [g["gap"] for g in got if "gap" in g]
+    return {
+        "variant": variant, "count": count, "seed": SUITE_SEED,
+        "compared": len(gaps),
+        "idvd_infeasible": sum(not r["idvd_feasible"] for r in rows),
+        "ref_failed": sum(not g["ref_success"] for g in got),
+        "gap": summary(gaps),
+        "speed_ratio": summary([g["speed_ratio"] for g in got if "speed_ratio" in g]),
+        "idvd_solve_s": summary([r["idvd_solve_s"] for r in rows]),
+        "ref_solve_s": summary([g["ref_solve_s"] for g in got]),
+        "within_5pct": sum(x <= 0.05 for x in gaps),
+        "within_2pct": sum(x <= 0.02 for x in gaps),
+        "worst_cut_m": max((g["ref_check"]["no_fly"] for g in got if "ref_check" in g),
+                           default=float("nan")),
+    }
+
+
 def run(quick: bool = False, suite_count: int | None = None, base: Scenario | None = None,
         reps: int = 5) -> dict:
+    """The paper scenario against every variant, the suite against ``SUITE_VARIANTS``:
+    ``suite`` is the matched summary, ``suites`` has one per variant."""
     base = base or load_scenario(PAPER)
     count = suite_count if suite_count is not None else (3 if quick else 20)
     paper = compare(problem_from_scenario(base), VARIANTS, reps)
-    rows = [compare(problem_from_scenario(sc), ("matched",))
+    rows = [compare(problem_from_scenario(sc), SUITE_VARIANTS)
             for sc in suite(base, count, SUITE_SEED)]
-    gaps = [r["matched"]["gap"] for r in rows if "gap" in r["matched"]]
-    ratios = [r["matched"]["speed_ratio"] for r in rows if "speed_ratio" in r["matched"]]
-    return {
-        "paper": paper,
-        "suite": {
-            "count": count, "seed": SUITE_SEED,
-            "compared": len(gaps),
-            "idvd_infeasible": sum(not r["idvd_feasible"] for r in rows),
-            "ref_failed": sum(not r["matched"]["ref_success"] for r in rows),
-            "gap": summary(gaps), "speed_ratio": summary(ratios),
-            "idvd_solve_s": summary([r["idvd_solve_s"] for r in rows]),
-            "ref_solve_s": summary([r["matched"]["ref_solve_s"] for r in rows]),
-            "within_5pct": sum(g <= 0.05 for g in gaps),
-            "within_2pct": sum(g <= 0.02 for g in gaps),
-            "worst_cut_m": max((r["matched"]["ref_check"]["no_fly"] for r in rows
-                                if "ref_check" in r["matched"]), default=float("nan")),
-        },
-    }
+    suites = {v: _suite_summary(rows, v, count) for v in SUITE_VARIANTS}
+    return {"paper": paper, "suite": suites["matched"], "suites": suites}
 
 
 def _pct(x: float) -> str:
@@ -113,19 +121,21 @@ def markdown(res: dict) -> str:
             f"| paper, {v} | {p['idvd_flight_s']:.2f} s | {row['ref_flight_s']:.2f} s "
             f"| {_pct(row.get('gap', float('nan')))} | {1e3 * p['idvd_solve_s']:.0f} ms "
             f"| {row['ref_solve_s']:.2f} s | {row.get('speed_ratio', float('nan')):.1f}x |")
-    s = res["suite"]
-    g, r = s["gap"], s["speed_ratio"]
-    lines.append(
-        f"| suite of {s['count']} (seed {s['seed']}), matched: median / worst "
-        f"| | | {_pct(g['median'])} / {_pct(g['max'])} "
-        f"| {1e3 * s['idvd_solve_s']['median']:.0f} ms median "
-        f"| {s['ref_solve_s']['median']:.2f} s median "
-        f"| {r['median']:.1f}x median, {r['min']:.1f}x least |")
+    for s in res["suites"].values():
+        g, r = s["gap"], s["speed_ratio"]
+        lines.append(
+            f"| suite of {s['count']} (seed {s['seed']}), {s['variant']}: median / worst "
+            f"| | | {_pct(g['median'])} / {_pct(g['max'])} "
+            f"| {1e3 * s['idvd_solve_s']['median']:.0f} ms median "
+            f"| {s['ref_solve_s']['median']:.2f} s median "
+            f"| {r['median']:.1f}x median, {r['min']:.1f}x least |")
     lines.append("")
-    lines.append(f"Suite: {s['compared']} compared; IDVD infeasible on {s['idvd_infeasible']}, "
-                 f"reference failed on {s['ref_failed']}; gap <= 5 % on {s['within_5pct']}, "
-                 f"<= 2 % on {s['within_2pct']}; the reference's paths cut a grown sphere by at "
-                 f"most {100 * s['worst_cut_m']:.1f} cm between its nodes.")
+    for s in res["suites"].values():
+        lines.append(
+            f"Suite, {s['variant']}: {s['compared']} compared; IDVD infeasible on "
+            f"{s['idvd_infeasible']}, reference failed on {s['ref_failed']}; gap <= 5 % on "
+            f"{s['within_5pct']}, <= 2 % on {s['within_2pct']}; the reference's paths cut a "
+            f"grown sphere by at most {100 * s['worst_cut_m']:.1f} cm between its nodes.")
     return "\n".join(lines)
 
 

@@ -27,6 +27,13 @@ Variants (``VARIANTS``):
 - ``loose``: planner.md's recorded reference (45.8 s there): heading and pitch at the dock
   free, no approach cone, sway and heave within ``LOOSE_FACTOR`` times their limits; the
   other limits, the zones, the start state and the dock position and surge as ``matched``.
+- ``body-axis``: ``matched`` with sway and heave held at zero: the vehicle moves through the
+  water along its body axis, as IDVD's default ``zero-sway`` heading with pitch = flight-path
+  angle flies it. With independent bounds on ``u``, ``v`` and ``w`` the ``matched`` optimum
+  flies sway and heave at their limits for extra speed through the water (``|[u, v, w]|`` up
+  to ``sqrt(surge_max^2 + sway_max^2 + heave_max^2)``); this variant is the optimum without
+  that, so the gap to it is the part of the ``matched`` gap that the path and the speed
+  profile leave.
 
 :func:`check_solution` re-integrates the solution densely and returns the worst violation
 of every constraint, so that a test can confirm the solution obeys its own constraints.
@@ -44,7 +51,7 @@ from companion.planner.problem import DockingProblem
 from companion.planner.result import Trajectory
 from companion.planner.route import initial_route, resample_polyline
 
-VARIANTS = ("matched", "loose")
+VARIANTS = ("matched", "loose", "body-axis")
 PITCH_RATE_MAX = math.radians(30.0)
 LOOSE_FACTOR = 2.0
 PRINT_LEVEL = 0
@@ -165,6 +172,11 @@ def _start_surge(problem: DockingProblem) -> float:
     return float(cy * cp * water[0] + sy * cp * water[1] - sp * water[2])
 
 
+def _sway_heave_limits(problem: DockingProblem, variant: str) -> tuple[float, float]:
+    factor = {"loose": LOOSE_FACTOR, "body-axis": 0.0}.get(variant, 1.0)
+    return problem.limits.sway_max_mps * factor, problem.limits.heave_max_mps * factor
+
+
 def _cone_nodes(problem: DockingProblem, positions: np.ndarray) -> tuple[int, ...]:
     dist = np.linalg.norm(positions - problem.end_position, axis=1)
     idx = np.nonzero(dist <= problem.dock.approach_length_m)[0]
@@ -215,8 +227,7 @@ def solve_min_time(problem: DockingProblem, variant: str = "matched",
     opti.subject_to(X[:, 1:] == x_next)
     opti.subject_to(opti.bounded(0.2 * t_guess, T, 5.0 * t_guess))
 
-    sway = lim.sway_max_mps * (LOOSE_FACTOR if loose else 1.0)
-    heave = lim.heave_max_mps * (LOOSE_FACTOR if loose else 1.0)
+    sway, heave = _sway_heave_limits(problem, variant)
     opti.subject_to(opti.bounded(lim.depth_min_m, X[2, :], lim.depth_max_m))
     opti.subject_to(opti.bounded(-lim.pitch_max_rad, X[4, :], lim.pitch_max_rad))
     opti.subject_to(opti.bounded(lim.surge_min_mps, X[5, :], lim.surge_max_mps))
@@ -308,8 +319,7 @@ def check_solution(problem: DockingProblem, result: CollocationResult,
     _, xs, us = dense_states(problem, result, per_interval)
     k = per_interval + 1
     ends = xs.reshape(-1, k, 6)[:, -1]
-    sway = lim.sway_max_mps * (LOOSE_FACTOR if loose else 1.0)
-    heave = lim.heave_max_mps * (LOOSE_FACTOR if loose else 1.0)
+    sway, heave = _sway_heave_limits(problem, result.variant)
     z, pitch, u = xs[:, 2], xs[:, 4], xs[:, 5]
     v = {
         "defect_m": float(np.max(np.abs(ends[:, :3] - result.states[1:, :3]))),

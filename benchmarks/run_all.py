@@ -153,10 +153,11 @@ def planner_figures(r: dict) -> list[Figure]:
 
 def optimality_figures(r: dict) -> list[Figure]:
     from benchmarks.bench_optimality import markdown  # noqa: PLC0415
+    from benchmarks.collocation import VARIANTS  # noqa: PLC0415
 
     rows = []
     p = r["paper"]
-    for variant in ("matched", "loose"):
+    for variant in VARIANTS:
         v = p.get(variant)
         if v is None:
             continue
@@ -166,12 +167,12 @@ def optimality_figures(r: dict) -> list[Figure]:
             f"IDVD {p['idvd_flight_s']:.2f} s vs optimum {v['ref_flight_s']:.2f} s: gap "
             f"{100 * gap:+.1f} %; solve {_ms(p['idvd_solve_s'])} vs {_ms(v['ref_solve_s'])} "
             f"({v.get('speed_ratio', float('nan')):.1f}x)", "1 (reference), 5 (IDVD)", gap))
-    s = r["suite"]
-    rows.append(Figure(
-        "optimality", f"suite of {s['count']}, matched",
-        f"gap median {100 * s['gap']['median']:+.1f} %, worst {100 * s['gap']['max']:+.1f} % "
-        f"({s['compared']} compared, <= 5 % on {s['within_5pct']}); reference / IDVD time "
-        f"median {s['speed_ratio']['median']:.1f}x", "1", s["gap"]["median"]))
+    for s in r["suites"].values():
+        rows.append(Figure(
+            "optimality", f"suite of {s['count']}, {s['variant']}",
+            f"gap median {100 * s['gap']['median']:+.1f} %, worst {100 * s['gap']['max']:+.1f} %"
+            f" ({s['compared']} compared, <= 5 % on {s['within_5pct']}); reference / IDVD time"
+            f" median {s['speed_ratio']['median']:.1f}x", "1", s["gap"]["median"]))
     rows.append(Figure("optimality", "_table", markdown(r), ""))
     return rows
 

@@ -145,3 +145,18 @@ def test_collocation_rejects_unknown_variant(paper_problem) -> None:
 
     with pytest.raises(ValueError, match="unknown variant"):
         solve_min_time(paper_problem, "nonsense")
+
+
+def test_collocation_body_axis_flies_without_sway_or_heave(paper_problem, paper_plan) -> None:
+    pytest.importorskip("casadi")
+    from benchmarks.collocation import check_solution, solve_min_time  # noqa: PLC0415
+
+    matched = solve_min_time(paper_problem, "matched", paper_plan.trajectory, intervals=30)
+    body = solve_min_time(paper_problem, "body-axis", paper_plan.trajectory, intervals=30)
+    assert body.success, body.return_status
+    assert abs(body.controls[:, 3:5]).max() <= 1e-6  # moving along its body axis
+    assert check_solution(paper_problem, body)["sway"] <= 1e-6
+    # more constrained than matched, so no faster; and still a bound on the IDVD plan, which
+    # flies the same zero-sway kinematics
+    assert body.flight_time_s >= matched.flight_time_s - 1e-3
+    assert body.flight_time_s <= paper_plan.flight_time_s + 1e-6
