@@ -42,27 +42,25 @@ from collections.abc import Iterable
 import numpy as np
 
 from companion.config import Vec3
+from companion.guidance_checks import at_standoff, mouth_verdict, replan_trigger
 from companion.guidance_clock import clock_at, clock_on_telemetry
 from companion.guidance_reference import (
     adopt,
     axis_line,
     coast_line,
-    dock_frame,
     nearest,
     retime,
     sample,
     start_of,
 )
-from companion.guidance_step import Step, dock_seen, guided, send_setpoint
+from companion.guidance_step import Step, auto_start, dock_seen, guided, send_setpoint
 from companion.guidance_types import (
     EXIT_DOCKED,
     EXIT_GAVE_UP,
     EXIT_NO_PLAN,
     FINAL_STATES,
-    GUIDED_MODE,
     STREAMING_STATES,
     Action,
-    Arm,
     DockSeen,
     GuidanceConfig,
     GuidanceInput,
@@ -73,7 +71,6 @@ from companion.guidance_types import (
     Reference,
     RequestPlan,
     SendSetpoint,
-    SetMode,
     StatusSeen,
     Telemetry,
 )
@@ -84,9 +81,6 @@ from companion.telemetry import VehicleState
 __all__ = ["Guidance", "GuidanceConfig", "GuidanceState", "Memory"]
 
 S = GuidanceState
-_DOCK_FILTER = 0.5
-_ARRIVED_M = 3.0
-_CONE_CHECK_M = 3.0
 
 
 class Guidance:
@@ -94,7 +88,6 @@ class Guidance:
 
     def __init__(self, config: GuidanceConfig) -> None:
         self.config = config
-        self._half_angle = 0.5 * config.problem.dock.entrance_angle_rad
 
     def initial(self, preflight: PlanResult | None = None) -> Memory:
         """The starting memory. ``preflight``: a plan from the scenario's configured start,
@@ -300,10 +293,7 @@ class Guidance:
         if ref is None:
             return
         if m.state == S.ABORT:
-            along, _ = dock_frame(cfg.problem, self._dock(m), v.position_ned_m)
-            gap = math.dist(v.position_ned_m, ref.origin_ned_m)
-            away = float(np.asarray(v.velocity_ned_mps) @ cfg.problem.dock.axis_ned) < 0.0
-            if gap < _ARRIVED_M or (along < -cfg.standoff_m and away):
+            if at_standoff(cfg, self._dock(m), v, ref.origin_ned_m):
                 self._start_planning(st, f"retry {m.retries}",
                                      f"at the stand-off point: retry {m.retries} of "
                                      f"{cfg.max_retries}")
@@ -318,19 +308,12 @@ class Guidance:
             self._abort(st, f"tracking error {error:.1f} m > {cfg.abort_error_m:g} m")
             return
         dock = self._dock(m)
-        along, radial = dock_frame(cfg.problem, dock, v.position_ned_m)
-        if along >= 0.0:
-            if radial > cfg.mouth_radius_m:
-                self._abort(st, f"crossed the mouth plane {radial:.2f} m off the axis")
-            elif along > cfg.dock_length_m:
-                st.go(S.DOCKED, f"past the throat ({along:.2f} m inside, {radial:.2f} m off "
-                                "the axis): assumed docked", exit_code=EXIT_DOCKED)
-            return
-        if m.state == S.TERMINAL:
-            limit = cfg.mouth_radius_m - cfg.hull_radius_m + -along * math.tan(self._half_angle)
-            if -along < _CONE_CHECK_M and radial > limit:
-                self._abort(st, f"approach lost: {radial:.2f} m off the axis {-along:.1f} m "
-                                f"before the mouth (limit {limit:.2f} m)")
+        verdict = mouth_verdict(cfg, dock, v.position_ned_m, terminal=m.state == S.TERMINAL)
+        if verdict is not None:
+            if verdict.outcome == "abort":
+                self._abort(st, verdict.reason)
+            elif verdict.outcome == "docked":
+                st.go(S.DOCKED, verdict.reason, exit_code=EXIT_DOCKED)
             return
         if m.state == S.TRACKING and math.dist(v.position_ned_m, dock) < cfg.terminal_distance_m:
             st.go(S.TERMINAL, f"{math.dist(v.position_ned_m, dock):.1f} m from the mouth: "
@@ -343,17 +326,7 @@ class Guidance:
         cfg, m = self.config, st.m
         ref = m.reference
         assert ref is not None
-        since = st.now - m.last_plan_t_s
-        trigger = ""
-        moved = 0.0
-        if m.dock_ned_m is not None and m.plan_dock_ned_m is not None:
-            moved = math.dist(m.dock_ned_m, m.plan_dock_ned_m)
-        if moved > cfg.dock_moved_m:
-            trigger = f"dock moved {moved:.1f} m"
-        elif error > cfg.replan_error_m and since >= cfg.min_replan_gap_s:
-            trigger = f"tracking error {error:.1f} m"
-        elif since >= cfg.replan_period_s:
-            trigger = "period"
+        trigger = replan_trigger(cfg, m, error, st.now)
         if not trigger:
             return
         t_start = st.now + self.lead_s(m)
@@ -416,14 +389,5 @@ class Guidance:
                 self._request(st, "preflight", self._coast(v), preflight=True,
                               use_config_dock=True)
             return
-        if not cfg.auto_start:
-            return
-        if v.custom_mode != GUIDED_MODE:
-            if st.now - m.last_mode_request_t_s >= cfg.mode_request_period_s:
-                st.actions.append(SetMode(GUIDED_MODE))
-                st.event("info", "auto-start: asking for GUIDED")
-                st.set(last_mode_request_t_s=st.now)
-        elif not v.armed and st.now - m.last_arm_request_t_s >= cfg.mode_request_period_s:
-            st.actions.append(Arm())
-            st.event("info", "auto-start: arming")
-            st.set(last_arm_request_t_s=st.now)
+        if cfg.auto_start:
+            auto_start(st, cfg, v)

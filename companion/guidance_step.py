@@ -13,6 +13,7 @@ from companion.guidance_types import (
     GUIDED_MODE,
     STREAMING_STATES,
     Action,
+    Arm,
     DockEstimate,
     DockSeen,
     GuidanceConfig,
@@ -20,6 +21,7 @@ from companion.guidance_types import (
     LogEvent,
     Memory,
     SendSetpoint,
+    SetMode,
     StateChanged,
 )
 from companion.setpoint import Setpoint
@@ -92,3 +94,17 @@ def dock_seen(st: Step, d: DockSeen) -> None:
     pos = (float(new[0]), float(new[1]), float(new[2]))
     st.set(dock_ned_m=pos)
     st.actions.append(DockEstimate(max(st.now, 0.0), pos, "landing_target"))
+
+
+def auto_start(st: Step, cfg: GuidanceConfig, v: VehicleState) -> None:
+    """Ask for GUIDED, then for arming, each at most once per ``mode_request_period_s``."""
+    m = st.m
+    if v.custom_mode != GUIDED_MODE:
+        if st.now - m.last_mode_request_t_s >= cfg.mode_request_period_s:
+            st.actions.append(SetMode(GUIDED_MODE))
+            st.event("info", "auto-start: asking for GUIDED")
+            st.set(last_mode_request_t_s=st.now)
+    elif not v.armed and st.now - m.last_arm_request_t_s >= cfg.mode_request_period_s:
+        st.actions.append(Arm())
+        st.event("info", "auto-start: arming")
+        st.set(last_arm_request_t_s=st.now)
