@@ -15,7 +15,7 @@ os.environ["MAVLINK20"] = "1"
 import numpy as np
 from pymavlink import mavutil
 
-from companion.link import connect
+from companion.connection import connect
 
 
 def _drain(link, want, count) -> float:

@@ -1,4 +1,5 @@
-"""Open a pymavlink connection from a URL, with one-line :class:`LinkError` messages."""
+"""Open a pymavlink connection from a URL, with one-line :class:`LinkError` messages, and
+the companion's :class:`~companion.link.Link` on it (:func:`connect`)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,9 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 
 from companion.errors import LinkError
+from companion.identity import COMPANION_COMPONENT_ID
+from companion.link import Link
+from companion.signing import SigningConfig, load_signing_key
 
 logger = logging.getLogger(__name__)
 
@@ -64,3 +68,28 @@ def close_quietly(conn: Any) -> None:
         conn.close()
     except Exception as exc:  # a half-open connection may fail to close in any way
         logger.debug("close after failed open: %s", exc)
+
+
+def connect(url: str, *, system_id: int = 0, signing_key_path: str | os.PathLike[str] | None = None,
+            signing_required: bool = False, **link_options: Any) -> Link:
+    """Open ``url`` (a pymavlink connection string) and wrap it in a :class:`Link`.
+
+    Raises :class:`LinkError` with a one-line message for a bad URL, a device or port that
+    cannot be opened, a log file given as a link, a bad system id or a bad key file.
+    """
+    if not isinstance(url, str) or not url.strip():
+        raise LinkError("MAVLink connection URL is empty")
+    if not 0 <= system_id <= 254:
+        raise LinkError(f"system id must be 1..254 (or 0 to learn it), got {system_id}")
+    if signing_required and signing_key_path is None:
+        raise LinkError("signing is required but no signing key file was given")
+    signing = None
+    if signing_key_path is not None:
+        signing = SigningConfig(load_signing_key(signing_key_path), required=signing_required)
+    source = system_id or link_options.get("provisional_system_id", 1)
+    conn = open_connection(url, source_system=source, source_component=COMPANION_COMPONENT_ID)
+    try:
+        return Link(conn, system_id=system_id, signing=signing, **link_options)
+    except BaseException:
+        close_quietly(conn)
+        raise

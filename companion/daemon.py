@@ -30,6 +30,7 @@ from typing import Any
 
 from companion import __version__
 from companion.config import Scenario
+from companion.connection import connect
 from companion.guidance import Guidance
 from companion.guidance_types import (
     EXIT_GAVE_UP,
@@ -51,7 +52,7 @@ from companion.guidance_types import (
     StatusSeen,
     Telemetry,
 )
-from companion.link import Link, connect
+from companion.link import Link
 from companion.plan_worker import PlanWorker
 from companion.planner import PlanResult
 from companion.session_log import SessionLog

@@ -4,11 +4,9 @@ Non-blocking: :meth:`Link.poll` reads whatever is queued (waiting at most ``time
 decodes it and does the link's timed duties (its own heartbeat, command retries, message
 interval requests); it returns the events in arrival order. Nothing else reads the socket.
 
-Identity (mavlink.md): the companion is component 191 of the vehicle's system. The system
-id is configured, or learnt from the first autopilot heartbeat: source component
-``autopilot_component_id`` (1), autopilot not INVALID, a vehicle type (not a GCS, onboard
-controller, gimbal, camera ...). Until then heartbeats go out as ``provisional_system_id``
-(a udpout peer hears from us only if we send). Never system 255, never component 1.
+Identity (``companion.identity``): the system id is configured, or learnt from the first
+autopilot heartbeat; until then heartbeats go out as ``provisional_system_id`` (a udpout
+peer hears from us only if we send).
 
 Clocks: the heartbeat runs at 1 Hz of vehicle time (the autopilot's ``time_boot_ms``), on the
 wall clock while no vehicle time has arrived for ``vehicle_time_stale_s``. Command retries
@@ -37,19 +35,21 @@ from companion.commands import (
     CommandRetryPolicy,
     CommandSender,
 )
-from companion.connection import close_quietly, open_connection
 from companion.decoder import DecoderLimits, TelemetryDecoder
 from companion.errors import LinkError
 from companion.framing import FrameReader
 from companion.heartbeat import HeartbeatSchedule
+from companion.identity import (
+    AUTOPILOT_COMPONENT_ID,
+    COMPANION_COMPONENT_ID,
+    MAV_AUTOPILOT_INVALID,
+    MAV_STATE_ACTIVE,
+    MAV_TYPE_ONBOARD_CONTROLLER,
+    is_autopilot_heartbeat,
+)
 from companion.link_events import LinkEvent, LinkStats, VehicleIdentified, VehicleRebooted
 from companion.setpoint import Setpoint
-from companion.signing import (
-    SigningConfig,
-    apply_signing,
-    load_signing_key,
-    signing_timestamp_now,
-)
+from companion.signing import SigningConfig, apply_signing, signing_timestamp_now
 from companion.streams import DEFAULT_STREAMS, StreamKeeper, StreamPolicy, StreamRequest
 from companion.telemetry import (
     Attitude,
@@ -61,24 +61,10 @@ from companion.telemetry import (
     TelemetryFuser,
 )
 
-__all__ = [
-    "COMPANION_COMPONENT_ID",
-    "Link",
-    "LinkEvent",
-    "LinkStats",
-    "VehicleIdentified",
-    "VehicleRebooted",
-    "connect",
-]
+__all__ = ["Link", "LinkEvent", "LinkStats", "VehicleIdentified", "VehicleRebooted"]
 
 logger = logging.getLogger(__name__)
 
-COMPANION_COMPONENT_ID = 191
-AUTOPILOT_COMPONENT_ID = 1
-MAV_TYPE_ONBOARD_CONTROLLER = 18
-MAV_AUTOPILOT_INVALID = 8
-MAV_STATE_ACTIVE = 4
-_NOT_VEHICLE_TYPES = frozenset({6, 18, 26, 27, 30, 31, 32, 33, 34})  # GCS, onboard, gimbal ...
 _AUTOPILOT_CLOCK_TYPES = frozenset(
     {"ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYSTEM_TIME"}
 )
@@ -279,18 +265,8 @@ class Link:
         if state is not None:
             events.append(state)
 
-    def _is_autopilot_heartbeat(self, msg: Any) -> bool:
-        sysid = msg.get_srcSystem()
-        return (
-            msg.autopilot != MAV_AUTOPILOT_INVALID
-            and msg.type not in _NOT_VEHICLE_TYPES
-            and msg.get_srcComponent() == self._autopilot_comp
-            and 0 < sysid < 255
-            and (self._system_id is None or sysid == self._system_id)
-        )
-
     def _handle_heartbeat(self, msg: Any, events: list[LinkEvent]) -> None:
-        if not self._is_autopilot_heartbeat(msg):
+        if not is_autopilot_heartbeat(msg, self._autopilot_comp, self._system_id):
             self._counts["ignored_frames"] += 1
             return
         if not self._identified:
@@ -396,22 +372,10 @@ class Link:
 
     # -- stats and closing ---------------------------------------------------------------------
     def stats(self) -> LinkStats:
-        c = self._counts
-        decoder = self._decoder.stats()
-        return LinkStats(
-            frames_in=c["frames_in"], frames_out=c["frames_out"],
-            bytes_in=int(self._conn.mav.total_bytes_received), bytes_out=c["bytes_out"],
-            bad_data=c["bad_data"], rejected_signatures=c["rejected_signatures"],
-            unsigned_accepted=c["unsigned_accepted"], unknown_messages=c["unknown_messages"],
-            ignored_frames=c["ignored_frames"], read_errors=c["read_errors"],
-            heartbeats_sent=c["heartbeats_sent"], setpoints_sent=c["setpoints_sent"],
-            commands_sent=c["commands_sent"],
-            interval_requests_sent=c["interval_requests_sent"],
-            dropped_telemetry=decoder.dropped, decoder=decoder,
-            messages_in_by_type=tuple(sorted(self._by_type.items())),
-            stream_rates_hz=self._streams.rates_hz(self._vehicle_t_s),
-            vehicle_system_id=self._system_id, vehicle_time_s=self._vehicle_t_s,
-        )
+        return LinkStats.from_counts(
+            self._counts, self._by_type, bytes_in=int(self._conn.mav.total_bytes_received),
+            decoder=self._decoder.stats(), stream_rates_hz=self._streams.rates_hz(
+                self._vehicle_t_s), system_id=self._system_id, vehicle_time_s=self._vehicle_t_s)
 
     def close(self) -> None:
         """Close the connection; idempotent."""
@@ -429,28 +393,3 @@ class Link:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
-
-
-def connect(url: str, *, system_id: int = 0, signing_key_path: str | os.PathLike[str] | None = None,
-            signing_required: bool = False, **link_options: Any) -> Link:
-    """Open ``url`` (a pymavlink connection string) and wrap it in a :class:`Link`.
-
-    Raises :class:`LinkError` with a one-line message for a bad URL, a device or port that
-    cannot be opened, a log file given as a link, a bad system id or a bad key file.
-    """
-    if not isinstance(url, str) or not url.strip():
-        raise LinkError("MAVLink connection URL is empty")
-    if not 0 <= system_id <= 254:
-        raise LinkError(f"system id must be 1..254 (or 0 to learn it), got {system_id}")
-    if signing_required and signing_key_path is None:
-        raise LinkError("signing is required but no signing key file was given")
-    signing = None
-    if signing_key_path is not None:
-        signing = SigningConfig(load_signing_key(signing_key_path), required=signing_required)
-    source = system_id or link_options.get("provisional_system_id", 1)
-    conn = open_connection(url, source_system=source, source_component=COMPANION_COMPONENT_ID)
-    try:
-        return Link(conn, system_id=system_id, signing=signing, **link_options)
-    except BaseException:
-        close_quietly(conn)
-        raise

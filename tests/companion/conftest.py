@@ -11,7 +11,8 @@ os.environ["MAVLINK20"] = "1"
 import pytest
 from pymavlink import mavutil
 
-from companion.link import Link, LinkEvent, connect
+from companion.connection import connect
+from companion.link import Link, LinkEvent
 
 MANUAL = 19
 GUIDED = 4

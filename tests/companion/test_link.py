@@ -7,8 +7,9 @@ import socket
 import numpy as np
 import pytest
 
+from companion.connection import connect
 from companion.errors import LinkError
-from companion.link import VehicleIdentified, connect
+from companion.link import VehicleIdentified
 from companion.setpoint import Setpoint
 from companion.telemetry import Attitude, AutopilotHeartbeat, LocalPosition, VehicleState
 from tests.companion.conftest import of_type, pump

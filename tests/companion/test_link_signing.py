@@ -6,8 +6,9 @@ import hashlib
 
 import pytest
 
+from companion.connection import connect
 from companion.errors import LinkError
-from companion.link import VehicleIdentified, connect
+from companion.link import VehicleIdentified
 from companion.signing import SigningKeyError, load_signing_key
 from companion.telemetry import Attitude
 from tests.companion.conftest import of_type, pump

@@ -1,0 +1,33 @@
+"""Who is who on the MAVLink network (mavlink.md): the companion's own identity, and the
+rule that tells the autopilot's heartbeat from every other one.
+
+The companion is component 191 of the vehicle's system; never system 255 (the ground
+station) and never component 1 (the autopilot). The autopilot's heartbeat comes from the
+autopilot component, names a real autopilot (not INVALID) and a vehicle type (not a GCS,
+onboard controller, gimbal, camera ...), from a system 1..254: the configured one, or any
+until one has been learnt.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+COMPANION_COMPONENT_ID = 191
+AUTOPILOT_COMPONENT_ID = 1
+MAV_TYPE_ONBOARD_CONTROLLER = 18
+MAV_AUTOPILOT_INVALID = 8
+MAV_STATE_ACTIVE = 4
+NOT_VEHICLE_TYPES = frozenset({6, 18, 26, 27, 30, 31, 32, 33, 34})  # GCS, onboard, gimbal ...
+
+
+def is_autopilot_heartbeat(msg: Any, autopilot_component_id: int,
+                           system_id: int | None) -> bool:
+    """Whether the HEARTBEAT ``msg`` is the autopilot's (of ``system_id`` once known)."""
+    sysid = msg.get_srcSystem()
+    return (
+        msg.autopilot != MAV_AUTOPILOT_INVALID
+        and msg.type not in NOT_VEHICLE_TYPES
+        and msg.get_srcComponent() == autopilot_component_id
+        and 0 < sysid < 255
+        and (system_id is None or sysid == system_id)
+    )
