@@ -152,6 +152,7 @@ class CompanionConfig:
     send_acceleration: bool = False
     terminal_distance_m: float = 0.0  # 0 means: the dock's approach_length
     plan_lead_s: float = 3.0  # first guess of the planning latency (vehicle s); then learnt
+    plan_timeout_s: float = 60.0  # a plan not back in this long (vehicle s) has failed
     setpoint_lead_s: float = 0.0  # setpoints sample the plan this far ahead of vehicle time
     velocity_lead_s: float = 1.0  # the velocity feed-forward leads the position this much
 
@@ -295,6 +296,8 @@ def _companion(r: TableReader) -> CompanionConfig:
         terminal_distance_m=r.get_float("terminal_distance_m", d.terminal_distance_m,
                                         non_negative=True),
         plan_lead_s=r.get_float("plan_lead_s", d.plan_lead_s, non_negative=True, high=600.0),
+        plan_timeout_s=r.get_float("plan_timeout_s", d.plan_timeout_s, positive=True,
+                                   high=3600.0),
         setpoint_lead_s=r.get_float("setpoint_lead_s", d.setpoint_lead_s, non_negative=True,
                                     high=10.0),
         velocity_lead_s=r.get_float("velocity_lead_s", d.velocity_lead_s, non_negative=True,
@@ -304,6 +307,9 @@ def _companion(r: TableReader) -> CompanionConfig:
     if c.replan_error_m >= c.abort_error_m:
         raise r.error("replan_error_m", f"must be below abort_error_m ({c.abort_error_m}), "
                                         f"got {c.replan_error_m}")
+    if c.plan_timeout_s <= c.plan_lead_s:
+        raise r.error("plan_timeout_s", f"must be above plan_lead_s ({c.plan_lead_s}), "
+                                        f"got {c.plan_timeout_s}")
     return c
 
 

@@ -8,9 +8,9 @@ API (also used in-process by closed-loop simulations)::
 
 ``inputs`` are :class:`Telemetry` (a fused ``VehicleState``), :class:`DockSeen`
 (LANDING_TARGET), :class:`StatusSeen` (STATUSTEXT) and :class:`PlanDone` (the answer to a
-:class:`RequestPlan`). ``wall_s`` is a monotonic host clock: it only extrapolates vehicle
-time between telemetry samples (at the observed rate, so a sped-up emulator needs no
-flag) and notices a dead link. Every other timer runs on vehicle time. ``actions`` are
+:class:`RequestPlan`). ``wall_s``, a monotonic host clock, only extrapolates vehicle time
+between telemetry samples (at the observed rate) and notices a dead link; every other
+timer runs on vehicle time. ``actions`` are
 executed by the caller in order: :class:`SendSetpoint`, :class:`RequestPlan` (plan it
 anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`SetMode`,
 :class:`Arm`, :class:`StateChanged` (every change, with its reason), :class:`LogEvent`,
@@ -20,7 +20,8 @@ anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`
 States (``GuidanceState``): waiting_link -> waiting_guided (a preflight plan checks the
 scenario is feasible before anything is streamed; with ``auto_start`` it then asks for
 GUIDED and arms) -> planning (streams the "coast" line: straight on at cruise speed, while
-the first plan is computed from the state predicted one planning latency ahead) -> tracking
+the first plan is computed from the state predicted one planning latency ahead; a plan not
+back within ``plan_timeout_s`` fails, holding) -> tracking
 (the plan sampled at vehicle time; replans on tracking error, dock moved, period) ->
 terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan, which ends in
 the mouth on an admissible course, then on along its final velocity through the funnel; down
@@ -42,7 +43,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from companion.config import Vec3
-from companion.guidance_checks import at_standoff, mouth_verdict, replan_trigger
+from companion.guidance_checks import at_standoff, mouth_verdict, plan_overdue, replan_trigger
 from companion.guidance_clock import clock_at, clock_on_telemetry
 from companion.guidance_reference import (
     adopt,
@@ -53,7 +54,7 @@ from companion.guidance_reference import (
     sample,
     start_of,
 )
-from companion.guidance_step import Step, auto_start, dock_seen, guided, send_setpoint
+from companion.guidance_step import Step, auto_start, dock_seen, fail_holding, guided, send_setpoint
 from companion.guidance_types import (
     EXIT_DOCKED,
     EXIT_GAVE_UP,
@@ -70,12 +71,10 @@ from companion.guidance_types import (
     PlanDone,
     Reference,
     RequestPlan,
-    SendSetpoint,
     StatusSeen,
     Telemetry,
 )
 from companion.planner import PlanResult
-from companion.setpoint import Setpoint
 from companion.telemetry import VehicleState
 
 __all__ = ["Guidance", "GuidanceConfig", "GuidanceState", "Memory"]
@@ -124,8 +123,21 @@ class Guidance:
         if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and self._stale(st.m):
             st.go(S.LINK_LOST, f"no telemetry for {st.now - st.m.clock.last_t_boot_s:.1f} s "
                                "of vehicle time: stop streaming, the autopilot holds")
+        if plan_overdue(self.config, st.m, st.now):
+            self._overdue(st)
         self._timed(st)
         return st.m, st.actions
+
+    def _overdue(self, st: Step) -> None:
+        p = st.m.pending
+        assert p is not None
+        why = (f"the plan ({p.trigger}) is not back after {st.now - p.t_request_s:.0f} s "
+               f"(plan_timeout_s {self.config.plan_timeout_s:g})")
+        if st.m.state == S.PLANNING:
+            fail_holding(st, f"{why}: holding", EXIT_GAVE_UP)
+        else:
+            st.event("warning", f"{why}: dropped, the current reference streams on")
+            st.set(pending=None)
 
     # ------------------------------------------------------------------ clock
     def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
@@ -341,12 +353,8 @@ class Guidance:
     def _abort(self, st: Step, reason: str) -> None:
         cfg, m = self.config, st.m
         if m.retries >= cfg.max_retries:
-            v = m.vehicle
-            if v is not None:
-                st.actions.append(SendSetpoint(Setpoint.hold(v.position_ned_m, v.yaw_rad,
-                                                             max(st.now, 0.0)), hold=True))
-            st.go(S.FAILED, f"{reason}; gave up after {m.retries} retries: holding",
-                  exit_code=EXIT_GAVE_UP)
+            fail_holding(st, f"{reason}; gave up after {m.retries} retries: holding",
+                         EXIT_GAVE_UP)
             return
         axis = cfg.problem.dock.axis_ned
         standoff = np.asarray(self._dock(m)) - cfg.standoff_m * axis

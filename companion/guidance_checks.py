@@ -60,6 +60,13 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, position_ned_m: Vec3, *,
     return Verdict("hold")
 
 
+def plan_overdue(cfg: GuidanceConfig, m: Memory, now_s: float) -> bool:
+    """Whether the pending plan (not the preflight check, which nothing waits on) has
+    been out longer than ``plan_timeout_s``."""
+    p = m.pending
+    return p is not None and not p.preflight and now_s - p.t_request_s > cfg.plan_timeout_s
+
+
 def replan_trigger(cfg: GuidanceConfig, m: Memory, error_m: float, now_s: float) -> str:
     """Why to replan now while tracking (the trigger's text), or "" for not yet: the dock
     estimate moved, the tracking error (no sooner than ``min_replan_gap_s`` after the last

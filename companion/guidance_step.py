@@ -96,6 +96,15 @@ def dock_seen(st: Step, d: DockSeen) -> None:
     st.actions.append(DockEstimate(max(st.now, 0.0), pos, "landing_target"))
 
 
+def fail_holding(st: Step, reason: str, exit_code: int) -> None:
+    """Fail with one hold setpoint where the vehicle is (if known): the autopilot holds."""
+    v = st.m.vehicle
+    if v is not None:
+        st.actions.append(SendSetpoint(Setpoint.hold(v.position_ned_m, v.yaw_rad,
+                                                     max(st.now, 0.0)), hold=True))
+    st.go(GuidanceState.FAILED, reason, exit_code=exit_code)
+
+
 def auto_start(st: Step, cfg: GuidanceConfig, v: VehicleState) -> None:
     """Ask for GUIDED, then for arming, each at most once per ``mode_request_period_s``."""
     m = st.m

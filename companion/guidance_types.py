@@ -57,6 +57,8 @@ class GuidanceConfig:
     and inertia), and without the lead it enters the dock faster than planned.
     ``cruise_speed_mps``: water speed of the straight "coast" line flown while a first
     plan is computed (never below the vehicle's ``surge_min``).
+    ``plan_timeout_s``: a plan not back this long after its request has failed: the coast
+    line is not flown on for ever (hold and fail), a replan while tracking is dropped.
     """
 
     problem: DockingProblem
@@ -73,6 +75,7 @@ class GuidanceConfig:
     auto_start: bool = False
     plan_lead_s: float = 3.0
     plan_lead_max_s: float = 15.0
+    plan_timeout_s: float = 60.0
     setpoint_lead_s: float = 0.0
     velocity_lead_s: float = 1.0
     cruise_speed_mps: float = 1.0
@@ -94,7 +97,7 @@ class GuidanceConfig:
             link_timeout_s=c.link_timeout_s, dock_moved_m=c.dock_moved_m,
             send_acceleration=c.send_acceleration,
             terminal_distance_m=c.terminal_distance_m or d.approach_length_m,
-            auto_start=auto_start, plan_lead_s=c.plan_lead_s,
+            auto_start=auto_start, plan_lead_s=c.plan_lead_s, plan_timeout_s=c.plan_timeout_s,
             setpoint_lead_s=c.setpoint_lead_s, velocity_lead_s=c.velocity_lead_s,
             cruise_speed_mps=max(d.approach_speed_mps, sc.vehicle.surge_min_mps),
             dock_length_m=d.length_m, mouth_radius_m=d.mouth_radius_m,

@@ -140,3 +140,9 @@ def test_invalid_toml_is_a_config_error(tmp_path: Path) -> None:
     p.write_text("[vehicle\nlength = 1")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_scenario(p)
+
+
+def test_plan_timeout_not_above_the_plan_lead_is_refused() -> None:
+    d = paper_data()
+    d["companion"] = {"plan_lead_s": 5.0, "plan_timeout_s": 5.0}
+    refused(d, "[companion].plan_timeout_s", "must be above plan_lead_s (5.0), got 5.0")

@@ -20,6 +20,7 @@ from companion.guidance_types import (
     GuidanceConfig,
     GuidanceInput,
     GuidanceState,
+    LogEvent,
     Memory,
     PlanDone,
     RequestPlan,
@@ -284,6 +285,38 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     assert got[-1][0] == S.FAILED and "gave up after 1 retries" in got[-1][1]
     assert rig.memory.exit_code == 4
     assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
+
+
+def test_a_first_plan_that_never_comes_back_fails_holding_not_coasting_on() -> None:
+    rig = make(plan_timeout_s=20.0)
+    rig.step()
+    rig.answer(straight_plan(FAR))
+    rig.mode, rig.armed = 4, True
+    rig.step()
+    assert rig.memory.state == S.PLANNING  # streaming the coast line, a plan requested
+    assert setpoints(rig.advance(19.0))  # the coast line streams while the plan is out
+    assert rig.memory.state == S.PLANNING
+    acts = rig.advance(1.5)
+    got = changes(acts)
+    assert got and got[-1][0] == S.FAILED, got
+    assert "is not back after 20 s (plan_timeout_s 20): holding" in got[-1][1]
+    assert rig.memory.exit_code == 4
+    assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
+    assert not setpoints(rig.advance(1.0))  # nothing after failing
+
+
+def test_a_replan_that_never_comes_back_is_dropped_and_the_plan_streams_on() -> None:
+    rig = tracking_rig(plan_timeout_s=20.0, replan_period_s=5.0)
+    rig.advance(5.5)
+    late = rig.request()
+    assert late.trigger == "period" and rig.memory.pending is not None
+    acts = rig.advance(21.0)
+    warned = [a.message for a in acts if isinstance(a, LogEvent) and a.level == "warning"]
+    assert any("plan (period) is not back after" in w and "dropped" in w for w in warned)
+    assert rig.memory.state == S.TRACKING and setpoints(acts)
+    assert rig.request().request_id > late.request_id  # the period asks again
+    rig.step(PlanDone(late.request_id, straight_plan(rig.north)))  # too late: not used
+    assert rig.memory.state == S.TRACKING
 
 
 def test_moderate_tracking_error_replans_from_the_vehicle() -> None:

@@ -128,6 +128,45 @@ def test_dock_3_m_off_revealed_by_landing_target_replans_and_docks(tmp_path: Pat
     assert any(e.startswith("replanned (dock moved") for e in events), events
 
 
+HOLD_TYPE_MASK = 2552  # position and yaw only (Setpoint.hold)
+
+
+def test_unknown_strong_cross_current_aborts_retries_then_gives_up_holding(
+        tmp_path: Path) -> None:
+    # 12 s in, the current steps to 1.5 m/s across the dock axis, which the companion was
+    # not told about. Any ground track down the axis then needs the hull yawed at least
+    # asin(1.5 / 2.0) = 49 deg into the current, past the funnel wall's 20 deg: no entry
+    # can dock, so whatever the order of events the run must end in the fail-safe.
+    text = with_sections(companion="abort_error_m = 4.0\nmax_retries = 1",
+                         sim="[sim.current]\nchange_time_s = 12.0\nchange_speed = 1.5\n"
+                             "change_direction_deg = 90.0")
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator(speedup=10.0)  # the retry's plan has 6 s of wall time to come back
+        code = lp.wait_daemon(120.0)
+    assert code == 4, lp.output()  # gave up after the retries
+    log = lp.session_log()
+    st = [m for _lt, m in states(log)]
+    names = [m["state"] for m in st]
+    first = names.index("abort")
+    assert "back off to the stand-off point" in st[first]["reason"], st
+    retry = next(m for m in st[first:] if "retry 1 of 1" in m["reason"])
+    assert retry["state"] in ("planning", "tracking"), st
+    assert st[-1]["state"] == "failed", st
+    assert "gave up after 1 retries: holding" in st[-1]["reason"], st
+    # the retry was planned after backing off: at the stand-off distance (15 m before the
+    # mouth at north 75 m; within 3 m of the point, or past it moving away) plus at most a
+    # planning latency's travel
+    plans = [m for _lt, m in read_topics(log, "/plan")["/plan"]]
+    again = next(m for m in plans if m["trigger"] == "retry 1")
+    start_north = again["trajectory"]["position_ned_m"][0][0]
+    assert start_north < 75.0 - 15.0 + 3.0 + 2.0, again["trajectory"]["position_ned_m"][0]
+    # the last setpoint holds the position: no velocity, sent when the guidance failed
+    sps = [m for _lt, m in read_topics(log, "/setpoint")["/setpoint"]]
+    assert sps[-1]["type_mask"] == HOLD_TYPE_MASK, sps[-1]
+    assert all(m["type_mask"] != HOLD_TYPE_MASK for m in sps[:-1])
+    assert sps[-1]["t_boot_s"] >= st[-1]["t_boot_s"] - 0.5, (sps[-1], st[-1])
+
+
 def _throw_junk(port: int, n: int, seed: int) -> None:
     rng = np.random.default_rng(seed)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
