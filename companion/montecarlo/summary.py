@@ -5,7 +5,10 @@ For each metric: the count of finite values, mean, standard deviation (sample, `
 (:data:`POPULATIONS`): the plan's shape (flight time, path length, average speed, terminal
 RMSD) over the feasible plans, since an infeasible plan's time means nothing; the violation
 percentage and the plan time over every run that was planned (has a trajectory), since a
-feasible plan has no violation by definition; the flight's metrics over the flown runs.
+feasible plan has no violation by definition; the flight's metrics over the flown runs, and
+the figures of the crossing (mouth offset, approach angle, entry speed) over the flights
+that crossed the mouth plane (docked, missed or collided: a timeout's "offset" is only
+where the vehicle was when time ran out, hundreds of metres off on a lost flight).
 ``metrics_all`` takes every run that has a finite value. Besides: success rate, redraws,
 failures counted by cause and the mean violation percentage per constraint (planned runs).
 """
@@ -24,8 +27,11 @@ from companion.planner import CONSTRAINTS
 
 CLOSED_LOOP_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps", "replans",
                        "flown_rmsd_m", "flown_time_s")
+CROSSING_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps")
+CROSSED = frozenset({"docked", "missed", "collision"})
 POPULATIONS = {"violation_pct": "planned", "plan_time_s": "planned",
-               **dict.fromkeys(CLOSED_LOOP_METRICS, "flown")}  # the rest: "feasible"
+               **dict.fromkeys(CLOSED_LOOP_METRICS, "flown"),
+               **dict.fromkeys(CROSSING_METRICS, "crossed")}  # the rest: "feasible"
 
 
 def in_population(row: dict[str, Any], metric: str) -> bool:
@@ -35,6 +41,8 @@ def in_population(row: dict[str, Any], metric: str) -> bool:
         return bool(row["feasible"])
     if pop == "flown":
         return row.get("outcome", "not_flown") != "not_flown"
+    if pop == "crossed":
+        return row.get("outcome") in CROSSED
     v = row.get("path_length_m")
     return isinstance(v, float) and math.isfinite(v)
 

@@ -146,3 +146,19 @@ def test_progress_line() -> None:
     line = bar.line(5, 20, 10.0)
     assert "5/20" in line and "25.0%" in line and "ETA 0:30" in line
     assert bar.line(0, 20, 1.0).endswith("ETA ?")
+
+
+def test_crossing_figures_count_only_flights_that_crossed_the_mouth() -> None:
+    from companion.montecarlo.summary import in_population  # noqa: PLC0415
+
+    timeout = {"feasible": True, "outcome": "timeout", "mouth_offset_m": 422.3,
+               "flown_rmsd_m": 2.3}
+    docked = {"feasible": True, "outcome": "docked", "mouth_offset_m": 0.04,
+              "flown_rmsd_m": 0.1}
+    collided = {"feasible": True, "outcome": "collision", "mouth_offset_m": 0.55,
+                "flown_rmsd_m": 0.8}
+    for metric in ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps"):
+        assert not in_population(timeout, metric)
+        assert in_population(docked, metric) and in_population(collided, metric)
+    # the flight's other figures still count every flown run
+    assert in_population(timeout, "flown_rmsd_m")
