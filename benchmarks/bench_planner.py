@@ -29,6 +29,7 @@ from companion.scenarios import suite
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.toml"
 WARM_OFFSET_S = 1.5
+PAPER_REPS = 21  # the paper's plans take 6-25 ms: more calls make their medians repeat
 SUITE_SEED = 7
 
 
@@ -105,7 +106,8 @@ def run(quick: bool = False, reps: int = 5, suite_count: int | None = None,
     base = base or load_scenario(PAPER)
     count = suite_count if suite_count is not None else (4 if quick else 20)
     nm_reps = 1 if quick else 3
-    paper = measure_problem(problem_from_scenario(base), reps, nm_reps)
+    paper_reps = reps if quick else max(reps, PAPER_REPS)
+    paper = measure_problem(problem_from_scenario(base), paper_reps, nm_reps)
     paper["cold"] = summary(paper["cold_s"])
     if "warm_s" in paper:
         paper["warm"] = summary(paper["warm_s"])
@@ -113,7 +115,8 @@ def run(quick: bool = False, reps: int = 5, suite_count: int | None = None,
     rows = [measure_problem(problem_from_scenario(sc), reps, 1 if k < (2 if quick else 10)
                             else 0)
             for k, sc in enumerate(suite(base, count, SUITE_SEED))]
-    return {"reps": reps, "warm_offset_s": WARM_OFFSET_S, "suite_seed": SUITE_SEED,
+    return {"reps": reps, "paper_reps": paper_reps, "warm_offset_s": WARM_OFFSET_S,
+            "suite_seed": SUITE_SEED,
             "paper": paper, "suite": _suite_summary(rows)}
 
 

@@ -117,7 +117,7 @@ def _stat(s: dict) -> str:
 
 def planner_figures(r: dict) -> list[Figure]:
     p, s, reps = r["paper"], r["suite"], r["reps"]
-    rep = f"{reps}"
+    rep = f"{r.get('paper_reps', reps)}"
     out = [Figure("planner", "paper, cold",
                   _stat(p["cold"]) + f" (flight {p['cold_flight_s']:.2f} s)",
                   rep, p["cold"]["median"], p["cold"]["spread"])]
