@@ -2,7 +2,8 @@
 default solver against the ``nelder-mead`` baseline.
 
 - cold: ``plan(problem)`` from the scenario's start; the median of ``reps`` identical calls
-  (after one untimed call that pays the first-call costs);
+  (``PAPER_REPS`` on the paper scenario), after one untimed call that pays the first-call
+  costs;
 - warm: the daemon's replan. The vehicle is ``WARM_OFFSET_S`` along the cold plan: its
   :class:`VehicleStart` is the plan's sample at that time (position, ground velocity, yaw,
   pitch, yaw rate), ``problem.with_start(start)``, then ``plan(problem2, warm_start=cold)``;
