@@ -12,7 +12,7 @@ import numpy as np
 
 from companion.planner.kinematics import boundary_vectors, n_params
 from companion.planner.problem import DockingProblem
-from companion.planner.reference import basis_at
+from companion.planner.reference import basis_at, uniform_basis
 
 RIDGE = 1e-6
 SMOOTHING = 1e-3
@@ -23,7 +23,9 @@ def fit_to_points(problem: DockingProblem, points: np.ndarray, s: np.ndarray,
     """Decision vectors (len(taus), P) whose paths pass closest to ``points`` (M, 3) at
     the virtual arguments ``s`` (M,), one for each ``tau_f`` in ``taus``."""
     harmonics = problem.options.harmonics
-    basis = basis_at(s, harmonics)
+    # the callers fit at uniform points: their matrices are cached, the same numbers
+    uniform = np.array_equal(s, np.linspace(0.0, 1.0, s.size))
+    basis = uniform_basis(s.size, harmonics) if uniform else basis_at(s, harmonics)
     g0, h0 = basis.G[0], basis.H[0]
     g2, h2 = basis.G[2], basis.H[2]
     free = np.column_stack([g0[:, 3], g0[:, 7], h0])  # (M, 2 + H)

@@ -13,6 +13,7 @@ Heading (quintic mode) is ``psi(s) = sum_{k=0..5} a_k s^k`` with eq. 11's matrix
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -22,44 +23,55 @@ PI = np.pi
 ORDERS = 4  # derivatives 0..3 with respect to s
 
 
-def _base_terms(s: np.ndarray, order: int) -> np.ndarray:
-    """d^order/ds^order of [1, s, ..., s^5, sin(pi s), sin(2 pi s)], shape (len(s), 8)."""
-    out = np.zeros((s.size, 8))
-    for k in range(6):
-        if k >= order:
-            coef = np.prod(np.arange(k, k - order, -1)) if order else 1.0
-            out[:, k] = coef * s ** (k - order)
-    for col, w in ((6, PI), (7, 2.0 * PI)):
-        out[:, col] = _sine_derivative(s, w, order)
+def _power_terms(s: np.ndarray, degree: int, out: np.ndarray | None = None) -> np.ndarray:
+    """d^m/ds^m of [1, s, ..., s^degree] for m = 0..3, shape (ORDERS, len(s), degree + 1)
+    (written into ``out`` when given)."""
+    powers = np.ones((degree + 1, s.size))
+    for k in range(1, degree + 1):
+        powers[k] = powers[k - 1] * s
+    if out is None:
+        out = np.empty((ORDERS, s.size, degree + 1))
+    for m in range(ORDERS):
+        out[m, :, :m] = 0.0
+        for k in range(m, degree + 1):
+            out[m, :, k] = math.perm(k, m) * powers[k - m]
     return out
 
 
-def _sine_derivative(s: np.ndarray, w: float, order: int) -> np.ndarray:
-    """d^order/ds^order sin(w s)."""
-    phase = (order % 4) * (PI / 2.0)
-    return w**order * np.sin(w * s + phase)
-
-
-def _boundary_matrix() -> np.ndarray:
-    """Eq. 9: rows = value, 1st, 2nd, 3rd derivative at s=0, then the same at s=1."""
-    rows = [_base_terms(np.array([end]), m)[0] for end in (0.0, 1.0) for m in range(ORDERS)]
-    return np.array(rows)
-
-
-def _harmonic_terms(s: np.ndarray, harmonics: int, order: int) -> np.ndarray:
-    """d^order/ds^order of sin(k pi s), k = 3 .. 2 + harmonics, shape (len(s), harmonics)."""
-    out = np.empty((s.size, harmonics))
-    for j in range(harmonics):
-        out[:, j] = _sine_derivative(s, (3 + j) * PI, order)
+def _sine_terms(s: np.ndarray, multiples: np.ndarray, out: np.ndarray | None = None
+                ) -> np.ndarray:
+    """d^m/ds^m of sin(k pi s) for each k of ``multiples`` and m = 0..3, shape (ORDERS,
+    len(s), len(multiples)): ``w^m`` times sin, cos, -sin, -cos (one sine and one cosine
+    per frequency; written into ``out`` when given)."""
+    w = PI * np.asarray(multiples, dtype=float)
+    ws = s[:, None] * w[None, :]
+    sin, cos = np.sin(ws), np.cos(ws)
+    if out is None:
+        out = np.empty((ORDERS, s.size, w.size))
+    for m in range(ORDERS):
+        np.multiply(w**m, (sin, cos, -sin, -cos)[m % 4], out=out[m])
     return out
 
 
-def _quintic_terms(s: np.ndarray, order: int) -> np.ndarray:
-    out = np.zeros((s.size, 6))
-    for k in range(order, 6):
-        coef = np.prod(np.arange(k, k - order, -1)) if order else 1.0
-        out[:, k] = coef * s ** (k - order)
+def _base_terms(s: np.ndarray) -> np.ndarray:
+    """d^m/ds^m of [1, s, ..., s^5, sin(pi s), sin(2 pi s)], shape (ORDERS, len(s), 8)."""
+    out = np.empty((ORDERS, s.size, 8))
+    _power_terms(s, 5, out[:, :, :6])
+    _sine_terms(s, np.array([1, 2]), out[:, :, 6:])
     return out
+
+
+@lru_cache(maxsize=16)
+def _constants(harmonics: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inverse of eq. 9's matrix (8, 8); the boundary rows the extra harmonics feed
+    (their derivatives 0..3 at both ends, (8, harmonics)); the inverse of eq. 11's (6, 6)."""
+    ends = _base_terms(np.array([0.0, 1.0]))  # (ORDERS, 2, 8)
+    minv = np.linalg.inv(np.concatenate([ends[:, 0], ends[:, 1]]))
+    sines = _sine_terms(np.array([0.0, 1.0]), np.arange(3, 3 + harmonics))
+    e = np.concatenate([sines[:, 0], sines[:, 1]])
+    quint = ends[:3, :, :6]  # value, 1st, 2nd derivative of the quintic at both ends
+    qinv = np.linalg.inv(np.concatenate([quint[:, 0], quint[:, 1]]))
+    return minv, e, qinv
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,18 +97,16 @@ class ReferenceBasis:
 def basis_at(s: np.ndarray, harmonics: int) -> ReferenceBasis:
     """The reference matrices at arbitrary points ``s`` (shape (N,)) of [0, 1]."""
     s = np.asarray(s, dtype=float)
-    minv = np.linalg.inv(_boundary_matrix())
-    # boundary rows that the extra harmonics feed: 1st and 3rd derivative at both ends
-    e = np.array([_harmonic_terms(np.array([end]), harmonics, m)[0]
-                  for end in (0.0, 1.0) for m in range(ORDERS)]).reshape(8, harmonics)
-    g = np.stack([_base_terms(s, m) @ minv for m in range(ORDERS)])
-    h = np.stack([_harmonic_terms(s, harmonics, m) for m in range(ORDERS)]) - g @ e
-    qrows = np.array([_quintic_terms(np.array([end]), m)[0] for end in (0.0, 1.0)
-                      for m in range(3)])
-    qinv = np.linalg.inv(qrows)
-    q = np.stack([_quintic_terms(s, m) @ qinv for m in range(ORDERS)])
-    stacked = np.ascontiguousarray(np.concatenate([g[:3], h[:3]], axis=2).reshape(
-        3 * s.size, 8 + harmonics))
+    n = s.size
+    minv, e, qinv = _constants(harmonics)
+    base = _base_terms(s)
+    # products as one (ORDERS N, k) matrix each, not a stack of small ones
+    g = (base.reshape(ORDERS * n, 8) @ minv).reshape(ORDERS, n, 8)
+    h = _sine_terms(s, np.arange(3, 3 + harmonics)) - (
+        g.reshape(ORDERS * n, 8) @ e).reshape(ORDERS, n, harmonics)
+    q = (np.ascontiguousarray(base[:, :, :6]).reshape(ORDERS * n, 6) @ qinv).reshape(
+        ORDERS, n, 6)
+    stacked = np.concatenate([g[:3], h[:3]], axis=2).reshape(3 * n, 8 + harmonics)
     for a in (s, g, h, q, stacked):
         a.setflags(write=False)
     return ReferenceBasis(s=s, G=g, H=h, Q=q, stacked=stacked)
