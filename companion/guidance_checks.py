@@ -17,6 +17,10 @@ from companion.telemetry import VehicleState
 
 ARRIVED_M = 3.0  # the stand-off point is reached within this
 CONE_CHECK_M = 3.0  # the terminal run checks the approach this far before the mouth
+# past the mouth plane this far or farther from the axis is the far side of the dock, not
+# a pass through its mouth (assumed: a few mouth radii, at least 3 m, the emulator's rule)
+MOUTH_ZONE_FACTOR = 5.0
+MOUTH_ZONE_MIN_M = 3.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,10 +43,14 @@ def at_standoff(cfg: GuidanceConfig, dock: Vec3, v: VehicleState, point_ned_m: V
 
 def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, position_ned_m: Vec3, *,
                   terminal: bool) -> Verdict | None:
-    """The checks at the dock: past the mouth plane (off the axis: abort; past the throat:
-    docked; else hold), and on the terminal run the approach within ``CONE_CHECK_M`` of
-    the mouth against the funnel wall. None: not at the dock yet."""
+    """The checks at the dock: past the mouth plane near the mouth (off the axis: abort;
+    past the throat: docked; else hold), and on the terminal run the approach within
+    ``CONE_CHECK_M`` of the mouth against the funnel wall. None: not at the dock (a vehicle
+    behind the dock, past its mouth plane but far from the axis, has not crossed it)."""
     along, radial = dock_frame(cfg.problem, dock, position_ned_m)
+    zone = max(MOUTH_ZONE_MIN_M, MOUTH_ZONE_FACTOR * cfg.mouth_radius_m)
+    if along >= 0.0 and radial > zone:
+        return None
     if along >= 0.0:
         if radial > cfg.mouth_radius_m:
             return Verdict("abort", f"crossed the mouth plane {radial:.2f} m off the axis")

@@ -36,6 +36,16 @@ def test_inside_the_mouth_on_the_axis_holds_then_docks_past_the_throat(cfg) -> N
 def test_crossing_the_mouth_plane_off_the_axis_aborts(cfg) -> None:
     v = mouth_verdict(cfg, DOCK, (100.2, 0.0, 10.7), terminal=True)
     assert v.outcome == "abort" and "0.70 m off the axis" in v.reason
+    v = mouth_verdict(cfg, DOCK, (100.2, 2.9, 10.0), terminal=False)  # beside the rim
+    assert v.outcome == "abort"
+
+
+def test_behind_the_dock_far_from_the_axis_is_not_a_crossing(cfg) -> None:
+    # a vehicle that starts on the far side of the dock (past the mouth plane, 46 m off the
+    # axis) is not at the dock: it used to abort on its first step
+    for terminal in (False, True):
+        assert mouth_verdict(cfg, DOCK, (110.0, 46.0, 10.0), terminal=terminal) is None
+        assert mouth_verdict(cfg, DOCK, (100.5, 3.1, 10.0), terminal=terminal) is None
 
 
 def test_terminal_run_checks_the_approach_against_the_funnel_wall(cfg) -> None:
