@@ -356,11 +356,8 @@ class Guidance:
             fail_holding(st, f"{reason}; gave up after {m.retries} retries: holding",
                          EXIT_GAVE_UP)
             return
-        axis = cfg.problem.dock.axis_ned
-        standoff = np.asarray(self._dock(m)) - cfg.standoff_m * axis
-        point = Reference("point", st.now, origin_ned_m=(float(standoff[0]),
-                                                          float(standoff[1]),
-                                                          float(standoff[2])))
+        n, e, d = np.asarray(self._dock(m)) - cfg.standoff_m * cfg.problem.dock.axis_ned
+        point = Reference("point", st.now, origin_ned_m=(float(n), float(e), float(d)))
         st.go(S.ABORT, f"{reason}: back off to the stand-off point", reference=point,
               retries=m.retries + 1, pending=None)
 
