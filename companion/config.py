@@ -31,6 +31,8 @@ HEADING_MODES = ("zero-sway", "quintic")
 APPROACH_SPEED_MODES = ("adapt", "fixed")
 # assumed: a funnel takes a vehicle at up to 1.5 times the approach speed over ground
 ENTRY_SPEED_FACTOR = 1.5
+CROSSING_ZONE_FACTOR = 5.0  # Dock.crossing_zone_m
+CROSSING_ZONE_MIN_M = 3.0
 
 
 # --------------------------------------------------------------------------- sections
@@ -83,6 +85,13 @@ class Dock:
     def entry_speed_limit_mps(self) -> float:
         """Greatest ground speed at which the funnel takes the vehicle (m/s)."""
         return self.max_entry_speed_mps or ENTRY_SPEED_FACTOR * self.approach_speed_mps
+
+    @property
+    def crossing_zone_m(self) -> float:
+        """How far from the axis a pass through the mouth plane counts as an attempt at the
+        dock (m); farther out it is manoeuvring behind or beside the dock (assumed: five
+        mouth radii, at least 3 m)."""
+        return max(CROSSING_ZONE_MIN_M, CROSSING_ZONE_FACTOR * self.mouth_radius_m)
 
     @property
     def axis_ned(self) -> np.ndarray:

@@ -54,7 +54,15 @@ from companion.guidance_reference import (
     sample,
     start_of,
 )
-from companion.guidance_step import Step, auto_start, dock_seen, fail_holding, guided, send_setpoint
+from companion.guidance_step import (
+    Step,
+    auto_start,
+    dock_seen,
+    fail_holding,
+    guided,
+    plan_timed_out,
+    send_setpoint,
+)
 from companion.guidance_types import (
     EXIT_DOCKED,
     EXIT_GAVE_UP,
@@ -124,23 +132,13 @@ class Guidance:
             st.go(S.LINK_LOST, f"no telemetry for {st.now - st.m.clock.last_t_boot_s:.1f} s "
                                "of vehicle time: stop streaming, the autopilot holds")
         if plan_overdue(self.config, st.m, st.now):
-            self._overdue(st)
+            plan_timed_out(st, self.config)
         self._timed(st)
         return st.m, st.actions
 
-    def _overdue(self, st: Step) -> None:
-        p = st.m.pending
-        assert p is not None
-        why = (f"the plan ({p.trigger}) is not back after {st.now - p.t_request_s:.0f} s "
-               f"(plan_timeout_s {self.config.plan_timeout_s:g})")
-        if st.m.state == S.PLANNING:
-            fail_holding(st, f"{why}: holding", EXIT_GAVE_UP)
-        else:
-            st.event("warning", f"{why}: dropped, the current reference streams on")
-            st.set(pending=None)
-
     # ------------------------------------------------------------------ clock
     def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
+        before = st.m.vehicle
         st.set(clock=clock_on_telemetry(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
         state = st.m.state
         if state == S.WAITING_LINK:
@@ -161,7 +159,7 @@ class Guidance:
         elif state == S.WAITING_GUIDED and st.m.preflight_ok and guided(v):
             self._start_planning(st, "start", "vehicle in GUIDED and armed")
         elif state in (S.TRACKING, S.TERMINAL, S.ABORT):
-            self._check_progress(st, v)
+            self._check_progress(st, v, None if before is None else before.position_ned_m)
 
     def _stale(self, m: Memory) -> bool:
         return m.clock.now_t_boot_s - m.clock.last_t_boot_s > self.config.link_timeout_s
@@ -299,7 +297,7 @@ class Guidance:
     def _dock(self, m: Memory) -> tuple[float, float, float]:
         return m.plan_dock_ned_m or m.dock_ned_m or self.config.problem.dock.position_ned_m
 
-    def _check_progress(self, st: Step, v: VehicleState) -> None:
+    def _check_progress(self, st: Step, v: VehicleState, before_ned_m: Vec3 | None) -> None:
         cfg, m = self.config, st.m
         ref = m.reference
         if ref is None:
@@ -320,7 +318,8 @@ class Guidance:
             self._abort(st, f"tracking error {error:.1f} m > {cfg.abort_error_m:g} m")
             return
         dock = self._dock(m)
-        verdict = mouth_verdict(cfg, dock, v.position_ned_m, terminal=m.state == S.TERMINAL)
+        verdict = mouth_verdict(cfg, dock, before_ned_m, v.position_ned_m,
+                                terminal=m.state == S.TERMINAL)
         if verdict is not None:
             if verdict.outcome == "abort":
                 self._abort(st, verdict.reason)

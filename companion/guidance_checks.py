@@ -17,11 +17,6 @@ from companion.telemetry import VehicleState
 
 ARRIVED_M = 3.0  # the stand-off point is reached within this
 CONE_CHECK_M = 3.0  # the terminal run checks the approach this far before the mouth
-# past the mouth plane this far or farther from the axis is the far side of the dock, not
-# a pass through its mouth (assumed: a few mouth radii, at least 3 m, the emulator's rule)
-MOUTH_ZONE_FACTOR = 5.0
-MOUTH_ZONE_MIN_M = 3.0
-
 
 @dataclass(frozen=True, slots=True)
 class Verdict:
@@ -41,24 +36,47 @@ def at_standoff(cfg: GuidanceConfig, dock: Vec3, v: VehicleState, point_ned_m: V
         along < -cfg.standoff_m and away)
 
 
-def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, position_ned_m: Vec3, *,
-                  terminal: bool) -> Verdict | None:
-    """The checks at the dock: past the mouth plane near the mouth (off the axis: abort;
-    past the throat: docked; else hold), and on the terminal run the approach within
-    ``CONE_CHECK_M`` of the mouth against the funnel wall. None: not at the dock (a vehicle
-    behind the dock, past its mouth plane but far from the axis, has not crossed it)."""
-    along, radial = dock_frame(cfg.problem, dock, position_ned_m)
-    zone = max(MOUTH_ZONE_MIN_M, MOUTH_ZONE_FACTOR * cfg.mouth_radius_m)
-    if along >= 0.0 and radial > zone:
+def _crossing(cfg: GuidanceConfig, dock: Vec3, plane_m: float, previous_ned_m: Vec3,
+              position_ned_m: Vec3) -> float | None:
+    """The distance from the axis where the step ``previous -> position`` passed the plane
+    ``plane_m`` along the axis from the mouth in the entry direction; None if it did not."""
+    a0, _ = dock_frame(cfg.problem, dock, previous_ned_m)
+    a1, _ = dock_frame(cfg.problem, dock, position_ned_m)
+    if not a0 < plane_m <= a1:
         return None
-    if along >= 0.0:
-        if radial > cfg.mouth_radius_m:
-            return Verdict("abort", f"crossed the mouth plane {radial:.2f} m off the axis")
-        if along > cfg.dock_length_m:
+    f = (plane_m - a0) / (a1 - a0)
+    p = np.asarray(previous_ned_m) + f * (np.asarray(position_ned_m) - np.asarray(
+        previous_ned_m))
+    return dock_frame(cfg.problem, dock, (float(p[0]), float(p[1]), float(p[2])))[1]
+
+
+def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
+                  position_ned_m: Vec3, *, terminal: bool) -> Verdict | None:
+    """The checks at the dock, on the step from the previous telemetry position:
+
+    - a pass through the mouth plane in the entry direction within ``crossing_zone_m`` of
+      the axis: off the mouth (farther than its radius), abort; else hold;
+    - a pass through the throat plane within the mouth radius: docked;
+    - inside the funnel (between the planes, within the mouth radius): hold;
+    - on the terminal run, within ``CONE_CHECK_M`` before the mouth: the approach against
+      the funnel wall (abort past it, else hold).
+
+    None: not at the dock. Passes are judged, not positions: a vehicle behind the dock is
+    past the mouth plane without having gone through the mouth."""
+    along, radial = dock_frame(cfg.problem, dock, position_ned_m)
+    if previous_ned_m is not None:
+        r = _crossing(cfg, dock, 0.0, previous_ned_m, position_ned_m)
+        if r is not None and r <= cfg.crossing_zone_m:
+            if r > cfg.mouth_radius_m:
+                return Verdict("abort", f"crossed the mouth plane {r:.2f} m off the axis")
+            return Verdict("hold")
+        r = _crossing(cfg, dock, cfg.dock_length_m, previous_ned_m, position_ned_m)
+        if r is not None and r <= cfg.mouth_radius_m:
             return Verdict("docked", f"past the throat ({along:.2f} m inside, {radial:.2f} m "
                                      "off the axis): assumed docked")
+    if 0.0 <= along <= cfg.dock_length_m and radial <= cfg.mouth_radius_m:
         return Verdict("hold")
-    if not terminal:
+    if not terminal or along >= 0.0:
         return None
     half = 0.5 * cfg.problem.dock.entrance_angle_rad
     limit = cfg.mouth_radius_m - cfg.hull_radius_m + -along * math.tan(half)
@@ -69,10 +87,9 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, position_ned_m: Vec3, *,
 
 
 def plan_overdue(cfg: GuidanceConfig, m: Memory, now_s: float) -> bool:
-    """Whether the pending plan (not the preflight check, which nothing waits on) has
-    been out longer than ``plan_timeout_s``."""
+    """Whether the pending plan has been out longer than ``plan_timeout_s``."""
     p = m.pending
-    return p is not None and not p.preflight and now_s - p.t_request_s > cfg.plan_timeout_s
+    return p is not None and now_s - p.t_request_s > cfg.plan_timeout_s
 
 
 def replan_trigger(cfg: GuidanceConfig, m: Memory, error_m: float, now_s: float) -> str:

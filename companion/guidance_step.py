@@ -10,6 +10,8 @@ import math
 
 from companion.guidance_reference import sample
 from companion.guidance_types import (
+    EXIT_GAVE_UP,
+    EXIT_NO_PLAN,
     GUIDED_MODE,
     STREAMING_STATES,
     Action,
@@ -117,3 +119,21 @@ def auto_start(st: Step, cfg: GuidanceConfig, v: VehicleState) -> None:
         st.actions.append(Arm())
         st.event("info", "auto-start: arming")
         st.set(last_arm_request_t_s=st.now)
+
+
+def plan_timed_out(st: Step, cfg: GuidanceConfig) -> None:
+    """The pending plan is out longer than ``plan_timeout_s``: the preflight check fails
+    (nothing was streamed: exit 3), a first plan fails holding (the coast line was: exit
+    4), a replan is dropped (asked again no sooner than any other replan)."""
+    p = st.m.pending
+    assert p is not None
+    why = (f"the plan ({p.trigger}) is not back after {st.now - p.t_request_s:.0f} s "
+           f"(plan_timeout_s {cfg.plan_timeout_s:g})")
+    if p.preflight:
+        st.go(GuidanceState.FAILED, f"{why}: no plan, nothing streamed",
+              exit_code=EXIT_NO_PLAN)
+    elif st.m.state == GuidanceState.PLANNING:
+        fail_holding(st, f"{why}: holding", EXIT_GAVE_UP)
+    else:
+        st.event("warning", f"{why}: dropped")
+        st.set(pending=None, last_plan_t_s=st.now)

@@ -82,6 +82,7 @@ class GuidanceConfig:
     mode_request_period_s: float = 3.0
     dock_length_m: float = 1.2
     mouth_radius_m: float = 0.6
+    crossing_zone_m: float = 3.0  # a pass of the mouth plane this near the axis is judged
     hull_radius_m: float = 0.095
     min_replan_gap_s: float = 5.0
     retime_gain: float = 0.2  # per telemetry sample: how fast the plan's clock follows
@@ -101,6 +102,7 @@ class GuidanceConfig:
             setpoint_lead_s=c.setpoint_lead_s, velocity_lead_s=c.velocity_lead_s,
             cruise_speed_mps=max(d.approach_speed_mps, sc.vehicle.surge_min_mps),
             dock_length_m=d.length_m, mouth_radius_m=d.mouth_radius_m,
+            crossing_zone_m=d.crossing_zone_m,
             hull_radius_m=sc.vehicle.radius_m)
 
 

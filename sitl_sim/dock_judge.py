@@ -64,8 +64,6 @@ class DockResult:
         return d
 
 
-JUDGE_RADIUS_MIN_M = 3.0
-JUDGE_RADIUS_FACTOR = 5.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,8 +101,8 @@ class DockJudge:
         still = not any(truth.drift_mps)
         self._static = true_dock_pose(dock, truth, 0.0) if still else None
         # crossing the mouth plane farther than this from the mouth is manoeuvring, not an
-        # attempt at the dock: it is not judged (assumed: a few mouth radii, at least 3 m)
-        self.judge_radius_m = max(JUDGE_RADIUS_MIN_M, JUDGE_RADIUS_FACTOR * dock.mouth_radius_m)
+        # attempt at the dock: it is not judged (the companion's mouth check uses the same)
+        self.judge_radius_m = dock.crossing_zone_m
 
     def pose(self, t_s: float) -> DockPose:
         if self._static is not None:

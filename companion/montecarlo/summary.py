@@ -30,8 +30,8 @@ CLOSED_LOOP_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps"
 CROSSING_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps")
 CROSSED = frozenset({"docked", "missed", "collision"})
 POPULATIONS = {"violation_pct": "planned", "plan_time_s": "planned",
-               **dict.fromkeys(CLOSED_LOOP_METRICS, "flown"),
-               **dict.fromkeys(CROSSING_METRICS, "crossed")}  # the rest: "feasible"
+               **{m: "crossed" if m in CROSSING_METRICS else "flown"
+                  for m in CLOSED_LOOP_METRICS}}  # the rest: "feasible"
 
 
 def in_population(row: dict[str, Any], metric: str) -> bool:

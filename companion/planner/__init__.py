@@ -139,7 +139,7 @@ def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarra
     s = np.linspace(0.0, 1.0, FIT_POINTS)
     pts = np.column_stack([np.interp(s * arc[-1], arc, rest[:, d]) for d in range(3)])
     taus = TAU_GRID[1:6] * nominal_tau(problem, float(arc[-1]))
-    fits = fit_to_points(problem, pts, s, taus)
+    fits = fit_to_points(problem, pts, taus)
     return np.vstack([previous.params[None], fits])
 
 

@@ -12,20 +12,19 @@ import numpy as np
 
 from companion.planner.kinematics import boundary_vectors, n_params
 from companion.planner.problem import DockingProblem
-from companion.planner.reference import basis_at, uniform_basis
+from companion.planner.reference import uniform_basis
 
 RIDGE = 1e-6
 SMOOTHING = 1e-3
 
 
-def fit_to_points(problem: DockingProblem, points: np.ndarray, s: np.ndarray,
-                  taus: np.ndarray) -> np.ndarray:
-    """Decision vectors (len(taus), P) whose paths pass closest to ``points`` (M, 3) at
-    the virtual arguments ``s`` (M,), one for each ``tau_f`` in ``taus``."""
+def fit_to_points(problem: DockingProblem, points: np.ndarray, taus: np.ndarray
+                  ) -> np.ndarray:
+    """Decision vectors (len(taus), P) whose paths pass closest to ``points`` (M, 3), taken
+    at M uniform virtual arguments ``s`` from 0 to 1 (equally spaced along a route), one
+    for each ``tau_f`` in ``taus``."""
     harmonics = problem.options.harmonics
-    # the callers fit at uniform points: their matrices are cached, the same numbers
-    uniform = np.array_equal(s, np.linspace(0.0, 1.0, s.size))
-    basis = uniform_basis(s.size, harmonics) if uniform else basis_at(s, harmonics)
+    basis = uniform_basis(points.shape[0], harmonics)  # cached
     g0, h0 = basis.G[0], basis.H[0]
     g2, h2 = basis.G[2], basis.H[2]
     free = np.column_stack([g0[:, 3], g0[:, 7], h0])  # (M, 2 + H)

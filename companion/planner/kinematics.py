@@ -211,8 +211,21 @@ def _zero_sway_rates(velocity: np.ndarray, accel: np.ndarray, water: np.ndarray
     wh2 = wn * wn + we * we
     yaw_rate = (wn * accel[..., 1] - we * accel[..., 0]) / np.maximum(wh2, 1e-9)
     wh = np.sqrt(wh2)
-    body = np.stack([cp * wh - sp * wd, np.zeros_like(wh), sp * wh + cp * wd], axis=-1)
+    body = np.stack([cp * wh - sp * wd, 0.0 * wh, sp * wh + cp * wd], axis=-1)  # NaN stays
     return pitch, yaw_rate, body
+
+
+def _attitude(velocity: np.ndarray, accel: np.ndarray, water: np.ndarray,
+              yaw: np.ndarray | None, yaw_rate: np.ndarray | None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pitch, yaw rate and body velocities: zero sway without ``yaw``, else that heading
+    (its rate ``yaw_rate``)."""
+    if yaw is None:
+        return _zero_sway_rates(velocity, accel, water)
+    if yaw_rate is None:
+        raise ValueError("a given heading needs its rate")
+    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
+    return pitch, yaw_rate, ned_to_body(yaw, pitch, water)
 
 
 def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarray,
@@ -228,13 +241,8 @@ def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarra
     the body velocities through the water ``[u, v, w] = R^T (p_dot - c)`` (shape (..., 3)).
     """
     water = velocity - current
-    if yaw is None:
-        pitch, yaw_rate, body = _zero_sway_rates(velocity, accel, water)
-        return zero_sway_yaw(water), pitch, yaw_rate, body
-    if yaw_rate is None:
-        raise ValueError("a given heading needs its rate")
-    pitch = _flight_path_pitch(velocity)[0]
-    return yaw, pitch, yaw_rate, ned_to_body(yaw, pitch, water)
+    pitch, yaw_rate, body = _attitude(velocity, accel, water, yaw, yaw_rate)
+    return (zero_sway_yaw(water) if yaw is None else yaw), pitch, yaw_rate, body
 
 
 def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinematics:
@@ -253,12 +261,9 @@ def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinemati
     velocity = speed[..., None] * g.tangent
     accel = a_tan[..., None] * g.tangent + v2[..., None] * g.kappa
     water = velocity - c
-    if g.yaw_quintic is None:
-        pitch, yaw_rate, body = _zero_sway_rates(velocity, accel, water)
-    else:
-        yaw_rate = speed * g.yaw_per_m
-        pitch = _flight_path_pitch(velocity)[0]
-        body = ned_to_body(g.yaw_quintic, pitch, water)
+    pitch, yaw_rate, body = _attitude(
+        velocity, accel, water, g.yaw_quintic,
+        None if g.yaw_quintic is None else speed * g.yaw_per_m)
     u = body[..., 0]
     surge_accel = (u[:, 1:] - u[:, :-1]) / np.maximum(dt, 1e-9)
     return Kinematics(position=g.position, velocity=velocity, accel=accel, speed=speed,

@@ -71,6 +71,8 @@ def _constants(harmonics: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     e = np.concatenate([sines[:, 0], sines[:, 1]])
     quint = ends[:3, :, :6]  # value, 1st, 2nd derivative of the quintic at both ends
     qinv = np.linalg.inv(np.concatenate([quint[:, 0], quint[:, 1]]))
+    for a in (minv, e, qinv):
+        a.setflags(write=False)  # cached: shared by every basis
     return minv, e, qinv
 
 

@@ -171,10 +171,10 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
 def cold_candidates(problem: DockingProblem) -> np.ndarray:
     """Fits of the reference functions to the initial route over a grid of tau_f, (T, P)."""
     route = initial_route(problem)
-    pts, s = resample_polyline(route, FIT_POINTS)
+    pts, _ = resample_polyline(route, FIT_POINTS)
     length = float(np.sum(np.linalg.norm(np.diff(route, axis=0), axis=1)))
     taus = TAU_GRID * nominal_tau(problem, length)
-    return fit_to_points(problem, pts, s, taus)
+    return fit_to_points(problem, pts, taus)
 
 
 def naive_start(problem: DockingProblem) -> np.ndarray:

@@ -156,7 +156,6 @@ def test_collocation_body_axis_flies_without_sway_or_heave(paper_problem, paper_
     assert body.success, body.return_status
     assert abs(body.controls[:, 3:5]).max() <= 1e-6  # moving along its body axis
     assert check_solution(paper_problem, body)["sway"] <= 1e-6
-    # more constrained than matched, so no faster; and still a bound on the IDVD plan, which
-    # flies the same zero-sway kinematics
+    # more constrained than matched, so no faster. (Not asserted: no slower than the IDVD
+    # plan, which is not a theorem, since that plan keeps a little heave in the current.)
     assert body.flight_time_s >= matched.flight_time_s - 1e-3
-    assert body.flight_time_s <= paper_plan.flight_time_s + 1e-6

@@ -310,13 +310,35 @@ def test_a_replan_that_never_comes_back_is_dropped_and_the_plan_streams_on() -> 
     rig.advance(5.5)
     late = rig.request()
     assert late.trigger == "period" and rig.memory.pending is not None
+    ref = rig.memory.reference
+    acts = rig.advance(20.5)
+    warned = [a for a in acts if isinstance(a, LogEvent) and a.level == "warning"]
+    assert any("plan (period) is not back after 20 s" in w.message and "dropped" in w.message
+               for w in warned), warned
+    assert rig.memory.state == S.TRACKING and rig.memory.pending is None
+    assert setpoints(rig.advance(0.5))  # the plan streams on
+    # asked again a replan period after the drop, not at once
+    dropped_at = warned[-1].t_boot_s
+    while rig.request().request_id == late.request_id:
+        rig.advance(0.05)
+        assert rig.t - dropped_at < 6.0, "want another replan within a period"
+    assert rig.t - dropped_at == pytest.approx(5.0, abs=0.1)
+    acts = rig.step(PlanDone(late.request_id, straight_plan(rig.north)))  # too late
+    assert rig.memory.reference.plan is ref.plan  # the late plan was not taken
+    assert any(isinstance(a, LogEvent) and "no longer wanted" in a.message for a in acts)
+
+
+def test_a_preflight_check_that_never_comes_back_fails_without_streaming() -> None:
+    rig = make(plan_timeout_s=20.0)
+    rig.step()
+    assert rig.request().trigger == "preflight"
+    rig.mode, rig.armed = 4, True
     acts = rig.advance(21.0)
-    warned = [a.message for a in acts if isinstance(a, LogEvent) and a.level == "warning"]
-    assert any("plan (period) is not back after" in w and "dropped" in w for w in warned)
-    assert rig.memory.state == S.TRACKING and setpoints(acts)
-    assert rig.request().request_id > late.request_id  # the period asks again
-    rig.step(PlanDone(late.request_id, straight_plan(rig.north)))  # too late: not used
-    assert rig.memory.state == S.TRACKING
+    got = changes(acts)
+    assert got and got[-1][0] == S.FAILED, got
+    assert "plan (preflight) is not back after 20 s" in got[-1][1]
+    assert rig.memory.exit_code == 3
+    assert not setpoints(rig.log)  # nothing was ever streamed
 
 
 def test_moderate_tracking_error_replans_from_the_vehicle() -> None:

@@ -27,38 +27,51 @@ def cfg() -> GuidanceConfig:
     return GuidanceConfig.from_scenario(parse_scenario(SCENARIO))
 
 
-def test_inside_the_mouth_on_the_axis_holds_then_docks_past_the_throat(cfg) -> None:
-    assert mouth_verdict(cfg, DOCK, (100.5, 0.1, 10.0), terminal=True).outcome == "hold"
-    v = mouth_verdict(cfg, DOCK, (101.3, 0.1, 10.0), terminal=False)
+def test_through_the_mouth_on_the_axis_holds_then_docks_past_the_throat(cfg) -> None:
+    assert mouth_verdict(cfg, DOCK, (99.9, 0.1, 10.0), (100.1, 0.1, 10.0),
+                         terminal=True).outcome == "hold"
+    assert mouth_verdict(cfg, DOCK, (100.4, 0.1, 10.0), (100.6, 0.1, 10.0),
+                         terminal=True).outcome == "hold"  # inside the funnel
+    v = mouth_verdict(cfg, DOCK, (101.1, 0.1, 10.0), (101.3, 0.1, 10.0), terminal=False)
     assert v.outcome == "docked" and "past the throat" in v.reason
 
 
 def test_crossing_the_mouth_plane_off_the_axis_aborts(cfg) -> None:
-    v = mouth_verdict(cfg, DOCK, (100.2, 0.0, 10.7), terminal=True)
+    v = mouth_verdict(cfg, DOCK, (99.8, 0.0, 10.7), (100.2, 0.0, 10.7), terminal=True)
     assert v.outcome == "abort" and "0.70 m off the axis" in v.reason
-    v = mouth_verdict(cfg, DOCK, (100.2, 2.9, 10.0), terminal=False)  # beside the rim
-    assert v.outcome == "abort"
+    beside = mouth_verdict(cfg, DOCK, (99.9, 2.9, 10.0), (100.1, 2.9, 10.0), terminal=False)
+    assert beside.outcome == "abort"  # beside the rim: still an attempt at the dock
+    # farther out than the crossing zone (3 m) a pass is manoeuvring, not judged
+    assert mouth_verdict(cfg, DOCK, (99.9, 3.1, 10.0), (100.1, 3.1, 10.0),
+                         terminal=False) is None
 
 
-def test_behind_the_dock_far_from_the_axis_is_not_a_crossing(cfg) -> None:
-    # a vehicle that starts on the far side of the dock (past the mouth plane, 46 m off the
-    # axis) is not at the dock: it used to abort on its first step
+@pytest.mark.parametrize("behind", [(110.0, 46.0, 10.0), (130.0, 1.0, 10.0),
+                                    (130.0, 0.2, 10.0)])
+def test_behind_the_dock_is_not_a_pass_through_the_mouth(cfg, behind) -> None:
+    # past the mouth plane without having gone through the mouth: a vehicle that starts
+    # behind the dock used to abort at once (46 m off the axis) or, on the axis more than a
+    # funnel's length behind it, to be taken for docked
+    moving_on = (behind[0] + 0.1, behind[1], behind[2])
+    moving_back = (behind[0] - 0.1, behind[1], behind[2])
     for terminal in (False, True):
-        assert mouth_verdict(cfg, DOCK, (110.0, 46.0, 10.0), terminal=terminal) is None
-        assert mouth_verdict(cfg, DOCK, (100.5, 3.1, 10.0), terminal=terminal) is None
+        assert mouth_verdict(cfg, DOCK, None, behind, terminal=terminal) is None
+        assert mouth_verdict(cfg, DOCK, behind, moving_on, terminal=terminal) is None
+        assert mouth_verdict(cfg, DOCK, behind, moving_back, terminal=terminal) is None
 
 
 def test_terminal_run_checks_the_approach_against_the_funnel_wall(cfg) -> None:
     # 2 m before the mouth the wall allows 0.6 - 0.095 + 2 tan(20 deg) = 1.23 m off the axis
     limit = cfg.mouth_radius_m - cfg.hull_radius_m + 2.0 * math.tan(math.radians(20.0))
-    inside = mouth_verdict(cfg, DOCK, (98.0, limit - 0.05, 10.0), terminal=True)
-    outside = mouth_verdict(cfg, DOCK, (98.0, limit + 0.05, 10.0), terminal=True)
+    inside = mouth_verdict(cfg, DOCK, None, (98.0, limit - 0.05, 10.0), terminal=True)
+    outside = mouth_verdict(cfg, DOCK, None, (98.0, limit + 0.05, 10.0), terminal=True)
     assert inside.outcome == "hold"
     assert outside.outcome == "abort" and "approach lost" in outside.reason
     # farther out than the check distance the wall is not judged; tracking does not judge it
-    far = mouth_verdict(cfg, DOCK, (100.0 - CONE_CHECK_M - 1.0, 5.0, 10.0), terminal=True)
+    far = mouth_verdict(cfg, DOCK, None, (100.0 - CONE_CHECK_M - 1.0, 5.0, 10.0),
+                         terminal=True)
     assert far.outcome == "hold"
-    assert mouth_verdict(cfg, DOCK, (98.0, limit + 0.05, 10.0), terminal=False) is None
+    assert mouth_verdict(cfg, DOCK, None, (98.0, limit + 0.05, 10.0), terminal=False) is None
 
 
 def _vehicle(p: tuple[float, float, float], v: tuple[float, float, float]) -> VehicleState:
