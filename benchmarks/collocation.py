@@ -28,12 +28,15 @@ Variants (``VARIANTS``):
   free, no approach cone, sway and heave within ``LOOSE_FACTOR`` times their limits; the
   other limits, the zones, the start state and the dock position and surge as ``matched``.
 - ``body-axis``: ``matched`` with sway and heave held at zero: the vehicle moves through the
-  water along its body axis, as IDVD's default ``zero-sway`` heading with pitch = flight-path
-  angle flies it. With independent bounds on ``u``, ``v`` and ``w`` the ``matched`` optimum
-  flies sway and heave at their limits for extra speed through the water (``|[u, v, w]|`` up
-  to ``sqrt(surge_max^2 + sway_max^2 + heave_max^2)``); this variant is the optimum without
-  that, so the gap to it is the part of the ``matched`` gap that the path and the speed
-  profile leave.
+  water along its body axis, as a torpedo AUV does. With independent bounds on ``u``, ``v``
+  and ``w`` the ``matched`` optimum flies sway and heave at their limits for extra speed
+  through the water (``|[u, v, w]|`` up to ``sqrt(surge_max^2 + sway_max^2 +
+  heave_max^2)``); this variant is the optimum without that. IDVD's default ``zero-sway``
+  plans come close to this motion but not exactly: their sway is zero, and their heave is
+  what pitch = the *ground* flight-path angle leaves in a current (at most 0.045 m/s on the
+  paper plan). So it is not strictly a lower bound on them; the gap to it is, to that
+  approximation, the part of the ``matched`` gap that the path and the speed profile
+  leave.
 
 :func:`check_solution` re-integrates the solution densely and returns the worst violation
 of every constraint, so that a test can confirm the solution obeys its own constraints.
