@@ -33,6 +33,7 @@ APPROACH_SPEED_MODES = ("adapt", "fixed")
 ENTRY_SPEED_FACTOR = 1.5
 CROSSING_ZONE_FACTOR = 5.0  # Dock.crossing_zone_m
 CROSSING_ZONE_MIN_M = 3.0
+PLAN_LEAD_MAX_S = 15.0  # the guidance caps the learnt planning latency at this (vehicle s)
 
 
 # --------------------------------------------------------------------------- sections
@@ -316,9 +317,10 @@ def _companion(r: TableReader) -> CompanionConfig:
     if c.replan_error_m >= c.abort_error_m:
         raise r.error("replan_error_m", f"must be below abort_error_m ({c.abort_error_m}), "
                                         f"got {c.replan_error_m}")
-    if c.plan_timeout_s <= c.plan_lead_s:
-        raise r.error("plan_timeout_s", f"must be above plan_lead_s ({c.plan_lead_s}), "
-                                        f"got {c.plan_timeout_s}")
+    least = max(c.plan_lead_s, PLAN_LEAD_MAX_S)
+    if c.plan_timeout_s <= least:
+        raise r.error("plan_timeout_s", f"must be above plan_lead_s and the learnt latency's "
+                                        f"cap ({least:g} s), got {c.plan_timeout_s:g}")
     return c
 
 

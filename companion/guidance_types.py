@@ -12,7 +12,7 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from companion.config import Scenario, Vec3
+from companion.config import PLAN_LEAD_MAX_S, Scenario, Vec3
 from companion.planner import DockingProblem, PlanResult, problem_from_scenario
 from companion.setpoint import Setpoint
 from companion.telemetry import VehicleState
@@ -74,7 +74,7 @@ class GuidanceConfig:
     terminal_distance_m: float = 15.0
     auto_start: bool = False
     plan_lead_s: float = 3.0
-    plan_lead_max_s: float = 15.0
+    plan_lead_max_s: float = PLAN_LEAD_MAX_S
     plan_timeout_s: float = 60.0
     setpoint_lead_s: float = 0.0
     velocity_lead_s: float = 1.0

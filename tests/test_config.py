@@ -144,5 +144,8 @@ def test_invalid_toml_is_a_config_error(tmp_path: Path) -> None:
 
 def test_plan_timeout_not_above_the_plan_lead_is_refused() -> None:
     d = paper_data()
-    d["companion"] = {"plan_lead_s": 5.0, "plan_timeout_s": 5.0}
-    refused(d, "[companion].plan_timeout_s", "must be above plan_lead_s (5.0), got 5.0")
+    d["companion"] = {"plan_lead_s": 20.0, "plan_timeout_s": 20.0}
+    refused(d, "[companion].plan_timeout_s", "cap (20 s), got 20")
+    # nor below the cap on the learnt latency (15 s), whatever the first guess
+    d["companion"] = {"plan_lead_s": 3.0, "plan_timeout_s": 10.0}
+    refused(d, "[companion].plan_timeout_s", "cap (15 s), got 10")
