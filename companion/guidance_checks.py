@@ -18,6 +18,7 @@ from companion.telemetry import VehicleState
 ARRIVED_M = 3.0  # the stand-off point is reached within this
 CONE_CHECK_M = 3.0  # the terminal run checks the approach this far before the mouth
 
+
 @dataclass(frozen=True, slots=True)
 class Verdict:
     """``outcome``: ``abort`` (with the reason), ``docked`` (with the reason) or ``hold``
