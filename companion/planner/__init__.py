@@ -25,7 +25,14 @@ from companion.planner.constraints import (
     worst,
 )
 from companion.planner.fit import fit_to_points
-from companion.planner.kinematics import Kinematics, evaluate, n_params
+from companion.planner.kinematics import (
+    LIMIT_PROFILE,
+    SEARCH_PROFILE,
+    Kinematics,
+    ProfileMargins,
+    evaluate,
+    n_params,
+)
 from companion.planner.problem import (
     DockingProblem,
     DockTarget,
@@ -70,14 +77,14 @@ MAX_NODES = 2000
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 
 
-def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
+def _dense(problem: DockingProblem, theta: np.ndarray, profile: ProfileMargins) -> Kinematics:
     """The plan at ``dense_per_m`` samples per metre and 10 per second at the least.
 
     Uniform in s is not uniform in arc length or time: the sample count is scaled by the
     widest step of a coarser evaluation, and raised once more if a step still exceeds
     either bound (the steps shrink in proportion to the count)."""
     kin = evaluate(problem, uniform_basis(problem.options.nodes, problem.options.harmonics),
-                   theta[None])
+                   theta[None], profile=profile)
     n = 0
     for _ in range(3):
         darc, dt = np.diff(kin.arc_m[0]), np.diff(kin.t_s[0])
@@ -85,14 +92,16 @@ def _dense(problem: DockingProblem, theta: np.ndarray) -> Kinematics:
         if n and over <= 1.0:
             break
         n = int(np.clip(max((n or darc.size) * over * DENSE_SLACK, 200.0), 200, MAX_DENSE))
-        kin = evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None])
+        kin = evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None],
+                       profile=profile)
     return kin
 
 
-def dense_check(problem: DockingProblem, theta: np.ndarray) -> tuple[dict[str, float],
-                                                                      Kinematics]:
-    """Worst violation of every constraint on the dense resampling, and the samples."""
-    kin = _dense(problem, theta)
+def dense_check(problem: DockingProblem, theta: np.ndarray,
+                profile: ProfileMargins = SEARCH_PROFILE) -> tuple[dict[str, float], Kinematics]:
+    """Worst violation of every constraint on the dense resampling, and the samples, with
+    the speed profile ``profile`` (a result's own is ``result.profile``)."""
+    kin = _dense(problem, theta, profile)
     w = worst(hinges(problem, kin, EXACT))
     return {k: (float(v[0]) if v[0] > TOLERANCE else 0.0) for k, v in w.items()}, kin
 
@@ -264,10 +273,15 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
     violations, kin = checked_dense(theta)
     cost = float(search.costs(theta[None])[0])
     feasible = max(violations.values()) <= 0.0
+    profile = SEARCH_PROFILE
+    if feasible:  # the same path, timed at the limits themselves: kept if still feasible
+        at_limits, kin_limits = dense_check(problem, theta, LIMIT_PROFILE)
+        if max(at_limits.values()) <= 0.0 and kin_limits.t_s[0, -1] < kin.t_s[0, -1]:
+            kin, profile = kin_limits, LIMIT_PROFILE
     status = PlanStatus.FEASIBLE if feasible else PlanStatus.INFEASIBLE
     bad = [k for k, v in violations.items() if v > 0.0]
     message = "" if feasible else "violated: " + ", ".join(bad)
     return PlanResult(status, name, _trajectory(kin), violations, cost, search.evaluations,
                       search.iterations, time.perf_counter() - t0, params=theta,
                       message=message, warm_started=warm is not None, options=problem.options,
-                      dock=problem.dock)
+                      dock=problem.dock, profile=profile)

@@ -23,16 +23,28 @@ from companion.geometry import ned_to_body
 from companion.planner.problem import DockingProblem
 from companion.planner.reference import ReferenceBasis
 
-# The speed profile aims a little inside the limits, so that the dense check (at the true
-# limits) passes despite the profile's approximations (course rate for heading rate under
-# current, ground speed for surge).
-PROFILE_SPEED = 0.998
-PROFILE_RATE = 0.98
-PROFILE_ACCEL = 0.98
 MIN_SPEED_MPS = 0.05
 REPAIR_PASSES = 4
 REPAIR_GAIN = 1.05
 MIN_ACCEL_FRACTION = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class ProfileMargins:
+    """The fractions of the surge (and sway), heading-rate and surge-acceleration limits
+    that the speed profile aims at."""
+
+    speed: float
+    rate: float
+    accel: float
+
+
+# The search aims a little inside the limits, so that the dense check (at the true limits)
+# passes despite the profile's approximations (course rate for heading rate under current,
+# ground speed for surge). A found plan is then timed once more at the limits themselves
+# (``LIMIT_PROFILE``) and keeps that timing when the dense check still passes.
+SEARCH_PROFILE = ProfileMargins(speed=0.998, rate=0.98, accel=0.98)
+LIMIT_PROFILE = ProfileMargins(speed=1.0, rate=1.0, accel=1.0)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -103,23 +115,24 @@ def path_derivatives(basis: ReferenceBasis, b: np.ndarray, h: np.ndarray
 
 
 def _speed_caps(problem: DockingProblem, tangent: np.ndarray, yaw_per_m: np.ndarray,
-                yaw: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+                yaw: np.ndarray | None, profile: ProfileMargins = SEARCH_PROFILE
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Greatest and least ground speed at each node (B, N) from the speed and rate limits."""
     lim = problem.limits
     c = problem.current_ned_mps
     tc = tangent @ c
     cc = float(c @ c)
-    umax = lim.surge_max_mps * PROFILE_SPEED
+    umax = lim.surge_max_mps * profile.speed
     hi = tc + np.sqrt(np.maximum(umax * umax - cc + tc * tc, 0.0))
     disc_lo = lim.surge_min_mps**2 - cc + tc * tc
     lo = np.where(disc_lo > 0.0, tc + np.sqrt(np.maximum(disc_lo, 0.0)), 0.0)
-    rate_cap = lim.yaw_rate_max_rad_s * PROFILE_RATE / np.maximum(np.abs(yaw_per_m), 1e-9)
+    rate_cap = lim.yaw_rate_max_rad_s * profile.rate / np.maximum(np.abs(yaw_per_m), 1e-9)
     hi = np.minimum(hi, rate_cap)
     if yaw is not None:  # quintic heading: sway v = V a - b must stay within the limit
         sy, cy = np.sin(yaw), np.cos(yaw)
         a = -sy * tangent[..., 0] + cy * tangent[..., 1]
         bb = -sy * c[0] + cy * c[1]
-        vmax = lim.sway_max_mps * PROFILE_SPEED
+        vmax = lim.sway_max_mps * profile.speed
         safe_a = np.where(np.abs(a) < 1e-9, 1e-9, a)
         v1, v2 = (bb - vmax) / safe_a, (bb + vmax) / safe_a
         lo_s, hi_s = np.minimum(v1, v2), np.maximum(v1, v2)
@@ -297,21 +310,23 @@ def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_li
 
 
 def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
-             repair_passes: int = REPAIR_PASSES) -> Kinematics:
+             repair_passes: int = REPAIR_PASSES, profile: ProfileMargins = SEARCH_PROFILE
+             ) -> Kinematics:
     """Trajectories of a batch of decision vectors ``theta`` (B, P) at the basis' nodes.
 
     The speed profile is computed from the caps, then repaired a few times where the exact
     heading rate or surge acceleration (with the current) exceeds its profile limit: the
     speed cap and the acceleration budget are lowered there and the profile recomputed.
+    ``profile`` sets how close to each limit the profile aims.
     """
     theta = np.atleast_2d(theta)
     g = _geometry(problem, basis, theta)
-    cap, _ = _speed_caps(problem, g.tangent, g.yaw_per_m, g.yaw_quintic)
+    cap, _ = _speed_caps(problem, g.tangent, g.yaw_per_m, g.yaw_quintic, profile)
     v_start = float(np.linalg.norm(problem.start_velocity))
     v_end = float(np.linalg.norm(problem.end_velocity))
     lim = problem.limits
-    rate_lim = lim.yaw_rate_max_rad_s * PROFILE_RATE
-    acc_lim = lim.accel_max_mps2 * PROFILE_ACCEL
+    rate_lim = lim.yaw_rate_max_rad_s * profile.rate
+    acc_lim = lim.accel_max_mps2 * profile.accel
     accel = _accel_budget(problem, g, cap, acc_lim, rate_lim)
     kin = _timed(problem, g, speed_profile(g.arc, cap, v_start, v_end, accel))
     for _ in range(repair_passes):

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from companion.config import PlannerConfig
+from companion.planner.kinematics import SEARCH_PROFILE, ProfileMargins
 from companion.planner.problem import DockTarget
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vn", "ve", "vd", "yaw", "pitch", "yaw_rate", "u", "v", "w")
@@ -95,7 +96,8 @@ class PlanResult:
     (0.0 when met; metres, m/s, rad, rad/s or m/s^2 by constraint). ``params`` is the
     decision vector, kept for warm starts; ``options`` and ``dock`` the planner options
     and the dock target it was found with (a retry may have changed them from the
-    problem's).
+    problem's); ``profile`` how close to the limits its speed profile was timed (the
+    trajectory is ``params`` evaluated with it).
     """
 
     status: PlanStatus
@@ -112,6 +114,7 @@ class PlanResult:
     extra: dict[str, float] = field(default_factory=dict)
     options: PlannerConfig | None = None
     dock: DockTarget | None = None
+    profile: ProfileMargins = SEARCH_PROFILE
 
     @property
     def feasible(self) -> bool:

@@ -24,6 +24,7 @@ from companion.planner import (
     retries,
     solved_problem,
 )
+from companion.planner.kinematics import LIMIT_PROFILE, SEARCH_PROFILE
 from companion.planner.problem import DockingProblem
 from companion.scenarios import random_scenario
 
@@ -72,11 +73,29 @@ def test_paper_scenario_flight_time_is_near_the_collocation_bound(
     assert 45.8 <= paper_plan.flight_time_s <= 45.8 * 1.07
 
 
+def test_a_plan_is_timed_at_the_limits_when_its_dense_check_allows(
+        paper: Scenario, paper_plan: PlanResult) -> None:
+    problem = problem_from_scenario(paper)
+    assert paper_plan.profile == LIMIT_PROFILE
+    tr = paper_plan.trajectory
+    assert tr is not None
+    # the cruise rides the surge limit itself, not the search's 0.998 of it
+    assert tr.body_velocity_mps[:, 0].max() == pytest.approx(problem.limits.surge_max_mps,
+                                                             abs=1e-9)
+    violations, searched = dense_check(problem, paper_plan.params, SEARCH_PROFILE)
+    assert max(violations.values()) == 0.0
+    assert tr.duration_s < searched.t_s[0, -1] - 0.05
+
+
 def test_numerical_derivative_of_positions_matches_velocity(paper_plan: PlanResult) -> None:
     tr = paper_plan.trajectory
     assert tr is not None
-    dp = np.gradient(tr.position_ned_m, tr.t_s, axis=0)
-    np.testing.assert_allclose(dp[2:-2], tr.velocity_ned_mps[2:-2], atol=2e-3)
+    # the derivative at the midpoints of the samples (second order, and exact where the
+    # acceleration jumps, as the speed profile's does where it meets a limit): the chord
+    # velocity against the mean of the two samples' velocities
+    chord = np.diff(tr.position_ned_m, axis=0) / np.diff(tr.t_s)[:, None]
+    mid = 0.5 * (tr.velocity_ned_mps[1:] + tr.velocity_ned_mps[:-1])
+    np.testing.assert_allclose(chord, mid, atol=1e-4)
 
 
 def test_planning_is_pure(paper: Scenario, paper_plan: PlanResult) -> None:
@@ -112,7 +131,8 @@ def test_random_scenarios_feasible_plans_pass_the_dense_check(paper: Scenario,
     assert result.status in (PlanStatus.FEASIBLE, PlanStatus.INFEASIBLE)
     if result.feasible:
         assert result.params is not None and result.options is not None
-        violations, _ = dense_check(solved_problem(problem, result), result.params)
+        violations, _ = dense_check(solved_problem(problem, result), result.params,
+                                    result.profile)
         assert max(violations.values()) == 0.0
         assert_trajectory_obeys_the_problem(problem, result)
     else:
@@ -235,6 +255,7 @@ def test_a_plan_found_by_a_retry_says_how_and_passes_the_dense_check(paper: Scen
     result = plan(problem)
     assert result.feasible, result.message
     assert result.options is not None and result.options != problem.options
-    violations, _ = dense_check(solved_problem(problem, result), result.params)
+    violations, _ = dense_check(solved_problem(problem, result), result.params,
+                                    result.profile)
     assert max(violations.values()) == 0.0
     assert_trajectory_obeys_the_problem(solved_problem(problem, result), result)
