@@ -35,6 +35,13 @@ from companion.planner.reference import ReferenceBasis, uniform_basis
 from companion.planner.route import initial_route, resample_polyline
 
 TAU_GRID = np.array([0.45, 0.6, 0.75, 0.9, 1.05, 1.25, 1.5])
+# A cold solve refines first the least-cost fit among the shorter tau_f of the grid. The
+# longer ones fit with a lower cost but lead to longer plans: over two seeded suites of 200
+# scenarios (seeds 7 and 11), refining each fit alone, the best plan came from tau_f
+# <= 0.9 nominal in 190 and 188 of the 200, and this rule against the least-cost fit of the
+# whole grid gave flight times 0.96 and 0.39 % shorter on average (1 and 5 plans longer by
+# more than 1 %, 22 and 23 shorter), as many scenarios feasible.
+FIRST_TAU_MAX = 0.9
 FIT_POINTS = 40
 FD_STEP = 1e-6
 OPT_REPAIR_PASSES = 0
@@ -207,16 +214,22 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
     """The default solver. ``warm`` (T, P) replaces the cold candidates when given; no new
     attempt starts past ``max_evaluations`` (default: the planner option).
 
-    The best candidate (the best fit to the route around the no-fly zones, or the best warm
-    candidate) is refined by Levenberg-Marquardt on the penalised cost, the weight raised
-    while the dense check fails. If that plan is not feasible: the straight naive start
+    The best candidate (the best fit to the route around the no-fly zones among the
+    shorter ``tau_f``, see ``FIRST_TAU_MAX``, or the best warm candidate) is refined by
+    Levenberg-Marquardt on the penalised cost, the weight raised while the dense check
+    fails. If that plan is not feasible: the straight naive start
     (another basin: over a sphere rather than round it), then the other candidates, then
     L-BFGS-B (slower, but it escapes where LM stalls); failing all, the least-cost plan.
     """
     basis = uniform_basis(problem.options.nodes, problem.options.harmonics)
     search = Search(problem, basis, problem.options.penalty_weight)
     pool = warm if warm is not None else cold_candidates(problem)
-    order = np.argsort(search.costs(pool))
+    costs = search.costs(pool)
+    order = np.argsort(costs)
+    if warm is None:
+        short = np.flatnonzero(TAU_GRID <= FIRST_TAU_MAX)
+        first = short[np.argmin(costs[short])]
+        order = np.concatenate([[first], order[order != first]])
     first_iter = WARM_ITER if warm is not None else PENALTY_ITER
     theta = _descend(search, refine_lm, pool[order[0]], first_iter, is_feasible)
     if is_feasible(theta):

@@ -68,9 +68,9 @@ def test_paper_scenario_is_feasible_and_obeys_the_kinematics(paper: Scenario,
 
 def test_paper_scenario_flight_time_is_near_the_collocation_bound(
         paper_plan: PlanResult) -> None:
-    # planner.md: 45.8 s is the optimum of a less constrained problem (a lower bound); the
-    # straight distance over the surge limit plus the current is a looser one
-    assert 45.8 <= paper_plan.flight_time_s <= 45.8 * 1.07
+    # planner.md: 45.8 s is the optimum of a less constrained problem (a lower bound); issue
+    # 2 asks for a plan within 5 % of it
+    assert 45.8 <= paper_plan.flight_time_s <= 45.8 * 1.05
 
 
 def test_a_plan_is_timed_at_the_limits_when_its_dense_check_allows(
