@@ -217,15 +217,17 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
     The best candidate (the best fit to the route around the no-fly zones among the
     shorter ``tau_f``, see ``FIRST_TAU_MAX``, or the best warm candidate) is refined by
     Levenberg-Marquardt on the penalised cost, the weight raised while the dense check
-    fails. If that plan is not feasible: the straight naive start
-    (another basin: over a sphere rather than round it), then the other candidates, then
-    L-BFGS-B (slower, but it escapes where LM stalls); failing all, the least-cost plan.
+    fails. If that plan is not feasible: the least-cost fit of the whole grid (when it was
+    not the first), the straight naive start (another basin: over a sphere rather than
+    round it), then the other candidates, then L-BFGS-B (slower, but it escapes where LM
+    stalls); failing all, the least-cost plan.
     """
     basis = uniform_basis(problem.options.nodes, problem.options.harmonics)
     search = Search(problem, basis, problem.options.penalty_weight)
     pool = warm if warm is not None else cold_candidates(problem)
     costs = search.costs(pool)
     order = np.argsort(costs)
+    cheapest = order[0]
     if warm is None:
         short = np.flatnonzero(TAU_GRID <= FIRST_TAU_MAX)
         first = short[np.argmin(costs[short])]
@@ -235,8 +237,10 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
     if is_feasible(theta):
         return theta, search
     best, best_cost = theta, float(search.costs(theta[None])[0])
-    attempts = [(refine_lm, naive_start(problem))]
-    attempts += [(refine_lm, pool[i]) for i in order[1:MAX_CANDIDATES]]
+    naive = [(refine_lm, naive_start(problem))]
+    others = [(refine_lm, pool[i]) for i in order[1:MAX_CANDIDATES]]
+    # when the first was not the least-cost fit, that one (order[1]) comes next
+    attempts = others[:1] + naive + others[1:] if order[0] != cheapest else naive + others
     attempts += [(refine, pool[i]) for i in order[:2]]
     for refiner, start in attempts:
         theta = _descend(search, refiner, start, PENALTY_ITER, is_feasible)
