@@ -69,7 +69,7 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
     return out
 
 
-SUITE_VARIANTS = ("matched", "body-axis")
+SUITE_VARIANTS = ("matched", "body-axis", "idvd-kinematics")
 
 
 def _suite_summary(rows: list[dict], variant: str, count: int) -> dict:

@@ -37,6 +37,15 @@ Variants (``VARIANTS``):
   paper plan). So it is not strictly a lower bound on them; the gap to it is, to that
   approximation, the part of the ``matched`` gap that the path and the speed profile
   leave.
+- ``idvd-kinematics``: ``matched`` with the default IDVD planner's own kinematic rule
+  (planner.md, inverse dynamics): zero sway (the heading along the water-relative
+  velocity) and pitch = the flight-path angle of the *ground* velocity, imposed on every
+  interval but the first and the last (those have ``v = w = 0`` as in ``matched``, which in
+  a current leaves the ground's flight-path angle a little off the pitch); heave is free
+  within its limit, as much as the rule leaves. Every ``zero-sway`` IDVD plan is a motion
+  of this model that also keeps IDVD's path representation, speed profile, zero end
+  accelerations and margins, so this optimum is a lower bound on them (up to the
+  reference's own discretisation: constraints on its nodes only).
 
 :func:`check_solution` re-integrates the solution densely and returns the worst violation
 of every constraint, so that a test can confirm the solution obeys its own constraints.
@@ -54,7 +63,7 @@ from companion.planner.problem import DockingProblem
 from companion.planner.result import Trajectory
 from companion.planner.route import initial_route, resample_polyline
 
-VARIANTS = ("matched", "loose", "body-axis")
+VARIANTS = ("matched", "loose", "body-axis", "idvd-kinematics")
 PITCH_RATE_MAX = math.radians(30.0)
 LOOSE_FACTOR = 2.0
 PRINT_LEVEL = 0
@@ -176,8 +185,17 @@ def _start_surge(problem: DockingProblem) -> float:
 
 
 def _sway_heave_limits(problem: DockingProblem, variant: str) -> tuple[float, float]:
+    lim = problem.limits
+    if variant == "idvd-kinematics":
+        return 0.0, lim.heave_max_mps
     factor = {"loose": LOOSE_FACTOR, "body-axis": 0.0}.get(variant, 1.0)
-    return problem.limits.sway_max_mps * factor, problem.limits.heave_max_mps * factor
+    return lim.sway_max_mps * factor, lim.heave_max_mps * factor
+
+
+def _pitch_rule(sin, cos, sqrt, pitch, p_dot):
+    """``sin(pitch) |p_dot_h| + cos(pitch) d_dot``: zero when the pitch is the flight-path
+    angle of the ground velocity ``p_dot`` (with the math of CasADi or numpy)."""
+    return sin(pitch) * sqrt(p_dot[0] ** 2 + p_dot[1] ** 2 + 1e-12) + cos(pitch) * p_dot[2]
 
 
 def _cone_nodes(problem: DockingProblem, positions: np.ndarray) -> tuple[int, ...]:
@@ -239,6 +257,10 @@ def solve_min_time(problem: DockingProblem, variant: str = "matched",
     opti.subject_to(opti.bounded(-lim.accel_max_mps2, U[2, :], lim.accel_max_mps2))
     opti.subject_to(opti.bounded(-sway, U[3, :], sway))
     opti.subject_to(opti.bounded(-heave, U[4, :], heave))
+    if variant == "idvd-kinematics" and intervals > 2:  # on intervals 1 .. n - 2
+        rule = _pitch_rule(ca.sin, ca.cos, ca.sqrt, xs[4], _rhs(ca, xs, us, c))
+        rule_map = ca.Function("pitch_rule", [xs, us], [rule]).map(intervals - 2)
+        opti.subject_to(rule_map(X[:, 1:-2], U[:, 1:-1]) == 0.0)
     for center, radius in zip(problem.sphere_centers_ned_m, problem.sphere_radii_m,
                               strict=True):
         rel = X[:3, :] - ca.DM(center)
@@ -338,6 +360,11 @@ def check_solution(problem: DockingProblem, result: CollocationResult,
         "dock_position": float(np.max(np.abs(result.states[-1, :3] - problem.end_position))),
         "dock_surge": abs(float(result.states[-1, 5]) - problem.dock.approach_speed_mps),
     }
+    if result.variant == "idvd-kinematics":  # imposed on the nodes of intervals 1..n-2
+        x, u = result.states[1:-2], result.controls[1:-1]
+        p_dot = _rhs_np(x, u, np.asarray(problem.current_ned_mps, dtype=float)).T
+        res = _pitch_rule(np.sin, np.cos, np.sqrt, x[:, 4], p_dot)
+        v["pitch_rule"] = float(np.max(np.abs(res))) if res.size else 0.0
     if problem.sphere_radii_m.size:
         d = np.linalg.norm(xs[:, None, :3] - problem.sphere_centers_ned_m[None], axis=2)
         v["no_fly"] = float(np.max(problem.sphere_radii_m[None] - d))
