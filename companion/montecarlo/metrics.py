@@ -27,7 +27,7 @@ from companion.planner import (
     solved_problem,
 )
 from companion.planner.constraints import EXACT, hinges
-from companion.planner.kinematics import SEARCH_PROFILE, ProfileMargins
+from companion.planner.kinematics import ProfileMargins
 from companion.planner.problem import DockingProblem
 from companion.planner.result import Trajectory
 
@@ -38,11 +38,11 @@ PLAN_METRICS = ("flight_time_s", "path_length_m", "avg_speed_mps", "violation_pc
                 "rmsd_m", "terminal_yaw_error_deg", "plan_time_s")
 
 
-def violation_masks(problem: DockingProblem, theta: np.ndarray,
-                    profile: ProfileMargins = SEARCH_PROFILE) -> dict[str, np.ndarray]:
+def violation_masks(problem: DockingProblem, theta: np.ndarray, *,
+                    profile: ProfileMargins) -> dict[str, np.ndarray]:
     """Per constraint, a boolean mask (N,) over the dense samples (timed with ``profile``):
     violated there."""
-    _, kin = dense_check(problem, theta, profile)
+    _, kin = dense_check(problem, theta, profile=profile)
     n = kin.position.shape[1]
     out = {}
     for name, h in hinges(problem, kin, EXACT).items():
@@ -114,7 +114,8 @@ def plan_metrics(problem: DockingProblem, result: PlanResult) -> dict[str, Any]:
         return row
     t, length = traj.duration_s, traj.path_length_m
     any_pct, per = violation_percentages(violation_masks(solved_problem(problem, result),
-                                                         result.params, result.profile))
+                                                         result.params,
+                                                         profile=result.profile))
     pos_rmsd, yaw_err = terminal_errors(problem, traj)
     row.update(flight_time_s=t, path_length_m=length,
                avg_speed_mps=length / t if t > 0.0 else NAN, violation_pct=any_pct,

@@ -97,10 +97,11 @@ def _dense(problem: DockingProblem, theta: np.ndarray, profile: ProfileMargins) 
     return kin
 
 
-def dense_check(problem: DockingProblem, theta: np.ndarray,
-                profile: ProfileMargins = SEARCH_PROFILE) -> tuple[dict[str, float], Kinematics]:
+def dense_check(problem: DockingProblem, theta: np.ndarray, *, profile: ProfileMargins
+                ) -> tuple[dict[str, float], Kinematics]:
     """Worst violation of every constraint on the dense resampling, and the samples, with
-    the speed profile ``profile`` (a result's own is ``result.profile``)."""
+    the speed profile ``profile``: a result's trajectory is ``result.params`` timed with
+    ``result.profile``, the search's candidates are timed with ``SEARCH_PROFILE``."""
     kin = _dense(problem, theta, profile)
     w = worst(hinges(problem, kin, EXACT))
     return {k: (float(v[0]) if v[0] > TOLERANCE else 0.0) for k, v in w.items()}, kin
@@ -252,7 +253,7 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
     def checked_dense(theta: np.ndarray) -> tuple[dict[str, float], Kinematics]:
         key = theta.tobytes()
         if key not in checked:
-            checked[key] = dense_check(problem, theta)
+            checked[key] = dense_check(problem, theta, profile=SEARCH_PROFILE)
         return checked[key]
 
     def is_feasible(theta: np.ndarray) -> bool:
@@ -271,13 +272,17 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
     else:
         raise ValueError(f"unknown solver {name!r}")
     violations, kin = checked_dense(theta)
-    cost = float(search.costs(theta[None])[0])
     feasible = max(violations.values()) <= 0.0
     profile = SEARCH_PROFILE
     if feasible:  # the same path, timed at the limits themselves: kept if still feasible
-        at_limits, kin_limits = dense_check(problem, theta, LIMIT_PROFILE)
+        at_limits, kin_limits = dense_check(problem, theta, profile=LIMIT_PROFILE)
         if max(at_limits.values()) <= 0.0 and kin_limits.t_s[0, -1] < kin.t_s[0, -1]:
             kin, profile = kin_limits, LIMIT_PROFILE
+    # eq. 17: the plan's own flight time plus the search's penalty of its decision vector
+    t_nodes, r_nodes = search.terms(theta[None])
+    cost = float(kin.t_s[0, -1] + search.weight * (r_nodes[0] @ r_nodes[0]))
+    if t_nodes[0] >= 1e9:  # the search's marker of an unusable decision vector
+        cost = float("inf")
     status = PlanStatus.FEASIBLE if feasible else PlanStatus.INFEASIBLE
     bad = [k for k, v in violations.items() if v > 0.0]
     message = "" if feasible else "violated: " + ", ".join(bad)

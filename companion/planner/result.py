@@ -97,7 +97,10 @@ class PlanResult:
     decision vector, kept for warm starts; ``options`` and ``dock`` the planner options
     and the dock target it was found with (a retry may have changed them from the
     problem's); ``profile`` how close to the limits its speed profile was timed (the
-    trajectory is ``params`` evaluated with it).
+    trajectory is ``params`` evaluated with it). ``cost`` is eq. 17: the trajectory's
+    flight time plus the search's penalty of ``params`` (the squared hinges at the
+    optimiser's margins, zero when the search kept inside them; infinite for an unusable
+    decision vector).
     """
 
     status: PlanStatus

@@ -231,6 +231,8 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
     if warm is None:
         short = np.flatnonzero(TAU_GRID <= FIRST_TAU_MAX)
         first = short[np.argmin(costs[short])]
+        if costs[first] >= 1e9:  # no usable short fit: the least-cost one, as before
+            first = cheapest
         order = np.concatenate([[first], order[order != first]])
     first_iter = WARM_ITER if warm is not None else PENALTY_ITER
     theta = _descend(search, refine_lm, pool[order[0]], first_iter, is_feasible)

@@ -81,7 +81,7 @@ def test_every_feasible_row_passes_the_dense_check(fast, one_worker) -> None:
         d = draw(fast, r["experiment"], r["run"], r["seed"])
         problem = problem_from_scenario(d.scenario)
         result = plan(problem)
-        violations, _ = dense_check(problem, result.params, result.profile)
+        violations, _ = dense_check(problem, result.params, profile=result.profile)
         assert max(violations.values()) == 0.0
         assert result.flight_time_s == pytest.approx(r["flight_time_s"], rel=1e-12)
         assert r["violation_pct"] == 0.0

@@ -72,12 +72,12 @@ def test_violations_recomputed_at_tighter_limits(planned) -> None:
     problem, result = planned
     tight = replace(problem, limits=replace(problem.limits,
                                             yaw_rate_max_rad_s=math.radians(3.0)))
-    masks = violation_masks(tight, result.params)
+    masks = violation_masks(tight, result.params, profile=result.profile)
     any_pct, per = violation_percentages(masks)
     assert 0.0 < per["yaw_rate"] < 100.0
     assert any_pct >= per["yaw_rate"]
     # the same share straight from the planner's hinges
-    _, kin = dense_check(tight, result.params)
+    _, kin = dense_check(tight, result.params, profile=result.profile)
     h = hinges(tight, kin, EXACT)["yaw_rate"][0]
     assert per["yaw_rate"] == pytest.approx(100.0 * np.mean(h > 1e-7))
 

@@ -82,7 +82,7 @@ def test_a_plan_is_timed_at_the_limits_when_its_dense_check_allows(
     # the cruise rides the surge limit itself, not the search's 0.998 of it
     assert tr.body_velocity_mps[:, 0].max() == pytest.approx(problem.limits.surge_max_mps,
                                                              abs=1e-9)
-    violations, searched = dense_check(problem, paper_plan.params, SEARCH_PROFILE)
+    violations, searched = dense_check(problem, paper_plan.params, profile=SEARCH_PROFILE)
     assert max(violations.values()) == 0.0
     assert tr.duration_s < searched.t_s[0, -1] - 0.05
 
@@ -132,7 +132,7 @@ def test_random_scenarios_feasible_plans_pass_the_dense_check(paper: Scenario,
     if result.feasible:
         assert result.params is not None and result.options is not None
         violations, _ = dense_check(solved_problem(problem, result), result.params,
-                                    result.profile)
+                                    profile=result.profile)
         assert max(violations.values()) == 0.0
         assert_trajectory_obeys_the_problem(problem, result)
     else:
@@ -256,6 +256,6 @@ def test_a_plan_found_by_a_retry_says_how_and_passes_the_dense_check(paper: Scen
     assert result.feasible, result.message
     assert result.options is not None and result.options != problem.options
     violations, _ = dense_check(solved_problem(problem, result), result.params,
-                                    result.profile)
+                                    profile=result.profile)
     assert max(violations.values()) == 0.0
     assert_trajectory_obeys_the_problem(solved_problem(problem, result), result)
