@@ -39,13 +39,17 @@ Variants (``VARIANTS``):
   leave.
 - ``idvd-kinematics``: ``matched`` with the default IDVD planner's own kinematic rule
   (planner.md, inverse dynamics): zero sway (the heading along the water-relative
-  velocity) and pitch = the flight-path angle of the *ground* velocity, imposed on every
-  interval but the first and the last (those have ``v = w = 0`` as in ``matched``, which in
-  a current leaves the ground's flight-path angle a little off the pitch); heave is free
-  within its limit, as much as the rule leaves. Every ``zero-sway`` IDVD plan is a motion
-  of this model that also keeps IDVD's path representation, speed profile, zero end
-  accelerations and margins, so this optimum is a lower bound on them (up to the
-  reference's own discretisation: constraints on its nodes only).
+  velocity) and pitch = the flight-path angle of the *ground* velocity, imposed at the
+  first node of every interval but the first and the last (those have ``v = w = 0`` as in
+  ``matched``, which in a current leaves the ground's flight-path angle a little off the
+  pitch); heave is free within its limit, as much as the rule leaves. Between the nodes
+  the pitch drifts from the rule (:func:`check_solution` reports it as
+  ``pitch_rule_between_nodes``, in m/s: 0.045 on the paper solve at 80 intervals, about
+  1 deg). A ``zero-sway`` IDVD plan keeps the rule everywhere, and its path functions,
+  speed profile, zero end accelerations and margins besides; the reference is held to
+  piecewise-constant controls and to ``v = w = 0`` on its end intervals. So this optimum is
+  the closest reference to the planner's kinematics, not a proven lower bound on its
+  plans.
 
 :func:`check_solution` re-integrates the solution densely and returns the worst violation
 of every constraint, so that a test can confirm the solution obeys its own constraints.
@@ -257,7 +261,10 @@ def solve_min_time(problem: DockingProblem, variant: str = "matched",
     opti.subject_to(opti.bounded(-lim.accel_max_mps2, U[2, :], lim.accel_max_mps2))
     opti.subject_to(opti.bounded(-sway, U[3, :], sway))
     opti.subject_to(opti.bounded(-heave, U[4, :], heave))
-    if variant == "idvd-kinematics" and intervals > 2:  # on intervals 1 .. n - 2
+    if variant == "idvd-kinematics" and intervals > 2:
+        # at the first node of intervals 1 .. n - 2. Imposed at both ends of each interval,
+        # the rule over-constrains the piecewise-constant controls (paper: 47.93 s at 80
+        # intervals, 67.6 s at 30, against 47.48 and 47.6 s at one node)
         rule = _pitch_rule(ca.sin, ca.cos, ca.sqrt, xs[4], _rhs(ca, xs, us, c))
         rule_map = ca.Function("pitch_rule", [xs, us], [rule]).map(intervals - 2)
         opti.subject_to(rule_map(X[:, 1:-2], U[:, 1:-1]) == 0.0)
@@ -360,11 +367,16 @@ def check_solution(problem: DockingProblem, result: CollocationResult,
         "dock_position": float(np.max(np.abs(result.states[-1, :3] - problem.end_position))),
         "dock_surge": abs(float(result.states[-1, 5]) - problem.dock.approach_speed_mps),
     }
-    if result.variant == "idvd-kinematics":  # imposed on the nodes of intervals 1..n-2
-        x, u = result.states[1:-2], result.controls[1:-1]
-        p_dot = _rhs_np(x, u, np.asarray(problem.current_ned_mps, dtype=float)).T
-        res = _pitch_rule(np.sin, np.cos, np.sqrt, x[:, 4], p_dot)
+    if result.variant == "idvd-kinematics":  # imposed at the first node of intervals 1..n-2
+        c = np.asarray(problem.current_ned_mps, dtype=float)
+        x_at, u_at = result.states[1:-2], result.controls[1:-1]
+        res = _pitch_rule(np.sin, np.cos, np.sqrt, x_at[:, 4], _rhs_np(x_at, u_at, c).T)
         v["pitch_rule"] = float(np.max(np.abs(res))) if res.size else 0.0
+        # and between them, where the pitch drifts from the rule (reported, not imposed)
+        x_in = xs.reshape(-1, k, 6)[1:-1].reshape(-1, 6)
+        u_dense = us.reshape(-1, k, 5)[1:-1].reshape(-1, 5)
+        res = _pitch_rule(np.sin, np.cos, np.sqrt, x_in[:, 4], _rhs_np(x_in, u_dense, c).T)
+        v["pitch_rule_between_nodes"] = float(np.max(np.abs(res))) if res.size else 0.0
     if problem.sphere_radii_m.size:
         d = np.linalg.norm(xs[:, None, :3] - problem.sphere_centers_ned_m[None], axis=2)
         v["no_fly"] = float(np.max(problem.sphere_radii_m[None] - d))

@@ -166,7 +166,7 @@ def test_collocation_idvd_kinematics_keeps_the_planners_pitch_rule(paper_problem
     pytest.importorskip("casadi")
     import numpy as np  # noqa: PLC0415
 
-    from benchmarks.collocation import check_solution, solve_min_time  # noqa: PLC0415
+    from benchmarks.collocation import _rhs_np, check_solution, solve_min_time  # noqa: PLC0415
 
     matched = solve_min_time(paper_problem, "matched", paper_plan.trajectory, intervals=30)
     same = solve_min_time(paper_problem, "idvd-kinematics", paper_plan.trajectory,
@@ -174,15 +174,15 @@ def test_collocation_idvd_kinematics_keeps_the_planners_pitch_rule(paper_problem
     assert same.success, same.return_status
     viol = check_solution(paper_problem, same)
     assert viol["sway"] <= 1e-6 and viol["pitch_rule"] <= 1e-6
-    # the pitch is the ground's flight-path angle on the interior intervals
+    # the pitch is the ground's flight-path angle at the first node of each interior
+    # interval (every interval from the second to the last but one)
     x, u = same.states[1:-2], same.controls[1:-1]
-    cy, sy, cp, sp = np.cos(x[:, 3]), np.sin(x[:, 3]), np.cos(x[:, 4]), np.sin(x[:, 4])
-    c = paper_problem.current_ned_mps
-    vn = cy * cp * x[:, 5] + cy * sp * u[:, 4] + c[0]
-    ve = sy * cp * x[:, 5] + sy * sp * u[:, 4] + c[1]
-    vd = -sp * x[:, 5] + cp * u[:, 4] + c[2]
-    np.testing.assert_allclose(x[:, 4], np.arctan2(-vd, np.hypot(vn, ve)), atol=1e-6)
-    # more constrained than matched, so no faster; the IDVD plan is one of its motions
-    # (to the reference's node discretisation), so no faster than it either
+    assert x.shape[0] == u.shape[0] == 28
+    p_dot = _rhs_np(x, u, paper_problem.current_ned_mps)
+    np.testing.assert_allclose(x[:, 4], np.arctan2(-p_dot[:, 2], np.hypot(p_dot[:, 0],
+                                                                          p_dot[:, 1])),
+                               atol=1e-6)
+    # more constrained than matched, so no faster; and below the IDVD plan, which keeps
+    # the same rule everywhere (not a theorem: see the variant's docstring)
     assert same.flight_time_s >= matched.flight_time_s - 1e-3
     assert same.flight_time_s <= paper_plan.flight_time_s + 1e-3
