@@ -139,8 +139,10 @@ def problem_from_scenario(sc: Scenario, start: VehicleStart | None = None,
     opts = options or sc.planner
     d = sc.dock
     surge, crab = approach_entry(d, current, sc.vehicle, opts)
-    uncrabbed, _ = approach_entry(d, current, sc.vehicle,
-                                  dataclasses.replace(opts, approach_crab_max_deg=0.0))
+    # the entry a retry without crab would take; an entry chosen with no crab is that one
+    # already (the choice among the uncrabbed entries is the same)
+    uncrabbed = surge if crab == 0.0 else approach_entry(
+        d, current, sc.vehicle, dataclasses.replace(opts, approach_crab_max_deg=0.0))[0]
     dock = DockTarget(d.position_ned_m, d.yaw_rad, d.pitch_rad, surge, d.entrance_angle_rad,
                       d.approach_length_m, d.entry_speed_limit_mps, crab, uncrabbed)
     centers = np.array([z.center_ned_m for z in sc.no_fly], dtype=float).reshape(-1, 3)

@@ -87,3 +87,16 @@ def test_without_an_entry_that_keeps_the_margin_the_largest_share_is_taken(
                                    np.array([other_u]), c)[0]
             assert share(course_off_axis_deg(paper, w), other_crab,
                          float(np.linalg.norm(w))) <= chosen + 1e-9
+
+
+@pytest.mark.parametrize("towards_deg", [0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0,
+                                         210.0, 240.0, 270.0, 300.0, 330.0])
+@pytest.mark.parametrize("speed", [0.2, 0.5, 0.8, 1.1])
+def test_an_entry_chosen_without_crab_is_the_entry_with_crab_forbidden(
+        paper: Scenario, speed: float, towards_deg: float) -> None:
+    # problem_from_scenario relies on it: the retry without crab needs no second choice
+    u, crab, _ = entry(paper, speed, towards_deg)
+    u0, crab0, _ = entry(paper, speed, towards_deg, approach_crab_max_deg=0.0)
+    assert crab0 == 0.0
+    if crab == 0.0:
+        assert u0 == u
