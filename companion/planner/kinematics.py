@@ -115,7 +115,7 @@ def path_derivatives(basis: ReferenceBasis, b: np.ndarray, h: np.ndarray
 
 
 def _speed_caps(problem: DockingProblem, tangent: np.ndarray, yaw_per_m: np.ndarray,
-                yaw: np.ndarray | None, profile: ProfileMargins = SEARCH_PROFILE
+                yaw: np.ndarray | None, profile: ProfileMargins
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Greatest and least ground speed at each node (B, N) from the speed and rate limits."""
     lim = problem.limits
