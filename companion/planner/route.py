@@ -65,12 +65,31 @@ def _waypoints(problem: DockingProblem) -> np.ndarray:
     return allp[ok]
 
 
+def _pairs_clear(nodes: np.ndarray, ii: np.ndarray, jj: np.ndarray, centers: np.ndarray,
+                 radii: np.ndarray) -> np.ndarray:
+    """:func:`segment_clear` of the segments ``nodes[ii]``-``nodes[jj]`` (shape (M,)), from
+    the nodes' dot products with each other and with the centres: no (M, K, 3) array."""
+    if radii.size == 0:
+        return np.ones(ii.size, dtype=bool)
+    gram = nodes @ nodes.T  # (N, N)
+    nc = nodes @ centers.T  # (N, K)
+    sq = np.diag(gram)
+    cc = np.einsum("kd,kd->k", centers, centers)
+    dd = np.maximum(sq[ii] + sq[jj] - 2.0 * gram[ii, jj], 1e-12)[:, None]
+    # (c - a).(b - a) and |c - a|^2 for a = nodes[ii], b = nodes[jj]
+    rd = nc[jj] - nc[ii] - (gram[ii, jj] - sq[ii])[:, None]
+    rel2 = cc[None, :] - 2.0 * nc[ii] + sq[ii][:, None]
+    f = np.clip(rd / dd, 0.0, 1.0)
+    dist2 = rel2 - 2.0 * f * rd + f * f * dd
+    return np.all(dist2 > (radii * radii)[None, :], axis=1)
+
+
 def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
               radii: np.ndarray) -> list[int] | None:
     """Indices of the shortest clear polyline from ``src`` to ``dst`` over ``nodes``."""
     n = nodes.shape[0]
     ii, jj = np.triu_indices(n, 1)
-    clear = segment_clear(nodes[ii], nodes[jj], centers, radii)
+    clear = _pairs_clear(nodes, ii, jj, centers, radii)
     length = np.linalg.norm(nodes[ii[clear]] - nodes[jj[clear]], axis=1)
     graph = csr_matrix((length, (ii[clear], jj[clear])), shape=(n, n))
     dist, prev = dijkstra(graph, directed=False, indices=src, return_predecessors=True)

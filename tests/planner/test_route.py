@@ -1,0 +1,58 @@
+"""The coarse initial route: segment clearance and the route round the paper's spheres."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from companion.config import Scenario
+from companion.planner import problem_from_scenario
+from companion.planner.route import _pairs_clear, initial_route, segment_clear
+
+CENTER = np.array([[10.0, 0.0, 0.0]])
+RADIUS = np.array([2.0])
+
+
+def test_a_segment_through_a_sphere_is_not_clear_and_one_beside_it_is() -> None:
+    a = np.array([[0.0, 0.0, 0.0], [0.0, 2.5, 0.0], [0.0, 1.9, 0.0]])
+    b = np.array([[20.0, 0.0, 0.0], [20.0, 2.5, 0.0], [20.0, 1.9, 0.0]])
+    np.testing.assert_array_equal(segment_clear(a, b, CENTER, RADIUS), [False, True, False])
+
+
+def test_the_nearest_point_of_a_short_segment_is_its_end() -> None:
+    # the line through it passes the centre; the segment stops 1 m short of the sphere
+    a, b = np.array([[0.0, 0.0, 0.0]]), np.array([[7.0, 0.0, 0.0]])
+    assert segment_clear(a, b, CENTER, RADIUS)[0]
+    assert not segment_clear(a, np.array([[8.5, 0.0, 0.0]]), CENTER, RADIUS)[0]
+
+
+def test_pairs_from_dot_products_agree_with_segment_clear() -> None:
+    rng = np.random.default_rng(5)
+    centers = rng.uniform(-20.0, 20.0, (4, 3))
+    radii = rng.uniform(2.0, 8.0, 4)
+    # nodes on and near the spheres' surfaces, where the answer is closest to flipping
+    k = rng.integers(0, 4, 300)
+    u = rng.normal(size=(300, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    nodes = centers[k] + u * (radii[k] * rng.uniform(0.9, 1.6, 300))[:, None]
+    ii, jj = np.triu_indices(nodes.shape[0], 1)
+    want = segment_clear(nodes[ii], nodes[jj], centers, radii)
+    assert 0.05 < want.mean() < 0.95
+    np.testing.assert_array_equal(_pairs_clear(nodes, ii, jj, centers, radii), want)
+
+
+def test_the_paper_route_runs_from_the_start_round_every_sphere_into_the_corridor(
+        paper: Scenario) -> None:
+    problem = problem_from_scenario(paper)
+    route = initial_route(problem)
+    np.testing.assert_allclose(route[0], problem.start_position)
+    np.testing.assert_allclose(route[-1], problem.end_position)
+    # the last leg runs down the dock axis from approach_length out
+    np.testing.assert_allclose(
+        route[-2], problem.end_position - problem.dock.axis_ned * problem.dock.approach_length_m)
+    assert segment_clear(route[:-1], route[1:], problem.sphere_centers_ned_m,
+                         problem.sphere_radii_m).all()
+    # and it detours: longer than the straight line, which cuts a sphere
+    straight = segment_clear(route[:1], route[-1:], problem.sphere_centers_ned_m,
+                             problem.sphere_radii_m)[0]
+    assert not straight
+    assert np.linalg.norm(np.diff(route, axis=0), axis=1).sum() > problem.straight_distance_m
