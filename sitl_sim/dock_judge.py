@@ -64,8 +64,6 @@ class DockResult:
         return d
 
 
-
-
 @dataclass(frozen=True, slots=True)
 class DockPose:
     mouth_ned_m: np.ndarray  # shape (3,)
