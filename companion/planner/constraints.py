@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.planner.approach import entry_errors
 from companion.planner.kinematics import Kinematics
 from companion.planner.problem import DockingProblem
 
@@ -60,57 +59,80 @@ def optimise_margins(problem: DockingProblem, nodes: int) -> Margins:
 def final_approach_errors(problem: DockingProblem) -> tuple[float, float]:
     """Course and flight-path angle of the ground velocity at the mouth against the dock
     axis (rad). The boundary conditions fix them: they are known before any solve."""
-    d_course, d_gamma = entry_errors(problem.dock.yaw_rad, problem.dock.pitch_rad,
-                                     problem.end_velocity)
-    return float(d_course[0]), float(d_gamma[0])
+    return problem.entry_errors_rad
 
 
 def entry_speed_excess(problem: DockingProblem) -> float:
     """Ground speed at the mouth over the dock's entry speed limit (m/s, <= 0 when met)."""
-    return float(np.linalg.norm(problem.end_velocity)) - problem.dock.max_entry_speed_mps
+    return problem.entry_speed_mps - problem.dock.max_entry_speed_mps
 
 
-def slacks(problem: DockingProblem, kin: Kinematics, margins: Margins
-           ) -> dict[str, np.ndarray]:
-    """Signed slack of every constraint (positive when met), each (B, N) (``surge_accel``
-    (B, N - 1); the approach angles (B, 1); ``no_fly`` (B, N, K))."""
+# the node constraints that bound one quantity each, in this order: :func:`hinges` stacks
+# the quantities, :func:`_bounds` gives their lower and upper limits
+BOUNDED = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate")
+
+
+def _bounds(problem: DockingProblem, f: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits (6, 1) of the quantities of ``BOUNDED``. Surge and the yaw rate
+    are ridden by the speed profile, which keeps its own margin: the optimiser sees their
+    true limits; sway, heave and pitch are tightened by ``f``."""
     lim = problem.limits
+    hi = np.array([[lim.depth_max_m], [lim.surge_max_mps], [lim.sway_max_mps * f],
+                   [lim.heave_max_mps * f], [lim.pitch_max_rad * f],
+                   [lim.yaw_rate_max_rad_s]])
+    lo = -hi
+    lo[0, 0], lo[1, 0] = lim.depth_min_m, lim.surge_min_mps
+    return lo, hi
+
+
+def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
+           ) -> dict[str, np.ndarray]:
+    """Violation of every constraint (>= 0, in its own unit), per node (B, N);
+    ``surge_accel`` per segment (B, N - 1); the approach angles and the entry speed (B, 1).
+    ``no_fly`` is the deepest cut into any sphere."""
     f = margins.limit_factor
-    z = kin.position[..., 2]
-    u, v, w = kin.body[..., 0], kin.body[..., 1], kin.body[..., 2]
+    batch, n = kin.position.shape[:2]
+    # one (B, 6, N) stack for the bounded quantities: the violation of lo <= q <= hi is
+    # max(lo - q, q - hi, 0), for |q| <= hi too (lo = -hi)
+    q = np.empty((batch, len(BOUNDED), n))
+    q[:, 0] = kin.position[..., 2]
+    q[:, 1:4] = kin.body.transpose(0, 2, 1)
+    q[:, 4] = kin.pitch
+    q[:, 5] = kin.yaw_rate
+    lo, hi = _bounds(problem, f)
+    bounded = np.maximum(np.maximum(lo - q, q - hi), 0.0)
+    out = {name: bounded[:, i] for i, name in enumerate(BOUNDED)}
+    out["surge_accel"] = np.maximum(np.abs(kin.surge_accel) - problem.limits.accel_max_mps2,
+                                    0.0)
     half = 0.5 * problem.dock.entrance_angle_rad
-    out = {
-        "depth": np.minimum(z - lim.depth_min_m, lim.depth_max_m - z),
-        # surge, yaw rate and surge acceleration are ridden by the speed profile, which keeps
-        # its own margin: the optimiser sees their true limits
-        "surge": np.minimum(u - lim.surge_min_mps, lim.surge_max_mps - u),
-        "sway": lim.sway_max_mps * f - np.abs(v),
-        "heave": lim.heave_max_mps * f - np.abs(w),
-        "pitch": lim.pitch_max_rad * f - np.abs(kin.pitch),
-        "yaw_rate": lim.yaw_rate_max_rad_s - np.abs(kin.yaw_rate),
-        "surge_accel": lim.accel_max_mps2 - np.abs(kin.surge_accel),
-    }
     d_course, d_gamma = final_approach_errors(problem)
-    batch = kin.position.shape[0]
-    out["approach_course"] = np.full((batch, 1), half * f - d_course)
-    out["approach_pitch"] = np.full((batch, 1), half * f - d_gamma)
-    out["entry_speed"] = np.full((batch, 1), -entry_speed_excess(problem))
-    # approach cone: apex at the mouth, axis pointing out of the funnel
+    out["approach_course"] = np.full((batch, 1), max(d_course - half * f, 0.0))
+    out["approach_pitch"] = np.full((batch, 1), max(d_gamma - half * f, 0.0))
+    out["entry_speed"] = np.full((batch, 1), max(entry_speed_excess(problem), 0.0))
+    # approach cone (within approach_length of the mouth): apex at the mouth, axis pointing
+    # out of the funnel; behind the mouth plane the violation is the distance to the mouth
     pos = kin.position
     rel = pos - problem.end_position
     dist2 = np.einsum("bnd,bnd->bn", rel, rel)
-    dist = np.sqrt(dist2)
     along = rel @ -problem.dock.axis_ned
     perp = np.sqrt(np.maximum(dist2 - along * along, 0.0))
     tan_half = math.tan(half * margins.cone_factor)
-    inside = np.where(along >= 0.0, tan_half * along - perp, -dist)
-    out["approach_cone"] = np.where(dist <= problem.dock.approach_length_m,
-                                    np.minimum(inside, 1.0), 1.0)
-    # |p - c|^2 = |p|^2 - 2 p.c + |c|^2, without a (B, N, K, 3) difference
+    inside = np.where(along >= 0.0, perp - tan_half * along, np.sqrt(dist2))
+    out["approach_cone"] = np.where(dist2 <= problem.dock.approach_length_m ** 2,
+                                    np.maximum(inside, 0.0), 0.0)
+    # |p - c|^2 = |p|^2 - 2 p.c + |c|^2, without a (B, N, K, 3) difference, and laid out
+    # (K, B N): the deepest cut is then a maximum over rows, not over a short last axis
     centers = problem.sphere_centers_ned_m
-    d2 = (np.einsum("bnd,bnd->bn", pos, pos)[..., None] - 2.0 * (pos @ centers.T)
-          + np.einsum("kd,kd->k", centers, centers))
-    out["no_fly"] = np.sqrt(np.maximum(d2, 0.0)) - (problem.sphere_radii_m + margins.sphere_m)
+    if centers.shape[0]:
+        flat = pos.reshape(-1, 3)
+        d2 = (np.einsum("md,md->m", flat, flat) - 2.0 * (centers @ flat.T)
+              + np.einsum("kd,kd->k", centers, centers)[:, None])
+        grown = problem.sphere_radii_m + margins.sphere_m
+        cut = np.broadcast_to(grown, (centers.shape[0],))[:, None] - np.sqrt(
+            np.maximum(d2, 0.0))
+        out["no_fly"] = np.maximum(cut.max(axis=0), 0.0).reshape(batch, n)
+    else:
+        out["no_fly"] = np.zeros((batch, n))
     return out
 
 
@@ -122,18 +144,6 @@ def turn_slack(problem: DockingProblem, kin: Kinematics) -> np.ndarray:
     lim = problem.limits
     slow = lim.surge_min_mps + float(np.linalg.norm(problem.current_ned_mps))
     return TURN_FACTOR * lim.yaw_rate_max_rad_s / max(slow, 0.1) - np.abs(kin.turn_per_m)
-
-
-def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
-           ) -> dict[str, np.ndarray]:
-    """Per-node violations (>= 0), each (B, N) or (B, N - 1) or (B, 1)."""
-    out = {}
-    for name, sl in slacks(problem, kin, margins).items():
-        worst_sl = sl
-        if name == "no_fly":
-            worst_sl = sl.min(axis=2) if sl.shape[2] else np.ones(sl.shape[:2])
-        out[name] = np.maximum(-worst_sl, 0.0)
-    return out
 
 
 def residuals(h: dict[str, np.ndarray]) -> np.ndarray:

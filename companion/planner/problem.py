@@ -11,7 +11,7 @@ import numpy as np
 
 from companion.config import PlannerConfig, Scenario, VehicleLimits
 from companion.geometry import body_to_ned, wrap_pi
-from companion.planner.approach import approach_entry, entry_velocity_ned
+from companion.planner.approach import approach_entry, entry_errors, entry_velocity_ned
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,6 +95,19 @@ class DockingProblem:
                                np.array([self.dock.approach_speed_mps]), self.current_ned_mps)[0]
         v.setflags(write=False)
         return v
+
+    @cached_property
+    def entry_errors_rad(self) -> tuple[float, float]:
+        """Course and flight-path angle of the ground velocity at the mouth off the dock
+        axis (rad): fixed by the boundary conditions."""
+        d_course, d_gamma = entry_errors(self.dock.yaw_rad, self.dock.pitch_rad,
+                                         self.end_velocity)
+        return float(d_course[0]), float(d_gamma[0])
+
+    @cached_property
+    def entry_speed_mps(self) -> float:
+        """Ground speed at the mouth."""
+        return float(np.linalg.norm(self.end_velocity))
 
     @cached_property
     def end_yaw_unwrapped(self) -> float:
