@@ -48,6 +48,15 @@ OPT_REPAIR_PASSES = 0
 LM_STEP = 1e-6
 LM_DAMPING_START = 1e-2
 LM_FACTORS = (0.01, 0.1, 1.0, 10.0, 100.0)
+FACTORS = np.array(LM_FACTORS)
+# After a rejected iteration the damping grows past every factor tried (the factors span
+# four decades): the next iteration tries the five decades beyond, from the same model (no
+# new Jacobian: the point has not moved). The search stops when the damping passes
+# LM_DAMPING_MAX: the steps are then shorter than any gain they could bring. (Growing by
+# 100 and recomputing the Jacobian at the same point, as before, cost the paper plan 7 of
+# its 11 iterations: 19.7 -> 11.8 ms, the same flight time.)
+LM_REJECT_GROWTH = 1e5
+LM_DAMPING_MAX = 1e14
 LM_TOL = 1e-6
 TRUST = 0.3  # SLSQP polishes within this box (in units of each variable's scale)
 MAX_CANDIDATES = 3
@@ -130,7 +139,8 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
     The flight time enters through its gradient, the penalty as a least-squares residual
     with its Jacobian: both come from one batched forward-difference evaluation, and each
     iteration tries several damping factors in a second batched evaluation, keeping the
-    best. Two batched calls an iteration, no line search.
+    best. Two batched calls an iteration, no line search; an iteration whose every step
+    is rejected keeps its model and costs one call (the steps at larger damping).
     """
     scale = scale_vector(search.problem, float(theta0[0]))
     x = theta0 / scale
@@ -138,25 +148,26 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
     eye = np.eye(n) * LM_STEP
     damping = LM_DAMPING_START
     small = 0
+    model = None  # the linearisation at x: kept while steps from x are rejected
     for _ in range(max_iter):
-        t, r = search.terms(np.vstack([x, x + eye]) * scale)
         w = search.weight
-        cost = t[0] + w * float(r[0] @ r[0])
-        g_t = (t[1:] - t[0]) / LM_STEP
-        jac = (r[1:] - r[0]).T / LM_STEP  # (M, P)
-        a = w * (jac.T @ jac)
-        b = -(w * (jac.T @ r[0]) + 0.5 * g_t)
-        diag = np.maximum(np.diag(a), 1e-9 * (1.0 + np.abs(b)).max())
-        trials = []
-        for f in LM_FACTORS:
-            try:
-                trials.append(x + np.linalg.solve(a + damping * f * np.diag(diag) + 1e-12
-                                                  * np.eye(n), b))
-            except np.linalg.LinAlgError:
-                continue
-        if not trials:
+        if model is None:
+            t, r = search.terms(np.vstack([x, x + eye]) * scale)
+            cost = t[0] + w * float(r[0] @ r[0])
+            g_t = (t[1:] - t[0]) / LM_STEP
+            jac = (r[1:] - r[0]).T / LM_STEP  # (M, P)
+            a = w * (jac.T @ jac)
+            b = -(w * (jac.T @ r[0]) + 0.5 * g_t)
+            diag = np.maximum(np.diag(a), 1e-9 * (1.0 + np.abs(b)).max())
+            model = cost, a, b, np.diag(diag)
+        cost, a, b, dmat = model
+        # one batched solve for every damping factor, (F, P, P) against (F, P, 1)
+        systems = a + np.multiply.outer(damping * FACTORS, dmat) + 1e-12 * np.eye(n)
+        try:
+            steps = np.linalg.solve(systems, np.broadcast_to(b[:, None], (FACTORS.size, n, 1)))
+        except np.linalg.LinAlgError:
             break
-        cand = np.array(trials)
+        cand = x + steps[..., 0]
         cand[:, 0] = np.maximum(cand[:, 0], 0.05 / scale[0])
         tc, rc = search.terms(cand * scale)
         cc = tc + w * np.einsum("bm,bm->b", rc, rc)
@@ -164,13 +175,14 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
         search.iterations += 1
         if cc[k] < cost:
             x = cand[k]
+            model = None
             damping = max(damping * LM_FACTORS[k] * 0.3, 1e-9)
             small = small + 1 if cost - cc[k] < LM_TOL * max(cost, 1.0) else 0
             if small >= 2:
                 break
-        else:
-            damping *= 100.0
-            if damping > 1e12:
+        else:  # the same model, the next decades of damping
+            damping *= LM_REJECT_GROWTH
+            if damping > LM_DAMPING_MAX:
                 break
     return x * scale
 
