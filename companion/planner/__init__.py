@@ -11,6 +11,7 @@ infeasible and the violated constraints are named.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -67,7 +68,9 @@ __all__ = [
     "start_from_surge",
 ]
 
+MIN_DENSE = 200
 MAX_DENSE = 20000
+DENSE_RUNG = 1.1  # of the ladder of dense sample counts: at most 10 % more samples
 DENSE_SLACK = 1.05  # the coarse steps bound the dense ones only roughly
 TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
 NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near feasible
@@ -75,6 +78,17 @@ SINGULAR_YAW_RATE_FACTOR = 10.0
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
+
+
+def _dense_count(needed: float) -> int:
+    """The sample count of a dense check: ``needed`` rounded up to a rung of a geometric
+    ladder (``MIN_DENSE * DENSE_RUNG ** k``, at most ``MAX_DENSE``), so that the replans of
+    one mission, whose paths shorten a little each time, share a few cached bases instead
+    of building one for every count."""
+    if needed <= MIN_DENSE:
+        return MIN_DENSE
+    k = math.ceil(math.log(needed / MIN_DENSE) / math.log(DENSE_RUNG) - 1e-9)
+    return min(math.ceil(MIN_DENSE * DENSE_RUNG**k - 1e-9), MAX_DENSE)
 
 
 def _dense(problem: DockingProblem, theta: np.ndarray, profile: ProfileMargins) -> Kinematics:
@@ -91,7 +105,7 @@ def _dense(problem: DockingProblem, theta: np.ndarray, profile: ProfileMargins) 
         over = max(float(darc.max()) * problem.options.dense_per_m, float(dt.max()) * 10.0)
         if n and over <= 1.0:
             break
-        n = int(np.clip(max((n or darc.size) * over * DENSE_SLACK, 200.0), 200, MAX_DENSE))
+        n = _dense_count((n or darc.size) * over * DENSE_SLACK)
         kin = evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None],
                        profile=profile)
     return kin

@@ -15,9 +15,13 @@ from companion.geometry import body_to_ned
 from companion.montecarlo.draws import draw
 from companion.planner import (
     CONSTRAINTS,
+    DENSE_RUNG,
+    MAX_DENSE,
+    MIN_DENSE,
     PlanResult,
     PlanStatus,
     VehicleStart,
+    _dense_count,
     dense_check,
     plan,
     problem_from_scenario,
@@ -259,3 +263,13 @@ def test_a_plan_found_by_a_retry_says_how_and_passes_the_dense_check(paper: Scen
                                     profile=result.profile)
     assert max(violations.values()) == 0.0
     assert_trajectory_obeys_the_problem(solved_problem(problem, result), result)
+
+
+def test_dense_sample_counts_round_up_to_a_few_rungs() -> None:
+    needed = np.geomspace(1.0, 3.0 * MAX_DENSE, 2000)
+    counts = np.array([_dense_count(x) for x in needed])
+    assert (counts >= np.minimum(np.maximum(needed, MIN_DENSE), MAX_DENSE)).all()
+    inside = (needed >= MIN_DENSE) & (needed <= MAX_DENSE / DENSE_RUNG)
+    assert (counts[inside] <= np.ceil(needed[inside] * DENSE_RUNG)).all()
+    assert (np.diff(counts) >= 0).all() and counts.max() == MAX_DENSE
+    assert np.unique(counts).size < 60  # replans of one mission share cached bases
