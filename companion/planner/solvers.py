@@ -61,7 +61,8 @@ LM_TOL = 1e-6
 TRUST = 0.3  # SLSQP polishes within this box (in units of each variable's scale)
 MAX_CANDIDATES = 3
 PENALTY_ITER = 40
-WARM_ITER = 2  # a replan starts near its optimum: measured, more iterations gain nothing
+WARM_ITER = 1  # a replan starts near its optimum: measured (120 suite replans), a second
+# iteration changed the flight time by +0.18 % on average and cost 0.7 ms
 
 
 @dataclass
