@@ -20,6 +20,7 @@ from companion.planner.constraints import (
     CONSTRAINTS,
     EXACT,
     SCALES,
+    TIMING_FREE,
     entry_speed_excess,
     final_approach_errors,
     hinges,
@@ -262,16 +263,25 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
             time.perf_counter() - t0,
             message=(f"the current makes the entry speed {limit + excess:.2f} m/s over ground "
                      f"(limit {limit:.2f} m/s): entry_speed"))
-    checked: dict[bytes, tuple[dict[str, float], Kinematics]] = {}
+    checked: dict[bytes, tuple[ProfileMargins, dict[str, float], Kinematics]] = {}
 
-    def checked_dense(theta: np.ndarray) -> tuple[dict[str, float], Kinematics]:
+    def checked_dense(theta: np.ndarray) -> tuple[ProfileMargins, dict[str, float], Kinematics]:
+        """The dense check of a candidate path timed at the limits themselves, or, when
+        that timing breaks a limit that a slower one may meet, with the search's profile
+        (a little inside the limits)."""
         key = theta.tobytes()
         if key not in checked:
-            checked[key] = dense_check(problem, theta, profile=SEARCH_PROFILE)
+            at_limits = dense_check(problem, theta, profile=LIMIT_PROFILE)
+            v = at_limits[0]
+            if max(v.values()) <= 0.0 or max(v[k] for k in TIMING_FREE) > 0.0:
+                checked[key] = (LIMIT_PROFILE, *at_limits)
+            else:
+                checked[key] = (SEARCH_PROFILE,
+                                *dense_check(problem, theta, profile=SEARCH_PROFILE))
         return checked[key]
 
     def is_feasible(theta: np.ndarray) -> bool:
-        return max(checked_dense(theta)[0].values()) <= 0.0
+        return max(checked_dense(theta)[1].values()) <= 0.0
 
     warm = _warm_candidates(problem, warm_start) if warm_start is not None else None
     if name == "nelder-mead":
@@ -285,13 +295,8 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
             warm = None
     else:
         raise ValueError(f"unknown solver {name!r}")
-    violations, kin = checked_dense(theta)
+    profile, violations, kin = checked_dense(theta)
     feasible = max(violations.values()) <= 0.0
-    profile = SEARCH_PROFILE
-    if feasible:  # the same path, timed at the limits themselves: kept if still feasible
-        at_limits, kin_limits = dense_check(problem, theta, profile=LIMIT_PROFILE)
-        if max(at_limits.values()) <= 0.0 and kin_limits.t_s[0, -1] < kin.t_s[0, -1]:
-            kin, profile = kin_limits, LIMIT_PROFILE
     # eq. 17: the plan's own flight time plus the search's penalty of its decision vector
     t_nodes, r_nodes = search.terms(theta[None])
     cost = float(kin.t_s[0, -1] + search.weight * (r_nodes[0] @ r_nodes[0]))

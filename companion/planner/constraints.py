@@ -23,6 +23,9 @@ CONSTRAINTS = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate", "surge_ac
 TURN_FACTOR = 0.9
 SPHERE_MARGIN_M = 0.05
 STATIC = ("approach_course", "approach_pitch", "entry_speed")  # fixed by the boundary conditions
+# the constraints of the path alone (its positions and the direction of the ground
+# velocity), whatever the speed along it: no timing mends a path that breaks one of these
+TIMING_FREE = ("depth", "pitch", "approach_cone", "no_fly", *STATIC)
 
 # scale of each hinge in the penalty: a violation of this size costs about `weight` seconds
 SCALES = {"depth": 0.5, "surge": 0.05, "sway": 0.05, "heave": 0.05, "pitch": 0.02,

@@ -41,8 +41,9 @@ class ProfileMargins:
 
 # The search aims a little inside the limits, so that the dense check (at the true limits)
 # passes despite the profile's approximations (course rate for heading rate under current,
-# ground speed for surge). A found plan is then timed once more at the limits themselves
-# (``LIMIT_PROFILE``) and keeps that timing when the dense check still passes.
+# ground speed for surge). The dense check of a candidate times its path at the limits
+# themselves (``LIMIT_PROFILE``) first, and falls back to this timing when that one breaks
+# a limit.
 SEARCH_PROFILE = ProfileMargins(speed=0.998, rate=0.98, accel=0.98)
 LIMIT_PROFILE = ProfileMargins(speed=1.0, rate=1.0, accel=1.0)
 

@@ -28,9 +28,10 @@ from companion.planner import (
     retries,
     solved_problem,
 )
+from companion.planner.constraints import TIMING_FREE
 from companion.planner.kinematics import LIMIT_PROFILE, SEARCH_PROFILE
 from companion.planner.problem import DockingProblem
-from companion.scenarios import random_scenario
+from companion.scenarios import random_scenario, suite
 
 
 def assert_trajectory_obeys_the_problem(problem: DockingProblem, result: PlanResult) -> None:
@@ -89,6 +90,22 @@ def test_a_plan_is_timed_at_the_limits_when_its_dense_check_allows(
     violations, searched = dense_check(problem, paper_plan.params, profile=SEARCH_PROFILE)
     assert max(violations.values()) == 0.0
     assert tr.duration_s < searched.t_s[0, -1] - 0.05
+
+
+def test_a_plan_keeps_the_search_timing_when_the_limits_break_a_timing_limit(
+        paper: Scenario) -> None:
+    for sc in suite(paper, 20, 7):  # the 13th plan of this suite is one
+        problem = problem_from_scenario(sc)
+        result = plan(problem)
+        if result.feasible and result.profile == SEARCH_PROFILE:
+            break
+    else:
+        pytest.fail("every plan of the suite was timed at the limits")
+    assert result.params is not None
+    at_limits, _ = dense_check(solved_problem(problem, result), result.params,
+                               profile=LIMIT_PROFILE)
+    broken = {k for k, v in at_limits.items() if v > 0.0}
+    assert broken and not broken & set(TIMING_FREE)
 
 
 def test_numerical_derivative_of_positions_matches_velocity(paper_plan: PlanResult) -> None:
@@ -208,6 +225,8 @@ def test_dock_behind_a_wall_of_spheres_is_infeasible_and_names_the_zone(
     assert result.status is PlanStatus.INFEASIBLE
     assert result.violations["no_fly"] > 0.0
     assert "no_fly" in result.message
+    # no timing mends a path through a sphere: it is reported timed at the limits
+    assert result.profile == LIMIT_PROFILE
 
 
 def test_start_on_the_dock_is_a_bad_problem(paper: Scenario) -> None:
