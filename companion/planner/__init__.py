@@ -298,9 +298,9 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
     profile, violations, kin = checked_dense(theta)
     feasible = max(violations.values()) <= 0.0
     # eq. 17: the plan's own flight time plus the search's penalty of its decision vector
-    t_nodes, r_nodes = search.terms(theta[None])
-    cost = float(kin.t_s[0, -1] + search.weight * (r_nodes[0] @ r_nodes[0]))
-    if t_nodes[0] >= 1e9:  # the search's marker of an unusable decision vector
+    t_nodes, r_nodes = search.terms_of(theta)
+    cost = float(kin.t_s[0, -1] + search.weight * (r_nodes @ r_nodes))
+    if t_nodes >= 1e9:  # the search's marker of an unusable decision vector
         cost = float("inf")
     status = PlanStatus.FEASIBLE if feasible else PlanStatus.INFEASIBLE
     bad = [k for k, v in violations.items() if v > 0.0]

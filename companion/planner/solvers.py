@@ -67,7 +67,8 @@ WARM_ITER = 1  # a replan starts near its optimum: measured (120 suite replans),
 
 @dataclass
 class Search:
-    """The running search of one solve: evaluation counters and the best point seen."""
+    """The running search of one solve: its penalty weight, evaluation counters and the
+    last batch it evaluated."""
 
     problem: DockingProblem
     basis: ReferenceBasis
@@ -75,6 +76,8 @@ class Search:
     evaluations: int = 0
     iterations: int = 0
     margins: Margins = field(init=False)
+    last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, init=False,
+                                                                   repr=False)
 
     def __post_init__(self) -> None:
         self.margins = optimise_margins(self.problem, self.basis.s.size)
@@ -92,7 +95,24 @@ class Search:
         bad = (theta[:, 0] <= 0.0) | ~np.isfinite(t) | ~np.isfinite(r.sum(axis=1))
         t = np.where(bad, 1e9, t)
         r[bad] = 0.0
+        self.last = (theta, t, r)
         return t, r
+
+    def terms_of(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
+        """Flight time and residuals (M,) of one decision vector (P,): read from the last
+        batch when it holds that vector (a refined result is a row of its last batch of
+        trial steps), evaluated otherwise."""
+        if self.last is not None:
+            rows = np.flatnonzero((self.last[0] == theta).all(axis=1))
+            if rows.size:
+                return float(self.last[1][rows[0]]), self.last[2][rows[0]]
+        t, r = self.terms(theta[None])
+        return float(t[0]), r[0]
+
+    def cost_of(self, theta: np.ndarray) -> float:
+        """Cost of one decision vector (P,), as :meth:`terms_of` finds its terms."""
+        t, r = self.terms_of(theta)
+        return t + self.weight * float(r @ r)
 
     def costs(self, theta: np.ndarray) -> np.ndarray:
         """Cost (B,) of a batch of decision vectors (B, P)."""
@@ -251,7 +271,7 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
     theta = _descend(search, refine_lm, pool[order[0]], first_iter, is_feasible)
     if is_feasible(theta):
         return theta, search
-    best, best_cost = theta, float(search.costs(theta[None])[0])
+    best, best_cost = theta, search.cost_of(theta)
     naive = [(refine_lm, naive_start(problem))]
     others = [(refine_lm, pool[i]) for i in order[1:MAX_CANDIDATES]]
     # when the first was not the least-cost fit, that one (order[1]) comes next
@@ -261,7 +281,7 @@ def solve_route_refine(problem: DockingProblem, is_feasible: FeasibleCheck,
         theta = _descend(search, refiner, start, PENALTY_ITER, is_feasible)
         if is_feasible(theta):
             return theta, search
-        cost = float(search.costs(theta[None])[0])
+        cost = search.cost_of(theta)
         if cost < best_cost:
             best, best_cost = theta, cost
         if search.evaluations > (max_evaluations or problem.options.max_evaluations):
@@ -278,7 +298,7 @@ def solve_nelder_mead(problem: DockingProblem, is_feasible: FeasibleCheck,
     rng = np.random.default_rng(seed)
     theta = warm[0] if warm is not None else naive_start(problem)
     scale = scale_vector(problem, float(theta[0]))
-    best, best_cost = theta, float(search.costs(theta[None])[0])
+    best, best_cost = theta, search.cost_of(theta)
     n = theta.size
     budget = problem.options.max_evaluations
     x = theta / scale
