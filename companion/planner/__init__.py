@@ -97,9 +97,11 @@ def _dense(problem: DockingProblem, theta: np.ndarray, profile: ProfileMargins) 
 
     Uniform in s is not uniform in arc length or time: the sample count is scaled by the
     widest step of a coarser evaluation, and raised once more if a step still exceeds
-    either bound (the steps shrink in proportion to the count)."""
+    either bound (the steps shrink in proportion to the count). The coarse evaluation
+    skips the speed profile's repair passes: its arc steps do not depend on the speed, and
+    a time step it underestimates is caught by that check."""
     kin = evaluate(problem, uniform_basis(problem.options.nodes, problem.options.harmonics),
-                   theta[None], profile=profile)
+                   theta[None], 0, profile=profile)
     n = 0
     for _ in range(3):
         darc, dt = np.diff(kin.arc_m[0]), np.diff(kin.t_s[0])
