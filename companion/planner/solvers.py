@@ -49,14 +49,17 @@ LM_STEP = 1e-6
 LM_DAMPING_START = 1e-2
 LM_FACTORS = (0.01, 0.1, 1.0, 10.0, 100.0)
 FACTORS = np.array(LM_FACTORS)
-# After a rejected iteration the damping grows past every factor tried (the factors span
-# four decades): the next iteration tries the five decades beyond, from the same model (no
-# new Jacobian: the point has not moved). The search stops when the damping passes
-# LM_DAMPING_MAX: the steps are then shorter than any gain they could bring. (Growing by
-# 100 and recomputing the Jacobian at the same point, as before, cost the paper plan 7 of
-# its 11 iterations: 19.7 -> 11.8 ms, the same flight time.)
-LM_REJECT_GROWTH = 1e5
-LM_DAMPING_MAX = 1e14
+# After a rejected iteration the damping grows by LM_REJECT_GROWTH and the point has not
+# moved: the next iteration keeps the model (no new Jacobian) and tries only the factors
+# whose damping is new (10 and 100: the others were just rejected). The search stops when
+# the damping passes LM_DAMPING_MAX. The sequence of points is the one the search took
+# when it recomputed the Jacobian and all five steps after every rejection, which cost
+# the paper plan 7 of its 11 Jacobians (19.7 -> 12 ms, the same plan). Growing by 1e5
+# instead, past every factor tried, was faster still (9.5 ms) but took other paths on
+# some hard problems, not always better: a Monte Carlo draw's plan went from 110 to 222 s.
+LM_REJECT_GROWTH = 100.0
+LM_DAMPING_MAX = 1e12
+FRESH_FACTORS = np.array([f for f in LM_FACTORS if f * LM_REJECT_GROWTH > max(LM_FACTORS)])
 LM_TOL = 1e-6
 TRUST = 0.3  # SLSQP polishes within this box (in units of each variable's scale)
 MAX_CANDIDATES = 3
@@ -160,8 +163,8 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
     The flight time enters through its gradient, the penalty as a least-squares residual
     with its Jacobian: both come from one batched forward-difference evaluation, and each
     iteration tries several damping factors in a second batched evaluation, keeping the
-    best. Two batched calls an iteration, no line search; an iteration whose every step
-    is rejected keeps its model and costs one call (the steps at larger damping).
+    best. Two batched calls an iteration, no line search; after a rejection the next
+    iteration keeps the model and evaluates only the steps at the new dampings.
     """
     scale = scale_vector(search.problem, float(theta0[0]))
     x = theta0 / scale
@@ -181,11 +184,14 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
             b = -(w * (jac.T @ r[0]) + 0.5 * g_t)
             diag = np.maximum(np.diag(a), 1e-9 * (1.0 + np.abs(b)).max())
             model = cost, a, b, np.diag(diag)
+            factors = FACTORS
+        else:
+            factors = FRESH_FACTORS
         cost, a, b, dmat = model
         # one batched solve for every damping factor, (F, P, P) against (F, P, 1)
-        systems = a + np.multiply.outer(damping * FACTORS, dmat) + 1e-12 * np.eye(n)
+        systems = a + np.multiply.outer(damping * factors, dmat) + 1e-12 * np.eye(n)
         try:
-            steps = np.linalg.solve(systems, np.broadcast_to(b[:, None], (FACTORS.size, n, 1)))
+            steps = np.linalg.solve(systems, np.broadcast_to(b[:, None], (factors.size, n, 1)))
         except np.linalg.LinAlgError:
             break
         cand = x + steps[..., 0]
@@ -197,11 +203,11 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
         if cc[k] < cost:
             x = cand[k]
             model = None
-            damping = max(damping * LM_FACTORS[k] * 0.3, 1e-9)
+            damping = max(damping * float(factors[k]) * 0.3, 1e-9)
             small = small + 1 if cost - cc[k] < LM_TOL * max(cost, 1.0) else 0
             if small >= 2:
                 break
-        else:  # the same model, the next decades of damping
+        else:  # the same model, more damping
             damping *= LM_REJECT_GROWTH
             if damping > LM_DAMPING_MAX:
                 break
