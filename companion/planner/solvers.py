@@ -54,8 +54,8 @@ FACTORS = np.array(LM_FACTORS)
 # whose damping is new (10 and 100: the others were just rejected). The search stops when
 # the damping passes LM_DAMPING_MAX. The sequence of points is the one the search took
 # when it recomputed the Jacobian and all five steps after every rejection, which cost
-# the paper plan 7 of its 11 Jacobians (19.7 -> 12 ms, the same plan). Growing by 1e5
-# instead, past every factor tried, was faster still (9.5 ms) but took other paths on
+# the paper plan 7 of its 11 Jacobians (19.7 -> 10.6 ms, the same plan). Growing by 1e5
+# instead, past every factor tried, was about 1 ms faster still but took other paths on
 # some hard problems, not always better: a Monte Carlo draw's plan went from 110 to 222 s.
 LM_REJECT_GROWTH = 100.0
 LM_DAMPING_MAX = 1e12
