@@ -7,7 +7,9 @@ default solver against the ``nelder-mead`` baseline.
 - warm: the daemon's replan. The vehicle is ``WARM_OFFSET_S`` along the cold plan: its
   :class:`VehicleStart` is the plan's sample at that time (position, ground velocity, yaw,
   pitch, yaw rate), ``problem.with_start(start)``, then ``plan(problem2, warm_start=cold)``;
-- baseline: the same problems with ``solver="nelder-mead"`` (fewer repetitions: it is slow).
+- baseline: the same problems with ``solver="nelder-mead"`` (fewer repetitions: it is slow);
+  on the paper scenario also the least budget with which it plans as short as the default
+  (:func:`nelder_mead_to_match`), and that run's time.
 
 Run from the repository root: ``python -m benchmarks.bench_planner [--quick]``.
 """
@@ -15,6 +17,7 @@ Run from the repository root: ``python -m benchmarks.bench_planner [--quick]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -77,6 +80,35 @@ def measure_problem(problem: DockingProblem, reps: int, baseline_reps: int) -> d
     return out
 
 
+def nelder_mead_to_match(problem: DockingProblem, flight_s: float, tolerance: float = 0.02
+                         ) -> dict | None:
+    """The least evaluation budget with which ``nelder-mead`` plans ``problem`` feasible and
+    no longer than ``flight_s``, and that run's wall time; None when its full budget does
+    not. Bisection over the budget, to ``tolerance`` of it: a run with a smaller budget is
+    the start of one with a larger (the same points, stopped sooner)."""
+    full = problem.options.max_evaluations
+
+    def run_with(budget: int) -> tuple[bool, float, float]:
+        p = problem.with_options(dataclasses.replace(problem.options, max_evaluations=budget))
+        t0 = time.perf_counter()
+        r = plan(p, solver="nelder-mead")
+        return r.feasible and r.flight_time_s <= flight_s, time.perf_counter() - t0, \
+            r.flight_time_s
+
+    ok, wall, flight = run_with(full)
+    if not ok:
+        return None
+    lo, hi, best = 0, full, (full, wall, flight)
+    while hi - lo > max(1, int(tolerance * hi)):
+        mid = (lo + hi) // 2
+        ok, wall, flight = run_with(max(mid, 1))
+        if ok:
+            hi, best = mid, (mid, wall, flight)
+        else:
+            lo = mid
+    return {"evaluations": best[0], "time_s": best[1], "flight_s": best[2]}
+
+
 def _suite_summary(rows: list[dict]) -> dict:
     med = [float(np.median(r["cold_s"])) for r in rows]
     warm = [float(np.median(r["warm_s"])) for r in rows if "warm_s" in r]
@@ -113,6 +145,10 @@ def run(quick: bool = False, reps: int = 5, suite_count: int | None = None,
     if "warm_s" in paper:
         paper["warm"] = summary(paper["warm_s"])
     paper["nm"] = summary(paper["nm_s"])
+    if not quick and paper["cold_feasible"]:
+        # the baseline's time to a plan as short as the default's (the full run ends shorter)
+        paper["nm_match"] = nelder_mead_to_match(problem_from_scenario(base),
+                                                 paper["cold_flight_s"])
     rows = [measure_problem(problem_from_scenario(sc), reps, 1 if k < (2 if quick else 10)
                             else 0)
             for k, sc in enumerate(suite(base, count, SUITE_SEED))]

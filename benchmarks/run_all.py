@@ -131,6 +131,14 @@ def planner_figures(r: dict) -> list[Figure]:
                       f"{_ms(nm['median'])}: {nm['median'] / p['cold']['median']:.1f}x the "
                       f"default's time; flight {p['nm_flight_s']:.2f} s vs default "
                       f"{p['cold_flight_s']:.2f} s", f"{nm['n']}", nm["median"], nm["spread"]))
+    if "nm_match" in p:
+        match = p["nm_match"]
+        text = ("never as short as the default's plan" if match is None else
+                f"{_ms(match['time_s'])} ({match['evaluations']} evaluations) to a feasible "
+                f"plan as short as the default's ({match['flight_s']:.2f} s): "
+                f"{match['time_s'] / p['cold']['median']:.1f}x the default's time")
+        out.append(Figure("planner", "paper, nelder-mead to the default's flight time", text,
+                          "1"))
     n = s["count"]
     out.append(Figure("planner", f"suite of {n} (seed {r['suite_seed']}), cold",
                       _stat(s["cold"]) + f"; feasible {s['cold_feasible']}/{n}",

@@ -4,6 +4,7 @@ is installed, must satisfy its own constraints."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -51,6 +52,23 @@ def test_planner_benchmark_tiny(paper_problem) -> None:
     assert len(out["cold_s"]) == 1 and out["cold_s"][0] > 0.0
     assert out["cold_feasible"]
     assert "warm_s" in out and "nm_s" not in out
+
+
+def test_nelder_mead_to_match_finds_the_least_budget(paper_problem) -> None:
+    sc = dataclasses.replace(load_scenario(PAPER), no_fly=())
+    opts = dataclasses.replace(sc.planner, max_evaluations=400)
+    problem = problem_from_scenario(sc, options=opts)
+    full = plan(problem, solver="nelder-mead")
+    assert full.feasible
+    found = bench_planner.nelder_mead_to_match(problem, full.flight_time_s, tolerance=0.1)
+    assert found is not None and found["flight_s"] <= full.flight_time_s
+    assert 0 < found["evaluations"] <= 400 and found["time_s"] > 0.0
+    # a budget well below the one found does not reach that flight time
+    less = problem.with_options(dataclasses.replace(opts,
+                                                    max_evaluations=found["evaluations"] // 2))
+    short = plan(less, solver="nelder-mead")
+    assert not (short.feasible and short.flight_time_s <= full.flight_time_s)
+    assert bench_planner.nelder_mead_to_match(problem, 1.0) is None
 
 
 def test_run_all_figures_and_table() -> None:
