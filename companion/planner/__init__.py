@@ -70,7 +70,7 @@ __all__ = [
 ]
 
 MIN_DENSE = 200
-MAX_DENSE = 20000
+MAX_DENSE = 100_000  # a 1 km path needs about 25,000: uniform in s is not uniform in arc
 DENSE_RUNG = 1.1  # of the ladder of dense sample counts: at most 10 % more samples
 DENSE_SLACK = 1.05  # the coarse steps bound the dense ones only roughly
 TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met

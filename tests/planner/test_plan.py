@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from companion.config import Current, NoFlyZone, PlannerConfig, Scenario
@@ -144,6 +144,7 @@ def test_warm_replan_from_along_the_plan_is_feasible_and_cheaper(
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(min_value=0, max_value=2**31 - 1))
+@example(seed=515)  # a 946 m detour: 20,000 dense samples left 0.126 m steps
 def test_random_scenarios_feasible_plans_pass_the_dense_check(paper: Scenario,
                                                               seed: int) -> None:
     sc = random_scenario(paper, np.random.default_rng(seed))
@@ -291,4 +292,6 @@ def test_dense_sample_counts_round_up_to_a_few_rungs() -> None:
     inside = (needed >= MIN_DENSE) & (needed <= MAX_DENSE / DENSE_RUNG)
     assert (counts[inside] <= np.ceil(needed[inside] * DENSE_RUNG)).all()
     assert (np.diff(counts) >= 0).all() and counts.max() == MAX_DENSE
-    assert np.unique(counts).size < 60  # replans of one mission share cached bases
+    # a few rungs: replans of one mission share cached bases
+    rungs = math.ceil(math.log(MAX_DENSE / MIN_DENSE) / math.log(DENSE_RUNG)) + 1
+    assert np.unique(counts).size <= rungs
