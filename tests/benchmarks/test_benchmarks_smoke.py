@@ -54,7 +54,7 @@ def test_planner_benchmark_tiny(paper_problem) -> None:
     assert "warm_s" in out and "nm_s" not in out
 
 
-def test_nelder_mead_to_match_finds_the_least_budget(paper_problem) -> None:
+def test_nelder_mead_to_match_finds_the_least_budget() -> None:
     sc = dataclasses.replace(load_scenario(PAPER), no_fly=())
     opts = dataclasses.replace(sc.planner, max_evaluations=400)
     problem = problem_from_scenario(sc, options=opts)
