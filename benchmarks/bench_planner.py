@@ -6,7 +6,8 @@ default solver against the ``nelder-mead`` baseline.
   costs;
 - warm: the daemon's replan. The vehicle is ``WARM_OFFSET_S`` along the cold plan: its
   :class:`VehicleStart` is the plan's sample at that time (position, ground velocity, yaw,
-  pitch, yaw rate), ``problem.with_start(start)``, then ``plan(problem2, warm_start=cold)``;
+  pitch, yaw rate, acceleration), ``problem.with_start(start)``, then
+  ``plan(problem2, warm_start=cold)``;
 - baseline: the same problems with ``solver="nelder-mead"`` (fewer repetitions: it is slow);
   on the paper scenario also the least budget with which it plans as short as the default
   (:func:`nelder_mead_to_match`), and that run's time.
@@ -45,7 +46,7 @@ def replan_start(result: PlanResult, t_s: float = WARM_OFFSET_S) -> VehicleStart
     s = traj.sample(t_s)
     pitch = float(np.interp(s.t_s, traj.t_s, traj.pitch_rad))
     return VehicleStart(s.position_ned_m, s.velocity_ned_mps, s.yaw_rad, pitch,
-                        s.yaw_rate_rad_s)
+                        s.yaw_rate_rad_s, s.accel_ned_mps2)
 
 
 def warm_problem(problem: DockingProblem, result: PlanResult,

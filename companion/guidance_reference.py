@@ -112,7 +112,7 @@ def start_of(ref: Reference, t_s: float) -> VehicleStart:
     """The planner's start state: the reference at ``t_s``."""
     s = sample(ref, t_s)
     return VehicleStart(s.position_ned_m, s.velocity_ned_mps, s.yaw_rad, s.pitch_rad,
-                        s.yaw_rate_rad_s)
+                        s.yaw_rate_rad_s, s.accel_ned_mps2)
 
 
 def dock_frame(problem: DockingProblem, dock_ned_m: Vec3, p_ned_m: Vec3) -> tuple[float, float]:

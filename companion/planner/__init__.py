@@ -79,6 +79,8 @@ SINGULAR_YAW_RATE_FACTOR = 10.0
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
+REPLAN_SLACK = 1.2
+REPLAN_SLACK_S = 2.0
 
 
 def _dense_count(needed: float) -> int:
@@ -134,7 +136,8 @@ def _trajectory(kin: Kinematics) -> Trajectory:
 def _bad_problem(problem: DockingProblem) -> str:
     lim = problem.limits
     vals = [*problem.start.position_ned_m, *problem.start.velocity_ned_mps,
-            problem.start.yaw_rad, problem.start.pitch_rad, *problem.dock.position_ned_m]
+            problem.start.yaw_rad, problem.start.pitch_rad, *problem.start.accel_ned_mps2,
+            *problem.dock.position_ned_m]
     if not all(np.isfinite(vals)):
         return "non-finite start or dock state"
     if problem.straight_distance_m < 2.0 * problem.dock.approach_length_m * 0.1 + 1.0:
@@ -143,6 +146,11 @@ def _bad_problem(problem: DockingProblem) -> str:
     if not lim.surge_min_mps <= problem.dock.approach_speed_mps <= lim.surge_max_mps:
         return "dock approach speed outside the surge limits"
     return ""
+
+
+def _nearest_sample(problem: DockingProblem, traj: Trajectory) -> int:
+    """Index of the sample of ``traj`` nearest the problem's start."""
+    return int(np.argmin(np.linalg.norm(traj.position_ned_m - problem.start_position, axis=1)))
 
 
 def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarray | None:
@@ -154,7 +162,7 @@ def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarra
         return None
     p = traj.position_ned_m
     here = problem.start_position
-    i = int(np.argmin(np.linalg.norm(p - here, axis=1)))
+    i = _nearest_sample(problem, traj)
     rest = np.vstack([here[None], p[i + 1:]])
     if rest.shape[0] < 4:
         return previous.params[None]
@@ -170,16 +178,35 @@ def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarra
     return np.vstack([previous.params[None], fits])
 
 
+def _replan_failed(problem: DockingProblem, previous: PlanResult, feasible: bool,
+                   kin: Kinematics) -> bool:
+    """Whether a warm replan needs a cold solve as well: it is infeasible, or it flies more
+    than ``REPLAN_SLACK`` times (plus ``REPLAN_SLACK_S``) what the plan it replaces had
+    left from the vehicle's position. A warm search that lost its way can end in a
+    feasible plan many times longer than the one it replaces."""
+    if not feasible:
+        return True
+    traj = previous.trajectory
+    if traj is None:
+        return False
+    left = float(traj.t_s[-1] - traj.t_s[_nearest_sample(problem, traj)])
+    return float(kin.t_s[0, -1]) > REPLAN_SLACK * left + REPLAN_SLACK_S
+
+
 def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]:
-    """Other forms of the problem worth a second solve after an infeasible plan: the entry
-    without its crab (a crabbed entry at a low surge is a hard end to reach), the quintic
-    heading when the zero-sway heading turned singular (the water-relative velocity near
-    zero in a strong current: a yaw rate many times its limit), and a finer path (more
-    harmonics, then more nodes) when every violation was small, on the scale the
-    optimiser weighs it by."""
+    """Other forms of the problem worth a second solve after an infeasible plan: a start
+    without its known turn (a replan from a plan at its turn limit can leave the speed
+    profile no room at the first nodes), the entry without its crab (a crabbed entry at a
+    low surge is a hard end to reach), the quintic heading when the zero-sway heading
+    turned singular (the water-relative velocity near zero in a strong current: a yaw rate
+    many times its limit), and a finer path (more harmonics, then more nodes) when every
+    violation was small, on the scale the optimiser weighs it by."""
     o, d = problem.options, problem.dock
     v = result.violations
     out = []
+    if np.any(problem.start_turn_accel):
+        out.append(problem.with_start(dataclasses.replace(problem.start,
+                                                          accel_ned_mps2=(0.0, 0.0, 0.0))))
     if d.crab_rad != 0.0 and np.isfinite(d.uncrabbed_speed_mps):
         out.append(problem.with_dock(dataclasses.replace(
             d, approach_speed_mps=d.uncrabbed_speed_mps, crab_rad=0.0)))
@@ -207,7 +234,9 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
          solver: str | None = None) -> PlanResult:
     """Plan a docking trajectory. Pure: the same inputs give the same result.
 
-    A replan keeps the options and the entry its warm start was found with. A
+    A replan keeps the options and the entry its warm start was found with; a warm
+    ``route-refine`` replan that is infeasible, or much longer than what its warm start had
+    left (:func:`_replan_failed`), is solved cold as well and the better kept. A
     ``route-refine`` plan that ends infeasible (its search stops at ``max_evaluations``) is
     solved again in each of the forms of :func:`retries` in turn, cold, each on a
     ``RETRY_SHARE`` of that budget; the first feasible one is the result (its ``options``
@@ -285,16 +314,23 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
     def is_feasible(theta: np.ndarray) -> bool:
         return max(checked_dense(theta)[1].values()) <= 0.0
 
+    def flight_s(theta: np.ndarray) -> float:
+        return float(checked_dense(theta)[2].t_s[0, -1])
+
     warm = _warm_candidates(problem, warm_start) if warm_start is not None else None
     if name == "nelder-mead":
         theta, search = solve_nelder_mead(problem, is_feasible, warm)
     elif name == "route-refine":
         theta, search = solve_route_refine(problem, is_feasible, warm, max_evaluations)
-        if warm is not None and not is_feasible(theta):
-            theta, search2 = solve_route_refine(problem, is_feasible, None, max_evaluations)
-            search.evaluations += search2.evaluations
-            search.iterations += search2.iterations
-            warm = None
+        if warm is not None and warm_start is not None and _replan_failed(
+                problem, warm_start, is_feasible(theta), checked_dense(theta)[2]):
+            cold, cold_search = solve_route_refine(problem, is_feasible, None,
+                                                   max_evaluations)
+            spent = (search.evaluations + cold_search.evaluations,
+                     search.iterations + cold_search.iterations)
+            if is_feasible(cold) and (not is_feasible(theta) or flight_s(cold) < flight_s(theta)):
+                theta, search, warm = cold, cold_search, None
+            search.evaluations, search.iterations = spent
     else:
         raise ValueError(f"unknown solver {name!r}")
     profile, violations, kin = checked_dense(theta)

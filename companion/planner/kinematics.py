@@ -96,7 +96,9 @@ def boundary_vectors(problem: DockingProblem, theta: np.ndarray) -> tuple[np.nda
     v0, vf = problem.start_velocity, problem.end_velocity
     b[:, 0] = problem.start_position
     b[:, 1] = tau[:, None] * v0
-    b[:, 2] = zero  # start acceleration: zero unless known (planner.md)
+    # start acceleration: zero unless known (planner.md); its along-track part is the
+    # speed profile's, so only the curvature is fixed
+    b[:, 2] = (tau * tau)[:, None] * problem.start_turn_accel
     b[:, 3] = theta[:, 1:4]
     b[:, 4] = problem.end_position
     b[:, 5] = tau[:, None] * vf

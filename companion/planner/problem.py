@@ -13,16 +13,23 @@ from companion.config import PlannerConfig, Scenario, VehicleLimits
 from companion.geometry import body_to_ned, wrap_pi
 from companion.planner.approach import approach_entry, entry_errors, entry_velocity_ned
 
+START_TURN_SHARE = 0.9  # of the yaw rate limit: the most turn a known start keeps
+
 
 @dataclass(frozen=True, slots=True)
 class VehicleStart:
-    """Where planning starts: the vehicle's pose and motion (NED, ground-referenced)."""
+    """Where planning starts: the vehicle's pose and motion (NED, ground-referenced).
+
+    ``accel_ned_mps2`` is the ground acceleration, zero unless known (planner.md): a replan
+    from the reference the vehicle is flying knows it, and a plan that starts with the
+    reference's curvature turns on at the switch instead of straightening first."""
 
     position_ned_m: tuple[float, float, float]
     velocity_ned_mps: tuple[float, float, float]
     yaw_rad: float
     pitch_rad: float
     yaw_rate_rad_s: float = 0.0
+    accel_ned_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,6 +90,27 @@ class DockingProblem:
     @cached_property
     def start_velocity(self) -> np.ndarray:
         return _frozen(self.start.velocity_ned_mps)
+
+    @cached_property
+    def start_turn_accel(self) -> np.ndarray:
+        """The start acceleration's part across the start velocity (the path's curvature
+        at the start, shape (3,)). Its along-track part is the speed profile's. Scaled down
+        where the heading rate it gives a zero-sway vehicle (the turn rate of the
+        water-relative velocity) passes ``START_TURN_SHARE`` of the yaw rate limit: a
+        start at the limit leaves the speed profile no room at the first node."""
+        v = self.start_velocity
+        a = np.asarray(self.start.accel_ned_mps2, dtype=float)
+        vv = float(v @ v)
+        if vv < 1e-12:
+            return _frozen((0.0, 0.0, 0.0))
+        across = a - (float(a @ v) / vv) * v
+        w = v - self.current_ned_mps
+        ww = float(w[0] ** 2 + w[1] ** 2)
+        rate = abs(float(w[0] * across[1] - w[1] * across[0])) / max(ww, 1e-6)
+        cap = START_TURN_SHARE * self.limits.yaw_rate_max_rad_s
+        if rate > cap:
+            across *= cap / rate
+        return _frozen((float(across[0]), float(across[1]), float(across[2])))
 
     @cached_property
     def end_position(self) -> np.ndarray:

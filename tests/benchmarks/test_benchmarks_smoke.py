@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import bench_planner, run_all
+from benchmarks import bench_planner, replans, run_all
 from benchmarks.stats import summary, timed
 from companion.config import load_scenario
 from companion.planner import plan, problem_from_scenario
@@ -204,3 +204,10 @@ def test_collocation_idvd_kinematics_keeps_the_planners_pitch_rule(paper_problem
     # the same rule everywhere (not a theorem: see the variant's docstring)
     assert same.flight_time_s >= matched.flight_time_s - 1e-3
     assert same.flight_time_s <= paper_plan.flight_time_s + 1e-3
+
+
+def test_replans_benchmark_tiny() -> None:
+    out = replans.run(2, 7, (5.0,))
+    assert out["replans"] >= 1 and out["feasible"] <= out["replans"]
+    assert out["jump_deg_s_median"] >= 0.0
+    assert replans.main(["--count", "1", "--at", "5"]) == 0

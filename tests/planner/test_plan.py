@@ -269,6 +269,13 @@ def test_retry_forms_follow_what_the_failed_plan_violated(paper: Scenario) -> No
                                                     uncrabbed_speed_mps=1.3))
     first = retries(crabbed, _infeasible(crabbed, no_fly=3.0))[0]
     assert (first.dock.crab_rad, first.dock.approach_speed_mps) == (0.0, 1.3)
+    # a start that knows its turn (a replan) is tried without it first
+    turning = problem.with_start(dataclasses.replace(problem.start,
+                                                     accel_ned_mps2=(0.0, 0.1, 0.0)))
+    assert np.any(turning.start_turn_accel)
+    first = retries(turning, _infeasible(turning, no_fly=3.0))[0]
+    assert first.start.accel_ned_mps2 == (0.0, 0.0, 0.0)
+    assert not np.any(first.start_turn_accel)
 
 
 def test_a_plan_found_by_a_retry_says_how_and_passes_the_dense_check(paper: Scenario) -> None:
