@@ -154,8 +154,9 @@ def _nearest_sample(problem: DockingProblem, traj: Trajectory) -> int:
 
 
 def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarray | None:
-    """Start points for a replan: the previous decision vector, and fits of the reference
-    functions to the rest of the previous plan seen from the vehicle's new position."""
+    """Start points for a replan: the previous decision vector (not when the start knows
+    its turn), and fits of the reference functions to the rest of the previous plan seen
+    from the vehicle's new position."""
     traj = previous.trajectory
     if traj is None or previous.params is None or previous.params.size != n_params(
             problem.options.harmonics):
@@ -175,6 +176,11 @@ def _warm_candidates(problem: DockingProblem, previous: PlanResult) -> np.ndarra
     pts = np.column_stack([np.interp(s * arc[-1], arc, rest[:, d]) for d in range(3)])
     taus = TAU_GRID[1:6] * nominal_tau(problem, float(arc[-1]))
     fits = fit_to_points(problem, pts, taus)
+    if np.any(problem.start_turn_accel):
+        # the start's turn enters every point of the path, scaled by tau_f^2: the previous
+        # vector under it is another path (5.7 m off on the paper plan's replan 1.5 s in,
+        # a turn of 1.3 deg/s), cheap by its cost but a poor start; the fits carry the turn
+        return fits
     return np.vstack([previous.params[None], fits])
 
 

@@ -13,6 +13,7 @@ from companion.planner import (
     PlanResult,
     VehicleStart,
     _replan_failed,
+    _warm_candidates,
     plan,
     problem_from_scenario,
 )
@@ -124,3 +125,29 @@ def test_a_warm_replan_that_lost_its_way_is_replaced_by_a_cold_one(paper: Scenar
     replan = plan(problem, warm_start=first)
     assert replan.feasible
     assert replan.flight_time_s <= 1.2 * (first.flight_time_s - 30.0) + 2.0
+
+
+def test_a_turning_replan_starts_from_fits_not_the_previous_vector(
+        paper: Scenario, paper_plan: PlanResult) -> None:
+    turning = problem_from_scenario(paper, start=start_along(paper_plan, 1.5))
+    straight = problem_from_scenario(paper, start=start_along(paper_plan, 1.5,
+                                                              with_accel=False))
+    assert np.any(turning.start_turn_accel)
+    assert paper_plan.params is not None
+    with_turn = _warm_candidates(turning, paper_plan)
+    without = _warm_candidates(straight, paper_plan)
+    assert with_turn is not None and without is not None
+    assert not (with_turn == paper_plan.params).all(axis=1).any()
+    assert (without[0] == paper_plan.params).all()
+
+
+def test_a_replan_early_in_the_paper_plan_arrives_when_the_plan_did(
+        paper: Scenario, paper_plan: PlanResult) -> None:
+    # 1.5 s in, the plan turns at 1.3 deg/s; from the previous vector under that start
+    # the replan arrived 1.47 s (3 %) late
+    t = 1.5
+    replan = plan(problem_from_scenario(paper, start=start_along(paper_plan, t)),
+                  warm_start=paper_plan)
+    assert replan.feasible and replan.warm_started
+    assert abs(t + replan.flight_time_s - paper_plan.flight_time_s) < 0.005 * (
+        paper_plan.flight_time_s)
