@@ -54,6 +54,10 @@ log = logging.getLogger(__name__)
 
 StepHook = Callable[[TruthState, AutopilotStatus], None]
 BATCH_WALL_S = 0.01
+# the outcome's STATUSTEXT is the daemon's only word of a docking once the emulator exits
+# (--exit-on-dock): sent this many times, each copy drawn for loss on its own, so that one
+# lost datagram under [sim.faults] loss_out does not leave the daemon waiting for ever
+OUTCOME_REPORTS = 3
 FREE_RUN_BATCH = 50
 IDLE_SLEEP_MAX_S = 0.002
 
@@ -160,6 +164,7 @@ class Emulator:
     def run(self) -> DockResult | None:
         """Run until stopped, ``max_time_s`` or (with ``exit_on_dock``) an outcome."""
         clock = self.clock
+        clock.start()
         batch = (FREE_RUN_BATCH if clock.speedup is None
                  else max(1, int(BATCH_WALL_S * clock.speedup / clock.dt_s)))
         try:
@@ -217,7 +222,8 @@ class Emulator:
                 f"ang {verdict.approach_angle_deg:.1f}deg v {verdict.speed_mps:.2f}")
         log.info("%s (%s)", text, verdict.reason)
         if self.links:
-            self._broadcast(statustext(self.links[0].mav, severity, text), now)
+            for _ in range(OUTCOME_REPORTS):
+                self._broadcast(statustext(self.links[0].mav, severity, text), now)
         if self.options.result_path is not None:
             write_json_atomic(self.options.result_path, self.result_dict())
         if self.truth is not None:

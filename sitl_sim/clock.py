@@ -39,6 +39,12 @@ class SimClock:
         self._rebased_sim_s = 0.0  # simulated time at the last rebase
         self.lag_events = 0
 
+    def start(self) -> None:
+        """Pace from now: the wall time spent setting up (links, logs) before the run is not a
+        backlog, and catching it up in a burst would show a companion a speed-up too high."""
+        self._wall0 = self._wall()
+        self._rebased_sim_s = self.now_s
+
     @property
     def steps(self) -> int:
         return self._steps

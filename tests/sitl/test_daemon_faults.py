@@ -45,7 +45,9 @@ def states(log: Path) -> list[tuple[int, dict[str, Any]]]:
 def test_docks_with_5_percent_packet_loss_each_way(tmp_path: Path) -> None:
     text = with_sections(sim="[sim.faults]\nloss_in = 0.05\nloss_out = 0.05")
     with loop(tmp_path, text) as lp:
-        lp.start_emulator()
+        # at 20x a 2 s link timeout is 100 ms of wall time and a setpoint slot 5 ms: a busy
+        # 2-core machine stalls a process that long, which reads as link loss
+        lp.start_emulator(speedup=10.0)
         result = lp.wait_result(90.0)
         assert lp.wait_daemon(20.0) == 0, lp.output()
     assert_docked(result, lp.output())

@@ -10,6 +10,7 @@ import pytest
 from companion.config import load_scenario
 from sitl_sim.app import Emulator, RunOptions
 from sitl_sim.autopilot import AutopilotStatus, CommandLong
+from sitl_sim.clock import SimClock
 from sitl_sim.physics import TruthState
 from sitl_sim.sim_config import sim_config_of
 from tests.sitl.emulator_harness import scenario_text
@@ -36,3 +37,29 @@ def test_hooks_see_every_step_and_max_time_gives_a_timeout(tmp_path: Path) -> No
     assert seen[-1][0] == pytest.approx(5.0) and all(armed for _t, armed in seen)
     data = json.loads(result.read_text())
     assert data["outcome"] == "timeout" and data["armed"] is True
+
+
+def test_pacing_starts_with_the_run_not_with_the_set_up(tmp_path: Path) -> None:
+    # the set-up before run() (links, logs) is no backlog: caught up in a burst, it would
+    # show a companion's first rate window a speed-up far above the real one
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    sc = load_scenario(cfg)
+    emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=20.0, max_time_s=2.0))
+    wall = [0.0]
+
+    def tick() -> float:  # a wall clock that moves 1 ms each time it is read
+        wall[0] += 1e-3
+        return wall[0]
+
+    emu.clock = SimClock(emu.vehicle.dt_s, 20.0, wall=tick)
+    wall[0] += 0.3  # the set-up: 6 s of vehicle time at 20x, below the clock's max lag
+    started = wall[0]
+    ahead: list[float] = []
+
+    def hook(truth: TruthState, status: AutopilotStatus) -> None:
+        ahead.append(truth.time_s - 20.0 * (wall[0] - started))
+
+    emu.on_step.append(hook)
+    assert emu.run() is not None
+    assert max(ahead) < 0.25 and emu.clock.lag_events == 0, max(ahead)

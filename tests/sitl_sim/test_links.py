@@ -148,6 +148,11 @@ def test_clock_paces_on_an_absolute_schedule_and_rebases_when_far_behind() -> No
     assert clock.wall_until_next_s() == pytest.approx(0.0005)
     wall[0] = 5.0  # far behind: rebase, no burst
     assert clock.steps_due(1000) == 1 and clock.lag_events == 1
+    wall[0] = 5.3
+    clock.start()  # pace from here: the 0.3 s before it is no backlog
+    assert clock.steps_due(1000) == 0 and clock.lag_events == 1
+    wall[0] = 5.4
+    assert clock.steps_due(1000) == 200
     assert SimClock(0.01, None).steps_due(50) == 50
 
 
