@@ -7,11 +7,22 @@ autopilot rebooted, and the clock starts again.
 
 Samples reach us late by a varying delay (the autopilot's loop, the link, our own poll), and
 a late sample says the vehicle's clock is behind where it is. So the extrapolation starts
-from the least-delayed recent sample: a new sample becomes the base only when it is ahead
-of the current base's extrapolation at a rate ``BASE_LEAK`` slower than the observed one
-(the leak lets a base age out, and bounds what an error in the rate can accumulate). The
-delay's spread then leaves the setpoint times alone instead of shifting each one by the
-last sample's delay.
+from the least-delayed recent sample: a new sample becomes the base when it is ahead of the
+current base's extrapolation at a rate ``BASE_LEAK`` slower than the observed one (the leak
+lets a base age out). The delay's spread then leaves the setpoint times alone instead of
+shifting each one by the last sample's delay.
+
+The rate is only an estimate: a burst or a stall inside a rate window skews it by several
+per cent, more than the leak. Extrapolated at a rate too high, a base is then ahead of every
+later sample, never replaced, and its lead grows with the time it is held. So a sample also
+becomes the base when it is behind the extrapolation by more than ``BASE_LAG_MAX_WALL_S`` of
+wall time at the observed rate (``BASE_LAG_MIN_S`` of vehicle time at the least), more than a
+delay explains. At each sample the extrapolation
+is then at most that far ahead of the sample, so of the vehicle, whatever the rate's error;
+between samples it drifts by the rate's error over the gap (by all of it if the vehicle
+stalls, which nothing here can tell). Re-basing on a sample that was merely late costs
+little: the estimate holds (it never goes back) until the next timely sample, which is ahead
+of the late base and becomes the base.
 """
 
 from __future__ import annotations
@@ -26,6 +37,12 @@ RATE_MIN = 0.05
 RATE_MAX = 1000.0
 RATE_SMOOTHING = 0.3
 BASE_LEAK = 0.01  # above the rate's error (< 0.5 %: windows of 0.25 s, smoothed)
+# the lead allowed over a sample: at 20x 0.2 s of vehicle time, a tenth of the default link
+# timeout (2 s); far above the delay spread of a steady link, so its base stays put
+BASE_LAG_MAX_WALL_S = 0.01
+# and at least this much vehicle time: in real time a serial link's delay spreads over tens
+# of milliseconds, which must not move the base from the least-delayed sample either
+BASE_LAG_MIN_S = 0.05
 
 
 def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
@@ -43,11 +60,21 @@ def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> Vehic
         c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
     if t_boot_s >= c.last_t_boot_s:
         c = dataclasses.replace(c, last_t_boot_s=t_boot_s, last_wall_s=wall_s)
-        held = wall_s - c.base_wall_s
-        if c.base_wall_s == -math.inf or (
-                t_boot_s >= c.base_t_boot_s + held * c.rate * (1.0 - BASE_LEAK)):
+        if c.base_wall_s == -math.inf or takes_over_base(c, t_boot_s, wall_s):
             c = dataclasses.replace(c, base_t_boot_s=t_boot_s, base_wall_s=wall_s)
     return dataclasses.replace(c, now_t_boot_s=max(c.now_t_boot_s, t_boot_s))
+
+
+def takes_over_base(c: VehicleClock, t_boot_s: float, wall_s: float) -> bool:
+    """Whether a sample replaces the base: less delayed than it (ahead of its extrapolation,
+    less the leak), or so far behind the extrapolation that the rate (or the vehicle's
+    clock) is off."""
+    held_wall_s = wall_s - c.base_wall_s
+    extrapolated_t_boot_s = c.base_t_boot_s + held_wall_s * c.rate
+    leak_s = held_wall_s * c.rate * BASE_LEAK
+    lag_max_s = max(BASE_LAG_MAX_WALL_S * c.rate, BASE_LAG_MIN_S)
+    return (t_boot_s >= extrapolated_t_boot_s - leak_s
+            or t_boot_s < extrapolated_t_boot_s - lag_max_s)
 
 
 def clock_at(c: VehicleClock, wall_s: float) -> VehicleClock:

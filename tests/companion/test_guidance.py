@@ -4,6 +4,7 @@ pause, link loss, abort and retries, infeasible scenarios, the vehicle clock."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -408,6 +409,90 @@ def test_clock_extrapolates_from_the_least_delayed_samples() -> None:
     # taking the newest sample as it comes, the error would spread over the whole 2 ms
     assert err_ms.std() < 0.35
     assert np.percentile(np.abs(err_ms - np.median(err_ms)), 99) < 1.0
+
+
+def test_clock_in_real_time_keeps_the_least_delayed_sample_over_a_jittery_link() -> None:
+    # 1x, a sample every 20 ms, each late by 0-40 ms (a serial link): the rule that
+    # re-bases on a sample far behind the extrapolation must not fire on these delays
+    rng = np.random.default_rng(3)
+    c = VehicleClock()
+    errors = []
+    for i in range(1500):
+        true_wall = 0.02 * i
+        delay = rng.uniform(0.0, 0.04)
+        c = clock_on_telemetry(c, true_wall, true_wall + delay)
+        if i > 500:
+            probe = true_wall + delay + 0.005
+            errors.append(clock_at(c, probe).now_t_boot_s - probe)
+    err_ms = 1e3 * np.asarray(errors)
+    # re-based on every late sample the estimate would lag by the delays (median -19 ms,
+    # down to -40 ms); from the least-delayed one it is off by the rate's noise alone
+    assert abs(float(np.median(err_ms))) < 5.0 and err_ms.min() > -25.0, (
+        np.median(err_ms), err_ms.min())
+
+
+Batches = list[tuple[float, list[float]]]  # (wall_s, the t_boot_s read in one poll)
+
+
+def stream_20x(truth_s: Callable[[float], float], *, wall_s: float = 3.0,
+               poll_wall_s: float | None = None, seed: int = 2) -> Batches:
+    """A sample of ``truth_s(emitted)`` every 2 ms of wall time (25 Hz of vehicle time at
+    20x), each late by 0-2 ms; with ``poll_wall_s``, read in one batch per poll instead."""
+    emitted = np.arange(0.0, wall_s, 0.002)
+    if poll_wall_s is None:
+        arrival = emitted + np.random.default_rng(seed).uniform(0.0, 0.002, emitted.size)
+    else:
+        arrival = (np.floor(emitted / poll_wall_s) + 1.0) * poll_wall_s
+    batches: dict[float, list[float]] = {}
+    for e, a in sorted(zip(emitted, arrival, strict=True), key=lambda ea: ea[1]):
+        batches.setdefault(float(a), []).append(truth_s(float(e)))
+    return list(batches.items())
+
+
+def clock_errors(batches: Batches, truth_s: Callable[[float], float], *,
+                 rate: float | None = None, from_wall_s: float = 0.3) -> np.ndarray:
+    """The clock's error against the true vehicle time (vehicle s), after each batch and
+    1 ms later, from ``from_wall_s`` on. ``rate``: a rate estimate held there, learnt wrong."""
+    c = VehicleClock()
+    errors = []
+    for wall_s, t_boots in batches:
+        before = c.now_t_boot_s
+        for t_boot_s in t_boots:
+            if rate is not None:
+                c = replace(c, rate=rate, rate_known=True)
+            c = clock_on_telemetry(c, t_boot_s, wall_s)
+        c = clock_at(c, wall_s)
+        assert c.now_t_boot_s >= before
+        if wall_s >= from_wall_s:
+            errors += [clock_at(c, w).now_t_boot_s - truth_s(w) for w in (wall_s, wall_s + 1e-3)]
+    return np.asarray(errors)
+
+
+# at 20x a link timeout of 2 s is 0.1 s of wall time: the clock must stay well inside it
+@pytest.mark.parametrize("rate", [21.0, 19.0])
+def test_clock_stays_with_the_vehicle_when_the_rate_is_learnt_5_percent_off(rate: float) -> None:
+    def truth(w: float) -> float:
+        return 20.0 * w
+    err = clock_errors(stream_20x(truth), truth, rate=rate)
+    # too fast, the old base was never refreshed: 3 s ahead after 3 s of wall time
+    assert err.max() < 0.25 and err.min() > -0.1, (err.max(), err.min())
+
+
+def test_clock_stays_with_the_vehicle_after_a_start_up_burst() -> None:
+    def truth(w: float) -> float:  # 40x for 0.12 s, catching up with a schedule at 20x
+        return min(40.0 * w, 20.0 * w + 2.4)
+    err = clock_errors(stream_20x(truth), truth)  # the first rate window measures 29.6x
+    assert err.max() < 0.35 and err.min() > -0.1, (err.max(), err.min())
+    assert np.abs(err[len(err) // 2:]).max() < 0.25  # the rate learnt meanwhile
+
+
+def test_clock_stays_with_the_vehicle_when_the_telemetry_comes_in_bursts() -> None:
+    def truth(w: float) -> float:
+        return 20.0 * w
+    bursts = stream_20x(truth, poll_wall_s=0.025)  # 12 samples a poll, the oldest 25 ms late
+    for rate in (None, 21.0):
+        err = clock_errors(bursts, truth, rate=rate)
+        assert err.max() < 0.25 and err.min() > -0.1, (rate, err.max(), err.min())
 
 
 def test_on_the_preflight_plan_it_tracks_at_once_without_planning() -> None:
