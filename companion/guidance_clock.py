@@ -15,14 +15,14 @@ shifting each one by the last sample's delay.
 The rate is only an estimate: a burst or a stall inside a rate window skews it by several
 per cent, more than the leak. Extrapolated at a rate too high, a base is then ahead of every
 later sample, never replaced, and its lead grows with the time it is held. So a sample also
-becomes the base when it is behind the extrapolation by more than ``BASE_LAG_MAX_WALL_S`` of
-wall time at the observed rate (``BASE_LAG_MIN_S`` of vehicle time at the least), more than a
-delay explains. At each sample the extrapolation
-is then at most that far ahead of the sample, so of the vehicle, whatever the rate's error;
+moves the base when it is behind the extrapolation by more than ``BASE_LAG_MAX_WALL_S`` of
+wall time at the observed rate (``BASE_LAG_MIN_S`` of vehicle time at the least), more than
+a delay explains: back to that lead over the sample. At each sample the extrapolation is
+then at most that far ahead of the sample, so of the vehicle, whatever the rate's error;
 between samples it drifts by the rate's error over the gap (by all of it if the vehicle
-stalls, which nothing here can tell). Re-basing on a sample that was merely late costs
-little: the estimate holds (it never goes back) until the next timely sample, which is ahead
-of the late base and becomes the base.
+stalls, which nothing here can tell). Pulled back only to the bound, the estimate (which
+never goes back) stands still for no more than the excess over it, and the next timely
+sample, ahead of the new base, takes over as usual.
 """
 
 from __future__ import annotations
@@ -60,21 +60,27 @@ def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> Vehic
         c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
     if t_boot_s >= c.last_t_boot_s:
         c = dataclasses.replace(c, last_t_boot_s=t_boot_s, last_wall_s=wall_s)
-        if c.base_wall_s == -math.inf or takes_over_base(c, t_boot_s, wall_s):
-            c = dataclasses.replace(c, base_t_boot_s=t_boot_s, base_wall_s=wall_s)
+        base_t_boot_s = t_boot_s if c.base_wall_s == -math.inf else new_base_t_boot_s(
+            c, t_boot_s, wall_s)
+        if base_t_boot_s is not None:
+            c = dataclasses.replace(c, base_t_boot_s=base_t_boot_s, base_wall_s=wall_s)
     return dataclasses.replace(c, now_t_boot_s=max(c.now_t_boot_s, t_boot_s))
 
 
-def takes_over_base(c: VehicleClock, t_boot_s: float, wall_s: float) -> bool:
-    """Whether a sample replaces the base: less delayed than it (ahead of its extrapolation,
-    less the leak), or so far behind the extrapolation that the rate (or the vehicle's
-    clock) is off."""
+def new_base_t_boot_s(c: VehicleClock, t_boot_s: float, wall_s: float) -> float | None:
+    """The vehicle time a sample sets the base to at ``wall_s``, or None to keep the base: a
+    sample less delayed than the base (ahead of its extrapolation, less the leak) becomes
+    the base; one so far behind the extrapolation that the rate (or the vehicle's clock) is
+    off pulls the base back to the most the estimate may lead it by, not to the sample
+    itself (the estimate never goes back, and would stand still for the whole lead)."""
     held_wall_s = wall_s - c.base_wall_s
     extrapolated_t_boot_s = c.base_t_boot_s + held_wall_s * c.rate
-    leak_s = held_wall_s * c.rate * BASE_LEAK
-    lag_max_s = max(BASE_LAG_MAX_WALL_S * c.rate, BASE_LAG_MIN_S)
-    return (t_boot_s >= extrapolated_t_boot_s - leak_s
-            or t_boot_s < extrapolated_t_boot_s - lag_max_s)
+    if t_boot_s >= extrapolated_t_boot_s - held_wall_s * c.rate * BASE_LEAK:
+        return t_boot_s
+    lead_max_s = max(BASE_LAG_MAX_WALL_S * c.rate, BASE_LAG_MIN_S)
+    if t_boot_s < extrapolated_t_boot_s - lead_max_s:
+        return t_boot_s + lead_max_s
+    return None
 
 
 def clock_at(c: VehicleClock, wall_s: float) -> VehicleClock:
