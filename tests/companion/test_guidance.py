@@ -392,41 +392,39 @@ def test_clock_learns_the_speedup_and_never_runs_backwards() -> None:
     assert back.now_t_boot_s >= ahead.now_t_boot_s
 
 
+def late_stream_errors_ms(rate: float, period_wall_s: float, max_delay_s: float,
+                          count: int, probe_after_s: float, *, seed: int) -> np.ndarray:
+    """The clock's error (in wall ms) between samples of a stream at ``rate``: a sample
+    every ``period_wall_s``, each late by 0 to ``max_delay_s``, probed ``probe_after_s``
+    after each arrival once the first third of the stream has taught it the rate."""
+    rng = np.random.default_rng(seed)
+    c = VehicleClock()
+    errors = []
+    for i in range(count):
+        true_wall = period_wall_s * i
+        delay = rng.uniform(0.0, max_delay_s)
+        c = clock_on_telemetry(c, rate * true_wall, true_wall + delay)
+        if i > count // 3:
+            probe = true_wall + delay + probe_after_s
+            errors.append(clock_at(c, probe).now_t_boot_s / rate - probe)
+    return 1e3 * np.asarray(errors)
+
+
 def test_clock_extrapolates_from_the_least_delayed_samples() -> None:
     # 20x, a sample every 1 ms of wall time, each late by 0-2 ms (the autopilot's loop, the
     # link): the clock between samples must not carry each sample's delay
-    rng = np.random.default_rng(1)
-    c = VehicleClock()
-    errors = []
-    for i in range(3000):
-        true_wall = 0.001 * i
-        delay = rng.uniform(0.0, 0.002)
-        c = clock_on_telemetry(c, 20.0 * true_wall, true_wall + delay)
-        if i > 1000:  # the rate learnt; probe between samples, 0.5 ms after this one
-            probe = true_wall + delay + 0.0005
-            errors.append(clock_at(c, probe).now_t_boot_s / 20.0 - probe)
-    err_ms = 1e3 * np.asarray(errors)
+    err_ms = late_stream_errors_ms(20.0, 0.001, 0.002, 3000, 0.0005, seed=1)
     # taking the newest sample as it comes, the error would spread over the whole 2 ms
     assert err_ms.std() < 0.35
     assert np.percentile(np.abs(err_ms - np.median(err_ms)), 99) < 1.0
 
 
 def test_clock_in_real_time_keeps_the_least_delayed_sample_over_a_jittery_link() -> None:
-    # 1x, a sample every 20 ms, each late by 0-40 ms (a serial link): the rule that
-    # re-bases on a sample far behind the extrapolation must not fire on these delays
-    rng = np.random.default_rng(3)
-    c = VehicleClock()
-    errors = []
-    for i in range(1500):
-        true_wall = 0.02 * i
-        delay = rng.uniform(0.0, 0.04)
-        c = clock_on_telemetry(c, true_wall, true_wall + delay)
-        if i > 500:
-            probe = true_wall + delay + 0.005
-            errors.append(clock_at(c, probe).now_t_boot_s - probe)
-    err_ms = 1e3 * np.asarray(errors)
-    # re-based on every late sample the estimate would lag by the delays (median -19 ms,
-    # down to -40 ms); from the least-delayed one it is off by the rate's noise alone
+    # 1x, a sample every 20 ms, each late by 0-40 ms (a serial link): the rule that pulls
+    # the base back from a sample far behind the extrapolation must not fire on these
+    err_ms = late_stream_errors_ms(1.0, 0.02, 0.04, 1500, 0.005, seed=3)
+    # pulled back on every late sample the estimate would lag by the delays (median
+    # -19 ms, down to -40 ms); from the least-delayed one it is off by the rate's noise
     assert abs(float(np.median(err_ms))) < 5.0 and err_ms.min() > -25.0, (
         np.median(err_ms), err_ms.min())
 
