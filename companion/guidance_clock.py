@@ -15,9 +15,9 @@ shifting each one by the last sample's delay.
 The rate is only an estimate: a burst or a stall inside a rate window skews it by several
 per cent, more than the leak. Extrapolated at a rate too high, a base is then ahead of every
 later sample, never replaced, and its lead grows with the time it is held. So a sample also
-moves the base when it is behind the extrapolation by more than ``BASE_LAG_MAX_WALL_S`` of
-wall time at the observed rate (``BASE_LAG_MIN_S`` of vehicle time at the least), more than
-a delay explains: back to that lead over the sample. At each sample the extrapolation is
+moves the base when it is behind the extrapolation by more than ``LEAD_MAX_WALL_S`` of wall
+time at the observed rate (``LEAD_MAX_FLOOR_S`` of vehicle time at the least), more than a
+delay explains: back to that lead over the sample. At each sample the extrapolation is
 then at most that far ahead of the sample, so of the vehicle, whatever the rate's error;
 between samples it drifts by the rate's error over the gap (by all of it if the vehicle
 stalls, which nothing here can tell). Pulled back only to the bound, the estimate (which
@@ -39,10 +39,10 @@ RATE_SMOOTHING = 0.3
 BASE_LEAK = 0.01  # above the rate's error (< 0.5 %: windows of 0.25 s, smoothed)
 # the lead allowed over a sample: at 20x 0.2 s of vehicle time, a tenth of the default link
 # timeout (2 s); far above the delay spread of a steady link, so its base stays put
-BASE_LAG_MAX_WALL_S = 0.01
+LEAD_MAX_WALL_S = 0.01
 # and at least this much vehicle time: in real time a serial link's delay spreads over tens
 # of milliseconds, which must not move the base from the least-delayed sample either
-BASE_LAG_MIN_S = 0.05
+LEAD_MAX_FLOOR_S = 0.05
 
 
 def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
@@ -77,7 +77,7 @@ def new_base_t_boot_s(c: VehicleClock, t_boot_s: float, wall_s: float) -> float 
     extrapolated_t_boot_s = c.base_t_boot_s + held_wall_s * c.rate
     if t_boot_s >= extrapolated_t_boot_s - held_wall_s * c.rate * BASE_LEAK:
         return t_boot_s
-    lead_max_s = max(BASE_LAG_MAX_WALL_S * c.rate, BASE_LAG_MIN_S)
+    lead_max_s = max(LEAD_MAX_WALL_S * c.rate, LEAD_MAX_FLOOR_S)
     if t_boot_s < extrapolated_t_boot_s - lead_max_s:
         return t_boot_s + lead_max_s
     return None
