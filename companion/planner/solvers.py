@@ -61,7 +61,6 @@ LM_REJECT_GROWTH = 100.0
 LM_DAMPING_MAX = 1e12
 FRESH_FACTORS = np.array([f for f in LM_FACTORS if f * LM_REJECT_GROWTH > max(LM_FACTORS)])
 LM_TOL = 1e-6
-TRUST = 0.3  # SLSQP polishes within this box (in units of each variable's scale)
 MAX_CANDIDATES = 3
 PENALTY_ITER = 40
 WARM_ITER = 1  # a replan starts near its optimum: measured (120 suite replans), a second

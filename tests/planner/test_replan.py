@@ -76,7 +76,8 @@ def _problem_with_start_accel(paper: Scenario, accel: tuple[float, float, float]
     return p.with_start(dataclasses.replace(p.start, accel_ned_mps2=accel))
 
 
-def test_the_start_keeps_only_the_turn_of_its_acceleration(paper: Scenario) -> None:
+def test_the_start_keeps_only_the_turn_of_its_acceleration(paper: Scenario,
+                                                           paper_plan: PlanResult) -> None:
     p0 = problem_from_scenario(paper)
     v = p0.start_velocity
     along = 0.2 * v / np.linalg.norm(v)
@@ -85,7 +86,8 @@ def test_the_start_keeps_only_the_turn_of_its_acceleration(paper: Scenario) -> N
     np.testing.assert_allclose(p.start_turn_accel, across, atol=1e-12)
     # and the plan's path starts on that curvature (the first node's acceleration across
     # its velocity is the start's)
-    kin = evaluate(p, uniform_basis(64, p.options.harmonics), plan(p0).params[None], 0)
+    assert paper_plan.params is not None
+    kin = evaluate(p, uniform_basis(64, p.options.harmonics), paper_plan.params[None], 0)
     a0, v0 = kin.accel[0, 0], kin.velocity[0, 0]
     a0_across = a0 - (a0 @ v0) / (v0 @ v0) * v0
     np.testing.assert_allclose(a0_across, across, atol=1e-9)
