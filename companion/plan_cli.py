@@ -15,7 +15,7 @@ import numpy as np
 
 from companion.config import SOLVERS, load_scenario
 from companion.errors import CompanionError
-from companion.planner import CSV_COLUMNS, PlanResult, plan, problem_from_scenario
+from companion.planner import CSV_COLUMNS, PlanResult, PlanStatus, plan, problem_from_scenario
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -77,6 +77,9 @@ def run(ns: argparse.Namespace) -> int:
             err.write(f"companion plan: --{opt} {out}: its folder does not exist\n")
             return 2
     result = plan(problem_from_scenario(sc), solver=ns.solver)
+    if result.status is PlanStatus.BAD_PROBLEM:  # the scenario, not the search: bad input
+        err.write(f"companion plan: {ns.config}: [start] and [dock]: {result.message}\n")
+        return 2
     try:
         if ns.csv and result.trajectory is not None:
             write_csv_atomic(ns.csv, result)

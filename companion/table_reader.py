@@ -5,6 +5,7 @@ Shared by the scenario schema (``companion.config``) and the emulator's own sect
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -41,7 +42,11 @@ class TableReader:
         if name in self._table:
             return self._table[name]
         if default is REQUIRED:
-            raise self.error(name, "is required")
+            # a misspelt key is both unknown and, under its right name, missing: say so
+            # here, where the missing one is found first
+            near = difflib.get_close_matches(name, sorted(set(self._table) - self._seen), n=1)
+            hint = f" ({self.key(near[0])} is given: misspelt?)" if near else ""
+            raise self.error(name, "is required" + hint)
         return default
 
     def get_float(
