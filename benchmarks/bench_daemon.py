@@ -37,6 +37,8 @@ from mcap.reader import make_reader  # noqa: E402
 from companion.config import load_scenario  # noqa: E402
 from companion.daemon import Daemon, DaemonOptions  # noqa: E402
 
+WALL_LIMIT_S = 300.0  # of one session, at any speed-up
+
 
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -86,13 +88,30 @@ def run_session(config: Path, speedup: float, out: Path, *, stop_after_tracking_
     d = Daemon(sc, DaemonOptions(url=f"udpin:127.0.0.1:{port}", log_dir=out, auto_start=True,
                                  max_time_s=600.0), listener)
     daemon_box.append(d)
+    # vehicle time stands still without telemetry, so the daemon's max_time_s cannot end a
+    # session whose emulator never spoke: a wall-time limit does
+    timed_out: list[bool] = []
+
+    def give_up() -> None:
+        timed_out.append(True)
+        d.request_stop()
+
+    overdue = threading.Timer(WALL_LIMIT_S, give_up)
+    overdue.start()
     try:
         res = d.run()
     finally:
+        overdue.cancel()
         p = emu.get("p")
         if p is not None:
             p.terminate()
-            p.wait(timeout=10)
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    if timed_out:
+        raise RuntimeError(f"the session did not end in {WALL_LIMIT_S:g} s of wall time")
     lat = np.asarray(d.latency_ns, dtype=float) * 1e-6
     t_boot, wall = [], []
     assert res.log_path is not None

@@ -76,12 +76,21 @@ def test_run_all_figures_and_table() -> None:
         "physics", quick=True)
     names = {f.benchmark for f in figs}
     assert names == {"daemon", "physics"}
+    # a benchmark that raised is a "failed: ..." row: none here
+    assert not [f.text for f in figs if f.text.startswith("failed")]
+    daemon = {f.name: f for f in figs if f.benchmark == "daemon"}
+    assert daemon["outcome at 20x"].text == "docked"
+    assert float(daemon["latency p99 at 20x (ms, target <= 2)"].text) > 0.0
     physics = next(f for f in figs if f.benchmark == "physics" and f.name != "_note")
     assert physics.median > 0.0
     text = run_all.table(figs, run_all.machine(), quick=True)
     assert "| physics |" in text and "numpy" in text
-    cmp_text, ok = run_all.compare_runs([physics], [physics])
-    assert ok and "yes" in cmp_text
+    # the repeat check: a median within the noise agrees, one 50 % off does not
+    near = dataclasses.replace(physics, median=physics.median * 1.05, spread=0.0)
+    far = dataclasses.replace(physics, median=physics.median * 1.5, spread=0.0)
+    assert run_all.compare_runs([physics], [near])[1]
+    cmp_text, ok = run_all.compare_runs([physics], [far])
+    assert not ok and "NO" in cmp_text
 
 
 def test_run_all_reports_a_failing_benchmark_as_a_row(monkeypatch) -> None:
