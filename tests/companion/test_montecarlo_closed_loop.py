@@ -41,17 +41,15 @@ def rows(fast):
 
 
 def test_flight_reaches_the_mouth_along_the_plan(rows) -> None:
+    # the standard case, deterministic: measured 0.09 m RMS off the plan, 0.015 m off the
+    # mouth centre, flown in 49.3 s against the plan's 48.1 s
     for r in rows:
         assert r["feasible"]
-        assert r["outcome"] in OUTCOMES - {"timeout", "no_plan", "gave_up"}
-        assert r["flown_rmsd_m"] < 5.0  # the vehicle followed the plan
-        assert r["mouth_offset_m"] < 1.0  # it crossed the mouth plane near the centre
-        assert 0.5 * r["flight_time_s"] < r["flown_time_s"] < 2.0 * r["flight_time_s"]
-        assert r["replans"] >= 0
-        assert r["success"] == (r["outcome"] == "docked") == r["docked"]
-        assert (r["failure"] == "") == r["success"]
-        if not r["success"]:
-            assert r["failure"].startswith(f"flight:{r['outcome']}")
+        assert r["outcome"] == "docked", r
+        assert r["flown_rmsd_m"] < 0.5  # the vehicle followed the plan
+        assert r["mouth_offset_m"] < 0.6 - 0.095  # inside the mouth, hull and all
+        assert 0.95 * r["flight_time_s"] < r["flown_time_s"] < 1.1 * r["flight_time_s"]
+        assert r["success"] and r["docked"] and r["failure"] == ""
         assert r["flight_reason"]
 
 
@@ -117,9 +115,11 @@ def test_a_perturbed_scenario_round_trips_through_toml(fast) -> None:
 
 
 @pytest.mark.sitl
-def test_two_process_loop_spot_check(fast) -> None:
+def test_two_process_loop_spot_check(fast, rows) -> None:
+    # two processes over UDP: not lockstep, so the bounds of the daemon's loop tests
+    # (measured here 0.08-0.10 m RMS, flown 49.5-51.3 s)
     row = fly_udp(fast)
-    assert row["outcome"] in OUTCOMES
-    assert row["flown_time_s"] > 10.0
-    assert math.isfinite(row["flown_rmsd_m"]) and row["flown_rmsd_m"] < 5.0
-    assert row["replans"] >= 0
+    assert row["outcome"] == "docked", row
+    assert row["flown_rmsd_m"] < 1.0
+    planned = rows[0]["flight_time_s"]  # the same scenario's plan
+    assert 0.95 * planned < row["flown_time_s"] < 1.25 * planned

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -14,11 +16,17 @@ pytestmark = pytest.mark.sitl
 
 
 def test_demo_without_arguments_docks_and_reviews(tmp_path: Path) -> None:
-    proc = subprocess.run([sys.executable, "-m", "companion", "demo", "--out",
-                           str(tmp_path / "demo")], cwd=ROOT, capture_output=True, text=True,
-                          check=False, timeout=150)
-    out = proc.stdout
-    assert proc.returncode == 0, out + proc.stderr
+    # its own session, so that a demo that overruns is stopped with the emulator it started
+    with subprocess.Popen([sys.executable, "-m", "companion", "demo", "--out",
+                           str(tmp_path / "demo")], cwd=ROOT, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, start_new_session=True) as proc:
+        try:
+            out, err = proc.communicate(timeout=150)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, err = proc.communicate()
+            pytest.fail(f"the demo did not end in 150 s:\n{out}{err}")
+    assert proc.returncode == 0, out + err
     assert "scenario 'paper'" in out
     assert "tracking" in out and "m to the dock mouth" in out, out
     assert "outcome: docked" in out, out

@@ -97,7 +97,8 @@ def test_docks_in_paper_scenario_and_logs_a_valid_session(tmp_path: Path) -> Non
                              str(truth), "--json"], cwd=ROOT, capture_output=True,
                             check=False, timeout=120)
     assert review.returncode == 0, review.stderr
-    assert json.loads(review.stdout)["outcome"] is not None
+    assert json.loads(review.stdout)["outcome"]["outcome"] == "docked"
+
 
 def test_infeasible_scenario_sends_no_setpoint_and_exits_3(tmp_path: Path) -> None:
     # a current across the dock axis stronger than the funnel allows: no surge and crab
@@ -134,7 +135,9 @@ def test_sigterm_mid_approach_holds_closes_the_log_and_exits_0(tmp_path: Path) -
         code = lp.wait_daemon(10.0)
         took = time.monotonic() - t0
     assert code == 0, lp.output()
-    assert took < 2.0, f"want exit within 2 s of SIGTERM, got {took:.2f} s"
+    # measured 0.17-0.27 s here; the bound is one a busy machine's scheduling cannot break
+    # but a stop that waits on anything (a plan, a timeout) would
+    assert took < 5.0, f"want exit within 5 s of SIGTERM, got {took:.2f} s"
     rec = open_recording(lp.session_log())
     assert rec.clean, rec.banner
     frames = read_topics(lp.session_log(), "/mavlink/out")["/mavlink/out"]

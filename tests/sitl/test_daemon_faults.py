@@ -63,7 +63,9 @@ def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(tmp_path: Pa
     text = with_sections(companion="link_timeout_s = 1.0",
                          sim="[sim.faults]\nblackout_start_s = 15.0\nblackout_duration_s = 3.0")
     with loop(tmp_path, text) as lp:
-        lp.start_emulator()
+        # one link loss is asserted: at 20x the 1 s timeout is 50 ms of wall time, a stall
+        # a busy machine can give a process and a second, spurious loss; at 5x it is 200 ms
+        lp.start_emulator(speedup=5.0)
         result = lp.wait_result(90.0)
         assert lp.wait_daemon(20.0) == 0, lp.output()
     assert_docked(result, lp.output())

@@ -53,6 +53,10 @@ def test_guided_and_arm_are_acked_and_seen_in_the_next_heartbeat(vehicle: Client
     assert ack.result == 0
     hb = vehicle.autopilot_heartbeat(vehicle_s=3.0)
     assert not hb.base_mode & 128, f"want disarmed, got base_mode {hb.base_mode}"
+    # back to MANUAL as at boot: the module's other tests share this vehicle, in any order
+    assert vehicle.command(MAV_CMD_DO_SET_MODE, 1, 19).result == 0
+    hb = vehicle.autopilot_heartbeat(vehicle_s=3.0)
+    assert hb.custom_mode == 19 and hb.system_status == 3, (hb.custom_mode, hb.system_status)
 
 
 def test_set_message_interval_changes_the_rate_in_vehicle_time(vehicle: Client) -> None:
