@@ -9,33 +9,63 @@ import os
 import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 from companion.guidance_types import RequestPlan
-from companion.planner import DockingProblem, PlanResult, plan
+from companion.planner import CONSTRAINTS, DockingProblem, PlanResult, PlanStatus, plan
 
 log = logging.getLogger("companion.daemon")
 
 PLANNER_NICE = 10  # the worker's niceness above the daemon's
 
 
+def failed_plan(exc: BaseException) -> PlanResult:
+    """The answer to a request whose plan raised or whose worker died: infeasible, so the
+    guidance acts on it at once (keeps its plan, or fails safe) instead of waiting out
+    ``plan_timeout_s``."""
+    return PlanResult(PlanStatus.INFEASIBLE, "none", None, dict.fromkeys(CONSTRAINTS, 0.0),
+                      float("inf"), 0, 0, 0.0,
+                      message=f"planner failed: {type(exc).__name__}: {exc}")
+
+
 class PlanWorker:
     """Plans in a separate process (no GIL shared with the stream); only the newest request
-    waits while one is being computed."""
+    waits while one is being computed. A plan that raises, or a worker that dies, is
+    answered with :func:`failed_plan`; a dead worker is replaced for the next request."""
 
     def __init__(self) -> None:
-        ctx = multiprocessing.get_context("spawn")
-        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+        self._pool = self._start()
         self._busy: tuple[RequestPlan, Future[PlanResult]] | None = None
         self._next: RequestPlan | None = None
         self._pool.submit(_warm_up, os.getpid()).result(timeout=60.0)
 
+    @staticmethod
+    def _start() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+
+    def _submit(self, problem: DockingProblem, warm: PlanResult | None) -> Future[PlanResult]:
+        try:
+            return self._pool.submit(plan, problem, warm)
+        except BrokenProcessPool:
+            # the worker died (killed, out of memory): a new one, warmed up in its queue
+            # ahead of this plan rather than waited for here
+            log.warning("planning worker died: starting another")
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._start()
+            self._pool.submit(_warm_up, os.getpid())
+            return self._pool.submit(plan, problem, warm)
+
     def preflight(self, problem: DockingProblem) -> PlanResult:
         """Plan from the configured start, before the link is up (blocking)."""
-        return self._pool.submit(plan, problem).result()
+        try:
+            return self._submit(problem, None).result()
+        except Exception as exc:  # reported as the plan's failure: exit 3, nothing streamed
+            log.exception("planner failed")
+            return failed_plan(exc)
 
     def submit(self, req: RequestPlan) -> None:
         if self._busy is None:
-            self._busy = (req, self._pool.submit(plan, req.problem, req.warm_start))
+            self._busy = (req, self._submit(req.problem, req.warm_start))
         else:
             self._next = req
 
@@ -44,15 +74,15 @@ class PlanWorker:
             return []
         req, fut = self._busy
         self._busy = None
-        out = []
         try:
-            out.append((req, fut.result()))
-        except Exception:  # a planner bug must not kill the stream
+            result = fut.result()
+        except Exception as exc:  # a planner bug must not kill the stream
             log.exception("planner failed")
+            result = failed_plan(exc)
         if self._next is not None:
             nxt, self._next = self._next, None
             self.submit(nxt)
-        return out
+        return [(req, result)]
 
     def close(self) -> None:
         workers = list(getattr(self._pool, "_processes", {}).values())
