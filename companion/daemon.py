@@ -144,8 +144,9 @@ class Daemon:
                            signing_key_path=key or None,
                            signing_required=c.signing_required,
                            on_frame_in=self._frame_in, on_frame_out=self._frame_out)
-        except BaseException:
-            if slog is not None:
+        except BaseException as exc:
+            if slog is not None:  # the log says why the session ended (no vehicle time yet)
+                slog.event(0.0, "error", str(exc) or type(exc).__name__)
                 slog.close()
             raise
         port = getattr(link.connection, "port", None)

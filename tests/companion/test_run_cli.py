@@ -1,0 +1,65 @@
+"""``companion run``'s answers to bad input and to a link it cannot open: one line, the
+documented exit code, no traceback, no log started."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from companion.review.reader import open_recording
+from tests.sitl.daemon_harness import read_topics
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "configs" / "paper.toml"
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "companion", "run", *args], cwd=ROOT,
+                          check=False, capture_output=True, text=True, timeout=120)
+
+
+def one_line(proc: subprocess.CompletedProcess[str]) -> str:
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.count("\n") == 1, proc.stderr
+    return proc.stderr
+
+
+def test_a_bad_config_is_exit_2_naming_file_and_key(tmp_path: Path) -> None:
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(PAPER.read_text().replace("surge_min = 0.5 ", "surge_min = 3.0 ", 1))
+    proc = run(str(cfg), "--connect", "udpin:127.0.0.1:14999")
+    assert proc.returncode == 2
+    err = one_line(proc)
+    assert str(cfg) in err and "surge_min" in err
+
+
+def test_a_log_dir_that_is_a_file_is_exit_2_and_the_file_is_kept(tmp_path: Path) -> None:
+    taken = tmp_path / "taken"
+    taken.write_text("mine")
+    proc = run(str(PAPER), "--connect", "udpin:127.0.0.1:14999", "--log-dir", str(taken))
+    assert proc.returncode == 2
+    assert "--log-dir" in one_line(proc)
+    assert taken.read_text() == "mine"
+
+
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1:1", "/dev/no_such_serial_port"])
+def test_a_link_that_cannot_be_opened_is_exit_1_and_logged(tmp_path: Path, url: str) -> None:
+    logs = tmp_path / "logs"
+    proc = run(str(PAPER), "--connect", url, "--log-dir", str(logs))
+    assert proc.returncode == 1
+    err = one_line(proc)
+    assert "cannot open MAVLink connection" in err and url in err
+    # the session log is closed cleanly and says why the session ended
+    (log,) = logs.glob("*.mcap")
+    assert open_recording(log).clean
+    said = [m["message"] for _t, m in read_topics(log, "/log")["/log"]]
+    assert any("cannot open MAVLink connection" in m for m in said), said
+
+
+def test_a_bad_option_value_is_exit_2(tmp_path: Path) -> None:
+    proc = run(str(PAPER), "--connect", "udpin:127.0.0.1:14999", "--max-time", "-5")
+    assert proc.returncode == 2
+    assert "--max-time" in one_line(proc)
