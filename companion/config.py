@@ -328,6 +328,11 @@ def check_geometry(path: str, sc: Scenario) -> None:
     """Start and dock must be inside the depth band, outside the grown no-fly zones, and the
     dock's approach corridor (``approach_length`` straight out of the mouth) must be clear."""
     v = sc.vehicle
+    u_dock = sc.dock.approach_speed_mps
+    if not v.surge_min_mps <= u_dock <= v.surge_max_mps:
+        raise ConfigError(path, "[dock].approach_speed",
+                          f"{u_dock} m/s is outside the vehicle's surge limits "
+                          f"[{v.surge_min_mps}, {v.surge_max_mps}]")
     grow = v.radius_m + sc.planner.safety_margin_m
     for section, pos in (("start", sc.start.position_ned_m), ("dock", sc.dock.position_ned_m)):
         depth = pos[2]

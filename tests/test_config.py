@@ -87,6 +87,14 @@ def test_surge_min_above_surge_max_is_refused() -> None:
     refused(d, "[vehicle].surge_min", "2.5")
 
 
+@pytest.mark.parametrize("speed", [0.3, 2.5])
+def test_approach_speed_outside_the_surge_limits_is_refused(speed: float) -> None:
+    # the planner would otherwise enter at the nearest surge in the limits, unasked
+    d = paper_data()
+    d["dock"]["approach_speed"] = speed
+    refused(d, "[dock].approach_speed", f"{speed} m/s is outside the vehicle's surge limits")
+
+
 def test_start_inside_no_fly_zone_is_refused() -> None:
     d = paper_data()
     d["start"]["position"] = [80.0, 52.0, 6.0]
