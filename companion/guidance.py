@@ -252,7 +252,8 @@ class Guidance:
     def _coast(self, v: VehicleState) -> Reference:
         p = self.config.problem
         return coast_line(v, p.current_ned_mps, self.config.cruise_speed_mps,
-                          p.limits.surge_max_mps)
+                          p.limits.surge_max_mps, yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s,
+                          centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
 
     def _join(self, st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
               max_gap_m: float, what: str, reason: str) -> bool:

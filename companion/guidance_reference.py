@@ -21,6 +21,14 @@ from companion.planner import DockingProblem, PlanResult, Trajectory, VehicleSta
 from companion.telemetry import VehicleState
 
 AXIS_LEAD_S = 0.0
+# The coast line is flown until a first plan comes back (a few seconds): it must not run
+# the vehicle into a no-fly zone meanwhile (a vehicle that drifted towards one before
+# GUIDED was). Assumed: 20 s of travel ahead kept clear, headings tried 5 deg apart.
+COAST_CLEAR_S = 20.0
+COAST_SAMPLES = 81  # along those 20 s: 0.25 s apart
+COAST_TURN_STEP_RAD = math.radians(5.0)
+COAST_TURNS = 36  # to 180 deg either way
+COAST_TURN_SHARE = 0.8  # of the heading-rate limit: a turn the autopilot can follow
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,9 +61,9 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
         p = np.asarray(s.position_ned_m) + extra * np.asarray(s.velocity_ned_mps)
         return RefSample(_v3(p), s.velocity_ned_mps, (0.0, 0.0, 0.0), s.yaw_rad, pitch, 0.0)
     if ref.kind == "line":
-        v = np.asarray(ref.velocity_ned_mps)
-        p = np.asarray(ref.origin_ned_m) + (t_s - ref.t0_s) * v
-        return RefSample(_v3(p), ref.velocity_ned_mps, (0.0, 0.0, 0.0), ref.yaw_rad, 0.0, 0.0)
+        lp, lv, la, lyaw, lrate = line_states(ref, np.array([t_s - ref.t0_s]))
+        return RefSample(_v3(lp[0]), _v3(lv[0]), _v3(la[0]), float(lyaw[0]), 0.0,
+                         float(lrate[0]))
     if ref.kind == "axis":  # abreast of the vehicle on the axis, a little ahead
         axis = np.asarray(ref.velocity_ned_mps)
         speed = float(np.linalg.norm(axis))
@@ -75,16 +83,99 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
     return RefSample(_v3(target), _v3(v), (0.0, 0.0, 0.0), yaw, 0.0, 0.0)
 
 
+def line_states(ref: Reference, tau_s: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Position, ground velocity, acceleration (each (T, 3)), heading and heading rate (T,)
+    of a ``line`` reference ``tau_s`` (T,) after its ``t0_s``: its turn, then straight."""
+    tau = np.asarray(tau_s, dtype=float)
+    origin = np.asarray(ref.origin_ned_m, dtype=float)
+    v1 = np.asarray(ref.velocity_ned_mps, dtype=float)
+    r, turn = ref.turn_rate_rad_s, ref.turn_s
+    if r == 0.0 or turn <= 0.0:
+        return (origin + tau[:, None] * v1, np.broadcast_to(v1, (tau.size, 3)),
+                np.zeros((tau.size, 3)), np.full(tau.size, ref.yaw_rad), np.zeros(tau.size))
+    c = np.asarray(ref.current_ned_mps, dtype=float)
+    u = float(np.linalg.norm((v1 - c)[:2]))
+    psi0 = ref.yaw_rad - r * turn
+    t_in = np.minimum(tau, turn)
+    psi = psi0 + r * t_in
+    arc = np.column_stack([np.sin(psi) - math.sin(psi0), math.cos(psi0) - np.cos(psi),
+                           np.zeros(tau.size)]) * (u / r)
+    p = origin + t_in[:, None] * c + arc + np.maximum(tau - turn, 0.0)[:, None] * v1
+    turning = tau < turn
+    h = np.column_stack([np.cos(psi), np.sin(psi), np.zeros(tau.size)])
+    v = u * h + c
+    a = np.where(turning[:, None], u * r * np.column_stack(
+        [-np.sin(psi), np.cos(psi), np.zeros(tau.size)]), 0.0)
+    return p, v, a, psi, np.where(turning, r, 0.0)
+
+
+def _keeps_clear(ref: Reference, centers: np.ndarray, radii: np.ndarray
+                 ) -> tuple[bool, float]:
+    """Whether ``COAST_CLEAR_S`` of the line keep out of every sphere (one the vehicle is
+    already inside: the line must end its turn heading out of it), and the least
+    clearance of that stretch from the spheres (m; those it starts inside of apart)."""
+    if radii.size == 0:
+        return True, math.inf
+    origin = np.asarray(ref.origin_ned_m, dtype=float)
+    inside = np.linalg.norm(centers - origin, axis=1) < radii
+    tau = np.linspace(0.0, COAST_CLEAR_S, COAST_SAMPLES)
+    p, _v, _a, _yaw, _rate = line_states(ref, np.append(tau, ref.turn_s))
+    p, end = p[:-1], p[-1]  # the straight line starts at the turn's end
+    gap = np.linalg.norm(p[:, None, :] - centers[None], axis=2) - radii  # (T, K)
+    leaving = (centers - end) @ np.asarray(ref.velocity_ned_mps) < 0.0
+    ok = np.where(inside, leaving, gap.min(axis=0) > 0.0)
+    room = float(gap[:, ~inside].min()) if (~inside).any() else math.inf
+    return bool(ok.all()), room
+
+
 def coast_line(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: float,
-               surge_max_mps: float) -> Reference:
-    """Straight on at the present heading and depth, at least at cruise water speed."""
-    yaw = state.yaw_rad
-    heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+               surge_max_mps: float, *, yaw_rate_max_rad_s: float = math.inf,
+               centers_ned_m: np.ndarray | None = None, radii_m: np.ndarray | None = None
+               ) -> Reference:
+    """Straight on at the present depth, at least at cruise water speed: at the present
+    heading when that keeps ``COAST_CLEAR_S`` of travel out of the no-fly spheres
+    (``centers_ned_m`` (K, 3), ``radii_m`` grown), else turning at ``COAST_TURN_SHARE`` of
+    the heading-rate limit to the heading nearest the present one that does (of two as
+    near, the one with more room): a line the vehicle can fly, so a plan can start on it.
+
+    Too close to a zone for any such turn to keep clear: the line from the vehicle's
+    position on the nearest heading that does, at once (the vehicle turns onto it as it
+    can, behind it, but the first plan starts clear of the zone: from inside one no plan
+    is feasible); failing that too, the turn with the most room."""
+    centers = np.zeros((0, 3)) if centers_ned_m is None else np.asarray(centers_ned_m)
+    radii = np.zeros(0) if radii_m is None else np.asarray(radii_m)
+    yaw0 = state.yaw_rad
+    h0 = np.array([math.cos(yaw0), math.sin(yaw0), 0.0])
     water = np.asarray(state.velocity_ned_mps) - current_ned_mps
-    speed = min(max(float(water @ heading), cruise_mps), surge_max_mps)
-    ground = heading * speed + np.array([current_ned_mps[0], current_ned_mps[1], 0.0])
-    return Reference("line", state.position_t_boot_s, origin_ned_m=state.position_ned_m,
-                     velocity_ned_mps=_v3(ground), yaw_rad=yaw)
+    speed = min(max(float(water @ h0), cruise_mps), surge_max_mps)
+    c_h = (float(current_ned_mps[0]), float(current_ned_mps[1]), 0.0)
+    rate = COAST_TURN_SHARE * yaw_rate_max_rad_s
+
+    def line(turn: float, flyable: bool) -> Reference:
+        yaw = yaw0 + turn
+        ground = np.array([math.cos(yaw), math.sin(yaw), 0.0]) * speed + np.asarray(c_h)
+        turning = flyable and turn != 0.0 and math.isfinite(rate)
+        return Reference("line", state.position_t_boot_s, origin_ned_m=state.position_ned_m,
+                         velocity_ned_mps=_v3(ground), yaw_rad=yaw,
+                         turn_rate_rad_s=math.copysign(rate, turn) if turning else 0.0,
+                         turn_s=abs(turn) / rate if turning else 0.0, current_ned_mps=c_h)
+
+    best: tuple[float, Reference] | None = None
+    for flyable in (True, False):
+        for k in range(COAST_TURNS + 1):
+            found = []
+            for sign in ((0.0,) if k == 0 else (1.0, -1.0)):
+                ref = line(sign * k * COAST_TURN_STEP_RAD, flyable)
+                ok, room = _keeps_clear(ref, centers, radii)
+                if ok:
+                    found.append((room, ref))
+                elif flyable and (best is None or room > best[0]):
+                    best = (room, ref)
+            if found:
+                return max(found, key=lambda x: x[0])[1]
+    assert best is not None
+    return best[1]
 
 
 def axis_speed(axis: np.ndarray, current_ned_mps: np.ndarray, water_mps: float) -> float:

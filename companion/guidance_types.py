@@ -214,6 +214,11 @@ class Reference:
     """What the setpoints follow. ``kind``: ``plan`` (``plan`` from ``t0_s``), ``line``
     (``origin_ned_m`` + ``velocity_ned_mps`` (t - ``t0_s``), heading ``yaw_rad``),
     ``axis`` (down the dock axis through the funnel) or ``point`` (go to ``origin_ned_m``).
+
+    A ``line`` may start with a turn: ``turn_s`` seconds at the heading rate
+    ``turn_rate_rad_s`` (through the water, in the current ``current_ned_mps``), ending
+    on the heading ``yaw_rad`` and the ground velocity ``velocity_ned_mps``; the straight
+    line then starts where the turn ends.
     """
 
     kind: str
@@ -222,6 +227,9 @@ class Reference:
     origin_ned_m: Vec3 = (0.0, 0.0, 0.0)
     velocity_ned_mps: Vec3 = (0.0, 0.0, 0.0)
     yaw_rad: float = 0.0
+    turn_rate_rad_s: float = 0.0
+    turn_s: float = 0.0
+    current_ned_mps: Vec3 = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)

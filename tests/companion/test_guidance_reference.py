@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
+import pytest
 
-from companion.guidance_reference import start_of
+from companion.guidance_reference import COAST_CLEAR_S, coast_line, sample, start_of
 from companion.guidance_types import Reference
 from companion.planner import PlanResult, PlanStatus, Trajectory
+from companion.telemetry import VehicleState
 
 
 def circle_plan(radius_m: float = 20.0, speed_mps: float = 1.0) -> PlanResult:
@@ -42,3 +45,114 @@ def test_a_start_from_the_plan_carries_its_turn() -> None:
 def test_a_start_from_a_line_has_no_acceleration() -> None:
     ref = Reference("line", 0.0, origin_ned_m=(0.0, 0.0, 10.0), velocity_ned_mps=(1.0, 0.0, 0.0))
     assert start_of(ref, 5.0).accel_ned_mps2 == (0.0, 0.0, 0.0)
+
+
+# ----------------------------------------------------------------------- the coast line
+NO_CURRENT = np.zeros(3)
+
+
+def heading_north(speed_mps: float = 1.0, at: tuple[float, float, float] = (0.0, 0.0, 10.0)
+                  ) -> VehicleState:
+    return VehicleState(5.0, 5.0, 5.0, at, (speed_mps, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 4,
+                        "GUIDED", True)
+
+
+YAW_RATE_MAX = math.radians(10.0)
+
+
+def line_gap_m(ref: Reference, centers: np.ndarray, radii: np.ndarray, seconds: float
+               ) -> float:
+    """Least clearance of the reference from the spheres over ``seconds``, sampled as the
+    setpoints sample it."""
+    t = np.linspace(0.0, seconds, 2001)
+    p = np.array([sample(ref, ref.t0_s + x).position_ned_m for x in t])
+    return float(min((np.linalg.norm(p - c, axis=1) - r).min()
+                     for c, r in zip(centers, radii, strict=True)))
+
+
+def coast(v: VehicleState, centers: np.ndarray | None = None, radii: np.ndarray | None = None,
+          current: np.ndarray = NO_CURRENT) -> Reference:
+    return coast_line(v, current, 1.0, 2.0, yaw_rate_max_rad_s=YAW_RATE_MAX,
+                      centers_ned_m=centers, radii_m=radii)
+
+
+def test_the_coast_line_runs_straight_on_when_the_way_is_clear() -> None:
+    centers, radii = np.array([[0.0, 30.0, 10.0]]), np.array([8.0])  # abeam, well clear
+    ref = coast(heading_north(1.2), centers, radii)
+    assert ref.kind == "line" and ref.yaw_rad == 0.0 and ref.turn_s == 0.0
+    np.testing.assert_allclose(sample(ref, ref.t0_s + 10.0).position_ned_m, (12.0, 0.0, 10.0))
+
+
+def test_the_coast_line_turns_out_of_the_way_of_a_zone_ahead_as_the_vehicle_can() -> None:
+    # a grown sphere 12 m ahead, a little east of the track: the line turns west (more
+    # room that side), at 0.8 of the heading-rate limit, and keeps 20 s of travel clear
+    centers, radii = np.array([[20.0, 1.0, 10.0]]), np.array([8.6])
+    v = heading_north()
+    ref = coast(v, centers, radii)
+    assert ref.kind == "line" and ref.yaw_rad < 0.0, ref
+    assert line_gap_m(ref, centers, radii, COAST_CLEAR_S) > 0.0
+    assert ref.turn_s > 0.0 and ref.yaw_rad > -math.radians(90.0)
+    # it starts where the vehicle is, on its heading, and turns no faster than it may
+    first = sample(ref, ref.t0_s)
+    np.testing.assert_allclose(first.position_ned_m, v.position_ned_m, atol=1e-12)
+    assert first.yaw_rad == pytest.approx(v.yaw_rad)
+    mid = sample(ref, ref.t0_s + 0.5 * ref.turn_s)
+    assert mid.yaw_rate_rad_s == pytest.approx(-0.8 * YAW_RATE_MAX)
+    # the positions are the integral of the velocities, through the turn and after it
+    t = np.linspace(0.0, 2.0 * ref.turn_s, 401)
+    p = np.array([sample(ref, ref.t0_s + x).position_ned_m for x in t])
+    vel = np.array([sample(ref, ref.t0_s + x).velocity_ned_mps for x in t])
+    np.testing.assert_allclose(np.diff(p, axis=0) / np.diff(t)[:, None],
+                               0.5 * (vel[1:] + vel[:-1]), atol=1e-4)
+    straight = coast(v)  # without the zones
+    assert straight.yaw_rad == 0.0
+
+
+def test_in_a_current_the_turn_is_flown_through_the_water() -> None:
+    current = np.array([0.0, 0.3, 0.0])
+    centers, radii = np.array([[20.0, 1.0, 10.0]]), np.array([8.6])
+    v = VehicleState(5.0, 5.0, 5.0, (0.0, 0.0, 10.0), (1.0, 0.3, 0.0), 0.0, 0.0, 0.0, 0.0, 4,
+                     "GUIDED", True)
+    ref = coast(v, centers, radii, current)
+    assert ref.turn_s > 0.0
+    for x in np.linspace(0.0, ref.turn_s * 1.5, 7):
+        s = sample(ref, ref.t0_s + x)
+        water = np.asarray(s.velocity_ned_mps) - current
+        # zero sway: the heading is the water-relative velocity's, at the surge kept
+        assert math.atan2(water[1], water[0]) == pytest.approx(s.yaw_rad, abs=1e-9)
+        assert np.linalg.norm(water) == pytest.approx(1.0)
+    assert line_gap_m(ref, centers, radii, COAST_CLEAR_S) > 0.0
+
+
+def test_inside_a_grown_zone_the_coast_line_leaves_it() -> None:
+    centers, radii = np.array([[3.0, 0.0, 10.0]]), np.array([5.0])  # centre 3 m ahead
+    ref = coast(heading_north(), centers, radii)
+    assert ref.kind == "line"
+    end = sample(ref, ref.t0_s + ref.turn_s)
+    away = np.asarray(end.velocity_ned_mps) @ (np.asarray(end.position_ned_m) - centers[0])
+    assert away > 0.0, ref
+
+
+def test_too_close_to_turn_clear_the_coast_line_leaves_on_a_clear_heading_at_once() -> None:
+    # 1.5 m from a grown zone dead ahead: no turn the vehicle can fly keeps clear, so the
+    # line starts on the nearest clear heading (the first plan then starts clear of it)
+    centers, radii = np.array([[10.0, 0.5, 10.0]]), np.array([8.5])
+    ref = coast(heading_north(), centers, radii)
+    assert ref.kind == "line" and ref.turn_s == 0.0 and ref.yaw_rad != 0.0
+    assert line_gap_m(ref, centers, radii, COAST_CLEAR_S) > 0.0
+    flyable = dataclasses.replace(ref, turn_rate_rad_s=math.copysign(0.8 * YAW_RATE_MAX,
+                                                                     ref.yaw_rad),
+                                  turn_s=abs(ref.yaw_rad) / (0.8 * YAW_RATE_MAX))
+    assert line_gap_m(flyable, centers, radii, COAST_CLEAR_S) <= 0.0
+
+
+def test_boxed_in_the_coast_line_turns_for_the_most_room() -> None:
+    angles = np.radians(np.arange(0.0, 360.0, 30.0))
+    centers = np.column_stack([12.0 * np.cos(angles), 12.0 * np.sin(angles),
+                               np.full(angles.size, 10.0)])
+    radii = np.full(angles.size, 6.0)
+    v = heading_north()
+    ref = coast(v, centers, radii)
+    assert ref.kind == "line" and ref.turn_s > 0.0
+    got = line_gap_m(ref, centers, radii, COAST_CLEAR_S)
+    assert line_gap_m(coast(v), centers, radii, COAST_CLEAR_S) < got < 0.0
