@@ -46,6 +46,17 @@ def _url(text: str) -> str:
                                          ) from None
 
 
+def check_output_path(option: str, path: Path, config: Path) -> None:
+    """Refuse, before the run, an output file that cannot be written or would overwrite
+    the config: raises ``ConfigError`` naming the option and the path."""
+    if path.is_dir():
+        raise ConfigError(str(path), option, "is a directory, want a file")
+    if not path.parent.is_dir():
+        raise ConfigError(str(path), option, "its directory does not exist")
+    if path.resolve() == config.resolve():
+        raise ConfigError(str(path), option, "is the config file itself")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="sitl-sim", description="ArduSub-compatible AUV emulator over MAVLink.")
     p.add_argument("config", help="scenario TOML file ([sim] table optional)")
@@ -79,10 +90,9 @@ def main(argv: list[str] | None = None) -> int:
         sim = sim_config_of(scenario)
         if args.seed is not None:
             sim = dataclasses.replace(sim, seed=args.seed)
-        if args.result is not None and not args.result.parent.is_dir():
-            raise ConfigError(str(args.result), "--result", "its directory does not exist")
-        if args.log is not None and not args.log.parent.is_dir():
-            raise ConfigError(str(args.log), "--log", "its directory does not exist")
+        for option, path in (("--result", args.result), ("--log", args.log)):
+            if path is not None:
+                check_output_path(option, path, Path(args.config))
         options = RunOptions(speedup=None if args.free_run else args.speedup,
                              max_time_s=args.max_time, exit_on_dock=args.exit_on_dock,
                              result_path=args.result, truth_log_path=args.log)

@@ -56,6 +56,28 @@ def test_signing_key_file_missing(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert "signing_key_file" in err
 
 
+@pytest.mark.parametrize("option", ["--result", "--log"])
+@pytest.mark.parametrize(("target", "problem"), [
+    ("taken", "is a directory"),
+    ("missing/out.json", "its directory does not exist"),
+    ("s.toml", "is the config file itself"),
+])
+def test_unusable_output_path_is_refused_before_the_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, target: str,
+        problem: str) -> None:
+    cfg = tmp_path / "s.toml"
+    text = scenario_text()
+    cfg.write_text(text)
+    (tmp_path / "taken").mkdir()
+    err = one_line_error(capsys, [str(cfg), "--mavlink", f"udpin:127.0.0.1:{free_udp_port()}",
+                                  "--free-run", "--max-time", "1", option,
+                                  str(tmp_path / target)])
+    assert option in err and str(tmp_path / target) in err and problem in err, err
+    assert cfg.read_text() == text, "the config is untouched"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["s.toml", "taken"], \
+        "nothing written"
+
+
 def test_max_time_writes_a_timeout_result_atomically(tmp_path: Path) -> None:
     cfg = tmp_path / "s.toml"
     cfg.write_text(scenario_text())
