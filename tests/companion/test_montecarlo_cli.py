@@ -103,6 +103,19 @@ def test_bad_config_and_out_exit_2(tmp_path: Path, fast_config: Path, capsys) ->
     assert len(err.splitlines()) == 1 and "not a folder" in err
 
 
+def test_closed_loop_refuses_a_bad_sim_section_before_the_campaign(
+        fast_config: Path, tmp_path: Path, capsys) -> None:
+    fast_config.write_text(fast_config.read_text(encoding="utf-8") + "\n[sim]\nbogus = 1\n",
+                           encoding="utf-8")
+    out = tmp_path / "m"
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "1",
+                 "--closed-loop", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and str(fast_config) in err and "[sim].bogus" in err
+    assert not out.exists(), "no output folder"
+
+
 def _rows() -> list[dict]:
     rng = np.random.default_rng(1)
     rows = []
