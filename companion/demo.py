@@ -5,7 +5,8 @@ Starts the daemon (in this process) listening on a free loopback port, then the 
 distance to the dock, the dock's verdict), and ends with the review of the session: the
 summary and the plots, written to a folder it names. Without CONFIG it flies the paper's
 scenario (shipped with the package). Exit 0 when the vehicle docked, 1 otherwise, 2 for bad
-input.
+input (the config's ``[sim]`` included, read with the emulator's own parser, before anything
+starts).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Any
 from companion.config import load_scenario
 from companion.daemon import Daemon, DaemonOptions
 from companion.errors import CompanionError
+from sitl_sim.sim_config import sim_config_of
 
 PROGRESS_PERIOD_S = 5.0
 
@@ -91,6 +93,7 @@ def run(ns: argparse.Namespace) -> int:
         config = Path(ns.config)
     try:
         sc = load_scenario(config)
+        sim_config_of(sc)  # the emulator's [sim], refused here rather than in its log
     except CompanionError as exc:
         _say(f"companion demo: {exc}", err=True)
         return 2

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from companion.cli import main
+
+PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
 
 
 @pytest.mark.parametrize(("args", "named"), [
@@ -24,3 +30,24 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.Capture
     assert err.count("\n") == 1 and named in err, err
     assert (tmp_path / "taken").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"], "nothing started"
+
+
+def test_a_sim_section_the_emulator_refuses_is_refused_before_anything_starts(
+        tmp_path: Path) -> None:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(PAPER.read_text(encoding="utf-8") + "\n[sim.faults]\nloss_in = 2.0\n",
+                   encoding="utf-8")
+    # a subprocess in its own session: a demo that waits (the defect) is stopped, emulator too
+    with subprocess.Popen([sys.executable, "-m", "companion", "demo", str(cfg), "--out",
+                           str(tmp_path / "demo")], cwd=PAPER.parents[1],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True) as proc:
+        try:
+            _out, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            _out, err = proc.communicate()
+            pytest.fail(f"the demo did not end in 60 s:\n{err}")
+    assert proc.returncode == 2, err
+    assert err.count("\n") == 1 and str(cfg) in err and "[sim.faults].loss_in" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"], "nothing started"
