@@ -6,7 +6,7 @@ distance to the dock, the dock's verdict), and ends with the review of the sessi
 summary and the plots, written to a folder it names. Without CONFIG it flies the paper's
 scenario (shipped with the package). Exit 0 when the vehicle docked, 1 otherwise, 2 for bad
 input (the config's ``[sim]`` included, read with the emulator's own parser, before anything
-starts).
+starts). An emulator that exits with an error stops the demo at once (exit 1).
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ import math
 import socket
 import subprocess
 import sys
+import threading
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -28,6 +30,7 @@ from companion.errors import CompanionError
 from sitl_sim.sim_config import sim_config_of
 
 PROGRESS_PERIOD_S = 5.0
+EMULATOR_STOP_S = 10.0  # wall seconds the emulator gets to write its verdict and exit
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,6 +49,15 @@ def _say(text: str, *, err: bool = False) -> None:
     stream.flush()
 
 
+def _log_tail(path: Path) -> str:
+    """The last non-blank line of ``path`` ('' when there is none)."""
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return ""
+    return next((ln.strip() for ln in reversed(lines) if ln.strip()), "")
+
+
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -55,20 +67,54 @@ def _free_port() -> int:
 class _Progress:
     """Prints the run as it goes and starts the emulator when the daemon is ready."""
 
-    def __init__(self, argv: list[str], out_dir: Path, dock: tuple[float, float, float]
-                 ) -> None:
+    def __init__(self, argv: list[str], out_dir: Path, dock: tuple[float, float, float],
+                 stop_daemon: Callable[[], None]) -> None:
         self.argv = argv
         self.out_dir = out_dir
         self.dock = dock
+        self.stop_daemon = stop_daemon
         self.emulator: subprocess.Popen[bytes] | None = None
+        self.failure = ""  # why the emulator exited with an error while the daemon ran
+        self._finished = threading.Event()
+        self._watcher: threading.Thread | None = None
         self._next_t = 0.0
         self._verdict = ""
+
+    def _watch(self, emulator: subprocess.Popen[bytes]) -> None:
+        """An emulator that exits with an error (a vehicle file it cannot read, a link it
+        cannot open) stops the daemon, which would otherwise wait for its vehicle for ever."""
+        code = emulator.wait()
+        if code != 0 and not self._finished.is_set():
+            tail = _log_tail(self.out_dir / "emulator.log") or "its log is empty"
+            self.failure = f"the emulator exited with code {code}: {tail}"
+            self.stop_daemon()
+
+    def finish(self, grace_s: float) -> None:
+        """The daemon is done: give the emulator ``grace_s`` to exit, then stop it."""
+        self._finished.set()
+        emu = self.emulator
+        if emu is None:
+            return
+        try:
+            emu.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            emu.terminate()
+            try:
+                emu.wait(timeout=EMULATOR_STOP_S)
+            except subprocess.TimeoutExpired:
+                emu.kill()
+                emu.wait()
+        if self._watcher is not None:
+            self._watcher.join()
 
     def __call__(self, kind: str, data: dict[str, Any]) -> None:
         if kind == "ready":
             log = (self.out_dir / "emulator.log").open("wb")
             self.emulator = subprocess.Popen(self.argv, stdout=log, stderr=subprocess.STDOUT)
             log.close()
+            self._watcher = threading.Thread(target=self._watch, args=(self.emulator,),
+                                             name="emulator-watch", daemon=True)
+            self._watcher.start()
             _say(f"emulator started (pid {self.emulator.pid}); session log {data['log_path']}")
         elif kind == "state":
             _say(f"[t {data['t_boot_s']:6.1f} s] {data['state']:<14} {data['reason']}")
@@ -113,11 +159,12 @@ def run(ns: argparse.Namespace) -> int:
     argv = [sys.executable, "-m", "sitl_sim", str(config), "--mavlink",
             f"udpout:127.0.0.1:{port}", "--speedup", str(ns.speedup), "--exit-on-dock",
             "--max-time", "600", "--result", str(result_path), "--log", str(truth_path)]
-    progress = _Progress(argv, out_dir, sc.dock.position_ned_m)
     _say(f"demo: scenario '{sc.name}' from {config}, emulator at {ns.speedup:g}x, "
           f"output in {out_dir}")
     daemon = Daemon(sc, DaemonOptions(url=f"udpin:127.0.0.1:{port}", log_dir=out_dir / "logs",
-                                      auto_start=True, max_time_s=600.0), progress)
+                                      auto_start=True, max_time_s=600.0))
+    progress = _Progress(argv, out_dir, sc.dock.position_ned_m, daemon.request_stop)
+    daemon.listener = progress
     daemon.install_signal_handlers()
     try:
         res = daemon.run()
@@ -125,13 +172,10 @@ def run(ns: argparse.Namespace) -> int:
         _say(f"companion demo: {exc}", err=True)
         return 1
     finally:
-        emu = progress.emulator
-        if emu is not None:
-            try:
-                emu.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                emu.terminate()
-                emu.wait(timeout=10.0)
+        progress.finish(EMULATOR_STOP_S)
+    if progress.failure:
+        _say(f"companion demo: {progress.failure}", err=True)
+        return 1
     verdict = json.loads(result_path.read_text()) if result_path.exists() else {}
     outcome = verdict.get("outcome", "no verdict")
     _say(f"outcome: {outcome}" + (

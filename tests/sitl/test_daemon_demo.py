@@ -10,23 +10,30 @@ from pathlib import Path
 
 import pytest
 
+from tests.sitl.daemon_harness import SHORT
 from tests.sitl.emulator_harness import ROOT
 
 pytestmark = pytest.mark.sitl
 
 
-def test_demo_without_arguments_docks_and_reviews(tmp_path: Path) -> None:
+def demo(*args: str, wall_s: float) -> tuple[int, str, str]:
+    """``companion demo ARGS`` as a subprocess: exit code, stdout, stderr."""
     # its own session, so that a demo that overruns is stopped with the emulator it started
-    with subprocess.Popen([sys.executable, "-m", "companion", "demo", "--out",
-                           str(tmp_path / "demo")], cwd=ROOT, stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, start_new_session=True) as proc:
+    with subprocess.Popen([sys.executable, "-m", "companion", "demo", *args], cwd=ROOT,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True) as proc:
         try:
-            out, err = proc.communicate(timeout=150)
+            out, err = proc.communicate(timeout=wall_s)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             out, err = proc.communicate()
-            pytest.fail(f"the demo did not end in 150 s:\n{out}{err}")
-    assert proc.returncode == 0, out + err
+            pytest.fail(f"the demo did not end in {wall_s:g} s:\n{out}{err}")
+    return proc.returncode, out, err
+
+
+def test_demo_without_arguments_docks_and_reviews(tmp_path: Path) -> None:
+    code, out, err = demo("--out", str(tmp_path / "demo"), wall_s=150)
+    assert code == 0, out + err
     assert "scenario 'paper'" in out
     assert "tracking" in out and "m to the dock mouth" in out, out
     assert "outcome: docked" in out, out
@@ -34,3 +41,15 @@ def test_demo_without_arguments_docks_and_reviews(tmp_path: Path) -> None:
     plots = sorted(p.name for p in (tmp_path / "demo" / "review").glob("*.png"))
     assert "paths.png" in plots and "tracking.png" in plots, plots
     assert list((tmp_path / "demo" / "logs").glob("*.mcap"))
+
+
+def test_demo_stops_at_once_when_the_emulator_fails(tmp_path: Path) -> None:
+    # a [sim] the parser takes but the emulator cannot use: it exits 2 as it starts
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(SHORT + '[sim]\nvehicle_file = "missing.toml"\n')
+    code, out, err = demo(str(cfg), "--out", str(tmp_path / "demo"), wall_s=60)
+    assert code == 1, out + err
+    assert "Traceback" not in err, err
+    last = err.strip().splitlines()[-1]
+    assert "emulator exited with code 2" in last and "missing.toml" in last, err
+
