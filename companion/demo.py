@@ -4,9 +4,10 @@ Starts the daemon (in this process) listening on a free loopback port, then the 
 (``python -m sitl_sim``, sped up) sending to it, prints what happens (state changes, the
 distance to the dock, the dock's verdict), and ends with the review of the session: the
 summary and the plots, written to a folder it names. Without CONFIG it flies the paper's
-scenario (shipped with the package). Exit 0 when the vehicle docked, 1 otherwise, 2 for bad
-input (the config's ``[sim]`` included, read with the emulator's own parser, before anything
-starts). An emulator that exits with an error stops the demo at once (exit 1).
+scenario (shipped with the package). Exit 2 for bad input (the config's ``[sim]`` included,
+read with the emulator's own parser, before anything starts); else the daemon's exit code
+(3 no feasible plan, 4 gave up) or, when the daemon ended well, 0 when the vehicle docked
+and 1 otherwise. An emulator that exits with an error stops the demo at once (exit 1).
 """
 
 from __future__ import annotations
@@ -166,13 +167,14 @@ def run(ns: argparse.Namespace) -> int:
     progress = _Progress(argv, out_dir, sc.dock.position_ned_m, daemon.request_stop)
     daemon.listener = progress
     daemon.install_signal_handlers()
+    res = None
     try:
         res = daemon.run()
     except CompanionError as exc:
         _say(f"companion demo: {exc}", err=True)
         return 1
-    finally:
-        progress.finish(EMULATOR_STOP_S)
+    finally:  # a daemon that did not end well will see no verdict: no grace for the emulator
+        progress.finish(EMULATOR_STOP_S if res is not None and res.exit_code == 0 else 0.0)
     if progress.failure:
         _say(f"companion demo: {progress.failure}", err=True)
         return 1
@@ -195,4 +197,6 @@ def run(ns: argparse.Namespace) -> int:
         args += ["--truth", str(truth_path)]
     main(args)
     _say(f"\ndemo finished: {outcome}; everything is in {out_dir}")
+    if res.exit_code != 0:
+        return res.exit_code
     return 0 if outcome == "docked" else 1

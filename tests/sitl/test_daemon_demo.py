@@ -53,3 +53,12 @@ def test_demo_stops_at_once_when_the_emulator_fails(tmp_path: Path) -> None:
     last = err.strip().splitlines()[-1]
     assert "emulator exited with code 2" in last and "missing.toml" in last, err
 
+
+def test_demo_of_an_infeasible_scenario_exits_3_like_the_daemon(tmp_path: Path) -> None:
+    # a current across the dock axis stronger than the funnel allows (as in test_daemon_dock)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(SHORT.replace("speed = 0.2\ndirection_deg = 45.0",
+                                 "speed = 1.5\ndirection_deg = 90.0"))
+    code, out, err = demo(str(cfg), "--out", str(tmp_path / "demo"), wall_s=90)
+    assert code == 3, out + err
+    assert "guidance failed" in out and "approach_course" in out, out
