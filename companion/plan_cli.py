@@ -64,6 +64,17 @@ def write_csv_atomic(path: str | Path, result: PlanResult) -> None:
         raise
 
 
+def _unusable_output(path: Path, config: Path) -> str:
+    """Why ``path`` cannot take an output file, or ''."""
+    if path.is_dir():
+        return "is a folder, want a file"
+    if not path.resolve().parent.is_dir():
+        return "its folder does not exist"
+    if path.resolve() == config.resolve():
+        return "is the config file itself"
+    return ""
+
+
 def run(ns: argparse.Namespace) -> int:
     err = sys.stderr
     try:
@@ -73,8 +84,11 @@ def run(ns: argparse.Namespace) -> int:
         return 2
     for opt in ("csv", "plot"):
         out = getattr(ns, opt)
-        if out and not Path(out).resolve().parent.is_dir():
-            err.write(f"companion plan: --{opt} {out}: its folder does not exist\n")
+        why = "" if not out else _unusable_output(Path(out), Path(ns.config))
+        if not why and opt == "plot" and out and Path(out).suffix.lower() != ".png":
+            why = "want a .png file"
+        if why:
+            err.write(f"companion plan: --{opt} {out}: {why}\n")
             return 2
     result = plan(problem_from_scenario(sc), solver=ns.solver)
     if result.status is PlanStatus.BAD_PROBLEM:  # the scenario, not the search: bad input

@@ -218,14 +218,25 @@ def test_a_missing_config_and_a_missing_output_folder_exit_2(
     assert not csv.parent.exists()
 
 
-def test_a_csv_path_that_is_a_folder_exits_2_and_leaves_nothing_behind(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    folder = tmp_path / "taken"
-    folder.mkdir()
-    assert main(["plan", str(PAPER), "--csv", str(folder)]) == 2
-    assert "cannot write" in capsys.readouterr().err
-    assert folder.is_dir() and not any(folder.iterdir())
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"], "no temporary file left"
+@pytest.mark.parametrize(("option", "name", "why"), [
+    ("--csv", "taken", "is a folder"),
+    ("--plot", "taken", "is a folder"),
+    ("--plot", "plan.txt", "want a .png file"),
+    ("--csv", "scn.toml", "is the config file itself"),
+])
+def test_an_unusable_output_exits_2_before_planning_and_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, name: str,
+        why: str) -> None:
+    cfg = write_variant(tmp_path, "# The paper", "# A copy of the paper")
+    (tmp_path / "taken").mkdir()
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    out = tmp_path / name
+    assert main(["plan", str(cfg), "--csv", str(tmp_path / "plan.csv"), option, str(out)]
+                if option == "--plot" else ["plan", str(cfg), option, str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and option in err and why in err, err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+    assert not any((tmp_path / "taken").iterdir())
 
 
 def test_bad_input_from_the_shell_prints_no_traceback(tmp_path: Path) -> None:
