@@ -12,7 +12,7 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil
 
-from companion.errors import LinkError
+from companion.errors import LinkError, LinkSettingError
 from companion.identity import COMPANION_COMPONENT_ID
 from companion.link import Link
 from companion.signing import SigningConfig, load_signing_key
@@ -46,20 +46,26 @@ _NETWORK_PREFIXES = ("udpin:", "udpout:", "udpbcast:", "udp:", "tcpin:", "tcp:")
 def _check_network_url(url: str) -> None:
     """Check ``PREFIX:HOST:PORT`` before pymavlink sees it (it leaks the socket on a bad one)."""
     prefix = next((p for p in _NETWORK_PREFIXES if url.startswith(p)), None)
-    if prefix is None:
+    if prefix is None:  # a serial device, DEVICE or DEVICE:BAUD
+        device, sep, baud = url.rpartition(":")
+        if sep and device and not (baud.isdigit() and int(baud) > 0):
+            raise LinkSettingError(f"MAVLink connection {url!r}: baud rate {baud!r} is not a "
+                                   "positive whole number (want DEVICE or DEVICE:BAUD)")
         return
     host, sep, port_text = url[len(prefix):].rpartition(":")
     if not sep or not host:
-        raise LinkError(f"MAVLink connection {url!r}: want {prefix}HOST:PORT")
+        raise LinkSettingError(f"MAVLink connection {url!r}: want {prefix}HOST:PORT")
     try:
         port = int(port_text)
     except ValueError:
-        raise LinkError(f"MAVLink connection {url!r}: port {port_text!r} is not a number") from None
+        raise LinkSettingError(
+            f"MAVLink connection {url!r}: port {port_text!r} is not a number") from None
     if not 0 <= port <= 65535:
-        raise LinkError(f"MAVLink connection {url!r}: port {port} is out of range")
+        raise LinkSettingError(f"MAVLink connection {url!r}: port {port} is out of range")
     try:
         socket.getaddrinfo(host, port)
     except (OSError, UnicodeError) as exc:
+        # a name that does not resolve may be the network's fault: a link that failed
         raise LinkError(f"MAVLink connection {url!r}: unknown host {host!r} ({exc})") from None
 
 
@@ -78,11 +84,11 @@ def connect(url: str, *, system_id: int = 0, signing_key_path: str | os.PathLike
     cannot be opened, a log file given as a link, a bad system id or a bad key file.
     """
     if not isinstance(url, str) or not url.strip():
-        raise LinkError("MAVLink connection URL is empty")
+        raise LinkSettingError("MAVLink connection URL is empty")
     if not 0 <= system_id <= 254:
-        raise LinkError(f"system id must be 1..254 (or 0 to learn it), got {system_id}")
+        raise LinkSettingError(f"system id must be 1..254 (or 0 to learn it), got {system_id}")
     if signing_required and signing_key_path is None:
-        raise LinkError("signing is required but no signing key file was given")
+        raise LinkSettingError("signing is required but no signing key file was given")
     signing = None
     if signing_key_path is not None:
         signing = SigningConfig(load_signing_key(signing_key_path), required=signing_required)

@@ -24,5 +24,10 @@ class LinkError(CompanionError, ConnectionError):
     """The MAVLink connection could not be opened or used."""
 
 
+class LinkSettingError(LinkError, ValueError):
+    """A connection string or link setting wrong as written (a malformed URL, a port out of
+    range, an unreadable signing key file): the user's mistake, not a link that failed."""
+
+
 class LogError(CompanionError, OSError):
     """A session log that cannot be read or written."""

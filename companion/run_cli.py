@@ -1,7 +1,8 @@
 """``companion run CONFIG --connect URL [--log-dir DIR] [--auto-start] [--max-time S]``.
 
 Exit codes: 0 docked (or stopped by SIGINT/SIGTERM), 1 the link cannot be opened, 2 bad
-input, 3 no feasible plan (nothing streamed), 4 gave up (retries spent or max time).
+input (the config, an option, a malformed connection string, an unreadable signing key),
+3 no feasible plan (nothing streamed), 4 gave up (retries spent or max time).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 from companion.arguments import positive_float
 from companion.config import load_scenario
 from companion.daemon import Daemon, DaemonOptions
-from companion.errors import CompanionError, ConfigError, LinkError, LogError
+from companion.errors import CompanionError, ConfigError, LinkError, LinkSettingError, LogError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -50,6 +51,9 @@ def run(ns: argparse.Namespace) -> int:
     daemon.install_signal_handlers()
     try:
         result = daemon.run()
+    except LinkSettingError as exc:  # the URL or key as written: the user's mistake
+        err.write(f"companion run: {exc}\n")
+        return 2
     except LinkError as exc:
         err.write(f"companion run: {exc}\n")
         return 1

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from companion.errors import LinkError
+from companion.errors import LinkSettingError
 
 logger = logging.getLogger(__name__)
 
@@ -29,7 +29,7 @@ KEY_LENGTH = 32
 SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
 
 
-class SigningKeyError(LinkError):
+class SigningKeyError(LinkSettingError):
     """A signing key file that cannot be used (one-line message naming the file)."""
 
 

@@ -63,3 +63,24 @@ def test_a_bad_option_value_is_exit_2(tmp_path: Path) -> None:
     proc = run(str(PAPER), "--connect", "udpin:127.0.0.1:14999", "--max-time", "-5")
     assert proc.returncode == 2
     assert "--max-time" in one_line(proc)
+
+
+@pytest.mark.parametrize(("url", "named"), [
+    ("bogus:xyz", "baud rate 'xyz'"),
+    ("udpin:127.0.0.1:notaport", "'notaport' is not a number"),
+    ("udpin:127.0.0.1:99999", "out of range"),
+    ("udpout:127.0.0.1", "want udpout:HOST:PORT"),
+])
+def test_a_malformed_connection_string_is_bad_input(url: str, named: str) -> None:
+    proc = run(str(PAPER), "--connect", url)
+    assert proc.returncode == 2, proc.stderr
+    err = one_line(proc)
+    assert url in err and named in err, err
+
+
+def test_a_missing_signing_key_file_is_bad_input(tmp_path: Path) -> None:
+    key = tmp_path / "none.key"
+    proc = run(str(PAPER), "--connect", "udpin:127.0.0.1:14999", "--signing-key", str(key))
+    assert proc.returncode == 2, proc.stderr
+    err = one_line(proc)
+    assert str(key) in err and "cannot read" in err
