@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from companion.atomic_write import write_text_atomic
 from companion.config import SOLVERS, load_scenario
 from companion.errors import CompanionError
 from companion.planner import CSV_COLUMNS, PlanResult, PlanStatus, plan, problem_from_scenario
@@ -47,21 +47,13 @@ def result_summary(result: PlanResult) -> dict[str, Any]:
 
 
 def write_csv_atomic(path: str | Path, result: PlanResult) -> None:
-    """The plan CSV (header ``CSV_COLUMNS``), written to a temporary file then renamed."""
+    """The plan CSV (header ``CSV_COLUMNS``), written whole or not at all."""
     if result.trajectory is None:
         raise CompanionError("no trajectory to write")
-    target = Path(path)
-    rows = result.trajectory.csv_rows()
-    fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".",
-                               prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(",".join(CSV_COLUMNS) + "\n")
-            np.savetxt(f, rows, delimiter=",", fmt="%.9g")
-        Path(tmp).replace(target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = io.StringIO()
+    buf.write(",".join(CSV_COLUMNS) + "\n")
+    np.savetxt(buf, result.trajectory.csv_rows(), delimiter=",", fmt="%.9g")
+    write_text_atomic(path, buf.getvalue())
 
 
 def _unusable_output(path: Path, config: Path) -> str:

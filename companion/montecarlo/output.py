@@ -8,28 +8,17 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+from companion.atomic_write import write_text_atomic
 
 ROWS_CSV = "rows.csv"
 ROWS_JSON = "rows.json"
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 FIGURE_PNG = "fig6.png"
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-        Path(tmp).replace(path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def jsonable(value: Any) -> Any:
