@@ -11,8 +11,9 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
-from companion.errors import CompanionError
+from companion.errors import CompanionError, LogError
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
 from companion.review.repair import repair
@@ -33,13 +34,35 @@ def add_review_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the emulator's ground-truth log (outcome, mouth offset)")
 
 
+def _unusable_outputs(ns: argparse.Namespace) -> str:
+    """Why an output option cannot be written, checked before anything is: '' if none."""
+    for opt, path in (("--tlog", ns.tlog), ("--repair", ns.repair)):
+        if path and Path(path).is_dir():
+            return f"{opt} {path}: is a folder, want a file"
+        if path and not Path(path).resolve().parent.is_dir():
+            return f"{opt} {path}: its folder does not exist"
+    for opt, path in (("--csv", ns.csv), ("--plots", ns.plots)):
+        if path and Path(path).exists() and not Path(path).is_dir():
+            return f"{opt} {path}: is a file, want a folder"
+    return ""
+
+
 def run_review(ns: argparse.Namespace) -> int:
     """Run a parsed review command; returns the exit code."""
     out, err = sys.stdout, sys.stderr
+    why = _unusable_outputs(ns)
+    if why:
+        err.write(f"companion review: {why}\n")
+        return 2
     try:
         exports = bool(ns.csv or ns.tlog or ns.repair)
         rec = open_recording(ns.log, None if exports else SESSION_TOPICS)
+        if "session" not in rec.metadata and not rec.channels.keys() & SESSION_TOPICS:
+            raise LogError(f"{ns.log}: not a companion session log (no session record and "
+                           "no session topic; an emulator truth log goes after --truth)")
         truth = open_recording(ns.truth) if ns.truth else None
+        if truth is not None and not any(t.startswith("/truth/") for t in truth.channels):
+            raise LogError(f"--truth {ns.truth}: not an emulator truth log (no /truth topic)")
         data = load_session(rec, truth)
         summary = summarize(data)
         notes = []

@@ -179,6 +179,32 @@ def test_cli_bad_or_missing_file_is_one_line_exit_2(tmp_path, content) -> None:
     assert len(err.strip().splitlines()) == 1 and "bad.mcap" in err
 
 
+@pytest.mark.parametrize(("args", "named"), [
+    ((str(TRUTH),), "not a companion session log"),
+    ((str(SESSION), "--truth", str(SESSION)), "not an emulator truth log"),
+])
+def test_cli_a_log_in_the_wrong_place_is_one_line_exit_2(args, named) -> None:
+    code, out, err = _run(*args)
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and named in err, err
+
+
+@pytest.mark.parametrize(("option", "where", "named"), [
+    ("--tlog", "no/such/x.tlog", "its folder does not exist"),
+    ("--repair", "taken", "is a folder"),
+    ("--plots", "file.txt", "is a file"),
+])
+def test_cli_an_unusable_output_is_refused_before_any_export(tmp_path, option, where,
+                                                             named) -> None:
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "file.txt").write_text("mine")
+    code, out, err = _run(str(SESSION), "--csv", str(tmp_path / "csv"), option,
+                          str(tmp_path / where))
+    assert code == 2 and out == "" and named in err and option in err, err
+    assert not (tmp_path / "csv").exists(), "an export written before the refusal"
+    assert (tmp_path / "file.txt").read_text() == "mine"
+
+
 def test_run_review_takes_a_namespace_from_add_review_arguments(tmp_path) -> None:
     parser = argparse.ArgumentParser()
     add_review_arguments(parser)
