@@ -63,10 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mavlink", action="append", required=True, type=_url, metavar="URL",
                    help="pymavlink URL, e.g. udpin:127.0.0.1:14550 or udpout:HOST:PORT; "
                         "repeat for more links")
-    p.add_argument("--speedup", type=positive_float, default=1.0, metavar="K",
-                   help="simulated seconds per wall second (default 1)")
-    p.add_argument("--free-run", action="store_true",
-                   help="run as fast as possible (ignores --speedup)")
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument("--speedup", type=positive_float, default=1.0, metavar="K",
+                      help="simulated seconds per wall second (default 1)")
+    pace.add_argument("--free-run", action="store_true",
+                      help="run as fast as possible (instead of --speedup)")
     p.add_argument("--result", type=Path, metavar="FILE.json",
                    help="write the dock outcome here (atomically) when it is decided")
     p.add_argument("--log", type=Path, metavar="FILE.mcap",

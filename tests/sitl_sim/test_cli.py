@@ -40,6 +40,7 @@ def test_missing_config_file(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     (["--mavlink", "127.0.0.1:14550"], "--mavlink"),
     (["--mavlink", "udpin:127.0.0.1:1", "--speedup", "0"], "--speedup"),
     (["--mavlink", "udpin:127.0.0.1:1", "--max-time", "nan"], "--max-time"),
+    (["--mavlink", "udpin:127.0.0.1:1", "--speedup", "5", "--free-run"], "not allowed with"),
     ([], "--mavlink"),
 ])
 def test_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str],
