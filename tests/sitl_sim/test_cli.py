@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from companion.review.reader import open_recording
 from sitl_sim.cli import main
 from tests.sitl.emulator_harness import ROOT, free_udp_port, scenario_text
 
@@ -86,8 +87,8 @@ def test_max_time_writes_a_timeout_result_atomically(tmp_path: Path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "sitl_sim", str(cfg), "--mavlink",
          f"udpin:127.0.0.1:{free_udp_port()}", "--free-run", "--max-time", "30",
-         "--result", str(result)], cwd=ROOT, capture_output=True, text=True, timeout=60,
-        check=False)
+         "--result", str(result), "--log", str(tmp_path / "truth.mcap")], cwd=ROOT,
+        capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 0, proc.stderr
     import json  # noqa: PLC0415
 
@@ -96,6 +97,13 @@ def test_max_time_writes_a_timeout_result_atomically(tmp_path: Path) -> None:
     assert data["sim_time_s"] == pytest.approx(30.0, abs=0.05)
     assert {"mouth_offset_m", "approach_angle_deg", "speed_mps"} <= set(data)
     assert not list(tmp_path.glob(".*.tmp")), "no temporary file left behind"
+    # the truth log, closed cleanly, ends with the same verdict
+    rec = open_recording(tmp_path / "truth.mcap")
+    assert rec.clean
+    outcomes = rec.json("/truth/outcome")
+    assert outcomes and outcomes[-1]["result"]["outcome"] == "timeout"
+    states = rec.json("/truth/state")
+    assert states[-1]["time_s"] == pytest.approx(30.0, abs=0.2)
 
 
 def test_sigterm_stops_cleanly(tmp_path: Path) -> None:
