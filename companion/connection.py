@@ -23,11 +23,24 @@ _LIVE_LINK_TYPES = (mavutil.mavudp, mavutil.mavtcp, mavutil.mavtcpin, mavutil.ma
                     mavutil.mavmcast)
 
 
+def serial_device(url: str) -> tuple[str, int]:
+    """``DEVICE`` or ``DEVICE,BAUD`` (MAVProxy's form) -> (device, baud; 115200 when not
+    given); raises :class:`LinkSettingError` for a baud rate that is not a positive integer."""
+    device, sep, baud = url.partition(",")
+    if not sep:
+        return url, DEFAULT_BAUD
+    if not (baud.isdigit() and int(baud) > 0) or not device:
+        raise LinkSettingError(f"MAVLink connection {url!r}: want DEVICE or DEVICE,BAUD with "
+                               f"a positive whole baud rate, got {baud!r}")
+    return device, int(baud)
+
+
 def open_connection(url: str, *, source_system: int, source_component: int) -> Any:
     """A live pymavlink connection (UDP, TCP, serial) speaking MAVLink 2, or LinkError."""
     _check_network_url(url)
+    device, baud = (url, DEFAULT_BAUD) if ":" in url else serial_device(url)
     try:
-        conn = mavutil.mavlink_connection(url, source_system=source_system,
+        conn = mavutil.mavlink_connection(device, baud=baud, source_system=source_system,
                                           source_component=source_component, retries=0)
     except Exception as exc:  # pymavlink raises anything from ValueError to SerialException
         raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from None
@@ -40,18 +53,17 @@ def open_connection(url: str, *, source_system: int, source_component: int) -> A
     return conn
 
 
+DEFAULT_BAUD = 115200  # pymavlink's, for a serial device given without one
 _NETWORK_PREFIXES = ("udpin:", "udpout:", "udpbcast:", "udp:", "tcpin:", "tcp:")
 
 
 def _check_network_url(url: str) -> None:
     """Check ``PREFIX:HOST:PORT`` before pymavlink sees it (it leaks the socket on a bad one)."""
     prefix = next((p for p in _NETWORK_PREFIXES if url.startswith(p)), None)
-    if prefix is None:  # a serial device, DEVICE or DEVICE:BAUD
-        device, sep, baud = url.rpartition(":")
-        if sep and device and not (baud.isdigit() and int(baud) > 0):
-            raise LinkSettingError(f"MAVLink connection {url!r}: baud rate {baud!r} is not a "
-                                   "positive whole number (want DEVICE or DEVICE:BAUD)")
-        return
+    if prefix is None:
+        if ":" not in url:  # a serial device: checked by serial_device
+            return
+        prefix = ""  # pymavlink's legacy HOST:PORT, UDP in
     host, sep, port_text = url[len(prefix):].rpartition(":")
     if not sep or not host:
         raise LinkSettingError(f"MAVLink connection {url!r}: want {prefix}HOST:PORT")

@@ -22,7 +22,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", metavar="CONFIG", help="scenario TOML file")
     p.add_argument("--connect", required=True, metavar="URL",
                    help="pymavlink connection string (udpin:0.0.0.0:14550, udpout:HOST:PORT, "
-                        "tcp:HOST:PORT, a serial device)")
+                        "tcp:HOST:PORT, a serial device /dev/ttyACM0 or /dev/ttyACM0,BAUD; "
+                        "115200 baud when not given)")
     p.add_argument("--log-dir", type=Path, metavar="DIR", help="write the session log here")
     p.add_argument("--auto-start", action="store_true",
                    help="switch the vehicle to GUIDED and arm it (else wait for the operator)")

@@ -189,3 +189,21 @@ def test_a_truncated_frame_does_not_swallow_the_next_datagram(make_link, make_au
     fake.attitude(3000)
     events = pump(link, lambda ev: bool(of_type(ev, Attitude)), what="the next attitude")
     assert of_type(events, Attitude)[0].t_boot_s == pytest.approx(3.0)
+
+
+def test_a_serial_device_takes_its_baud_rate_after_a_comma(monkeypatch) -> None:
+    from companion import connection  # noqa: PLC0415
+
+    seen = {}
+
+    def fake(device, baud, **_kw):
+        seen.update(device=device, baud=baud)
+        raise OSError("no such device")
+
+    monkeypatch.setattr(connection.mavutil, "mavlink_connection", fake)
+    with pytest.raises(LinkError, match="no such device"):
+        connection.open_connection("/dev/ttyACM0,57600", source_system=1, source_component=191)
+    assert seen == {"device": "/dev/ttyACM0", "baud": 57600}
+    with pytest.raises(LinkError):
+        connection.open_connection("/dev/ttyACM0", source_system=1, source_component=191)
+    assert seen == {"device": "/dev/ttyACM0", "baud": 115200}

@@ -45,7 +45,8 @@ def test_a_log_dir_that_is_a_file_is_exit_2_and_the_file_is_kept(tmp_path: Path)
     assert taken.read_text() == "mine"
 
 
-@pytest.mark.parametrize("url", ["tcp:127.0.0.1:1", "/dev/no_such_serial_port"])
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1:1", "/dev/no_such_serial_port",
+                                 "/dev/no_such_serial_port,57600"])
 def test_a_link_that_cannot_be_opened_is_exit_1_and_logged(tmp_path: Path, url: str) -> None:
     logs = tmp_path / "logs"
     proc = run(str(PAPER), "--connect", url, "--log-dir", str(logs))
@@ -66,7 +67,8 @@ def test_a_bad_option_value_is_exit_2(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("url", "named"), [
-    ("bogus:xyz", "baud rate 'xyz'"),
+    ("bogus:xyz", "port 'xyz' is not a number"),  # pymavlink's HOST:PORT, UDP in
+    ("/dev/ttyACM0,fast", "positive whole baud rate, got 'fast'"),
     ("udpin:127.0.0.1:notaport", "'notaport' is not a number"),
     ("udpin:127.0.0.1:99999", "out of range"),
     ("udpout:127.0.0.1", "want udpout:HOST:PORT"),
