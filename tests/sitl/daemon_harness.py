@@ -108,17 +108,18 @@ class Loop:
 
 
 @contextmanager
-def loop(tmp: Path, text: str, *daemon_args: str, ready_wall_s: float = 60.0
-         ) -> Iterator[Loop]:
-    """Start the daemon (``--auto-start``, listening on a free port) and wait until its
-    session log exists; the test starts the emulator. Both are stopped on exit."""
+def loop(tmp: Path, text: str, *daemon_args: str, ready_wall_s: float = 60.0,
+         auto_start: bool = True) -> Iterator[Loop]:
+    """Start the daemon (``--auto-start`` unless told not to, listening on a free port) and
+    wait until its session log exists; the test starts the emulator. Both are stopped on
+    exit."""
     cfg = tmp / "scenario.toml"
     cfg.write_text(text)
     port = free_udp_port()
     log_dir = tmp / "logs"
     argv = [sys.executable, "-m", "companion", "run", str(cfg), "--connect",
-            f"udpin:127.0.0.1:{port}", "--log-dir", str(log_dir), "--auto-start",
-            "--max-time", "300", "-v", *daemon_args]
+            f"udpin:127.0.0.1:{port}", "--log-dir", str(log_dir),
+            *(["--auto-start"] if auto_start else []), "--max-time", "300", "-v", *daemon_args]
     out = (tmp / "daemon.log").open("wb")
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     daemon = subprocess.Popen(argv, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, env=env)

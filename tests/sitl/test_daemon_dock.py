@@ -173,3 +173,30 @@ def test_sigkill_leaves_a_log_that_review_recovers_and_repairs(tmp_path: Path) -
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count >= rec.message_count
+
+
+def test_without_auto_start_it_waits_for_the_operator_and_gives_up_at_max_time(
+        tmp_path: Path) -> None:
+    with loop(tmp_path, SHORT, "--max-time", "20", auto_start=False) as lp:
+        lp.start_emulator(speedup=10.0)
+        code = lp.wait_daemon(60.0)
+    assert code == 4, lp.output()  # gave up: max time
+    log = lp.session_log()
+    t = read_topics(log, "/guidance/state", "/setpoint", "/log")
+    assert [m["state"] for _lt, m in t["/guidance/state"]][-1] == "waiting_guided"
+    assert t["/setpoint"] == [], "nothing streamed to a vehicle the operator has not handed over"
+    said = [m["message"] for _lt, m in t["/log"]]
+    assert any("max time 20 s of vehicle time reached" in m for m in said), said
+
+
+def test_sigterm_before_guided_sends_no_hold_and_exits_0(tmp_path: Path) -> None:
+    with loop(tmp_path, SHORT, auto_start=False) as lp:
+        lp.start_emulator(speedup=5.0)
+        _wait_for_state(lp.log_dir, lp.output, "waiting_guided", 60.0)
+        sigterm(lp.daemon)
+        code = lp.wait_daemon(10.0)
+    assert code == 0, lp.output()
+    frames = read_topics(lp.session_log(), "/mavlink/out")["/mavlink/out"]
+    assert frames, "heartbeats were sent"
+    assert all(f[7:10] != bytes([84, 0, 0]) for _lt, f in frames), "a setpoint was sent"
+    assert open_recording(lp.session_log()).clean
