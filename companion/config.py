@@ -328,11 +328,6 @@ def check_geometry(path: str, sc: Scenario) -> None:
     """Start and dock must be inside the depth band, outside the grown no-fly zones, and the
     dock's approach corridor (``approach_length`` straight out of the mouth) must be clear."""
     v = sc.vehicle
-    u_dock = sc.dock.approach_speed_mps
-    if not v.surge_min_mps <= u_dock <= v.surge_max_mps:
-        raise ConfigError(path, "[dock].approach_speed",
-                          f"{u_dock} m/s is outside the vehicle's surge limits "
-                          f"[{v.surge_min_mps}, {v.surge_max_mps}]")
     grow = v.radius_m + sc.planner.safety_margin_m
     for section, pos in (("start", sc.start.position_ned_m), ("dock", sc.dock.position_ned_m)):
         depth = pos[2]
@@ -372,6 +367,10 @@ def parse_scenario(data: Mapping[str, Any], path: str = "<memory>", text: str = 
     vehicle = _vehicle(TableReader(path, "vehicle", top.get_table("vehicle")))
     start = _start(TableReader(path, "start", top._raw("start", REQUIRED)))
     dock = _dock(TableReader(path, "dock", top._raw("dock", REQUIRED)))
+    if not vehicle.surge_min_mps <= dock.approach_speed_mps <= vehicle.surge_max_mps:
+        raise ConfigError(path, "[dock].approach_speed",
+                          f"{dock.approach_speed_mps} m/s is outside the vehicle's surge "
+                          f"limits [{vehicle.surge_min_mps}, {vehicle.surge_max_mps}]")
     current = _current(TableReader(path, "current", top.get_table("current")))
     no_fly = _no_fly(path, top._raw("no_fly", []))
     planner = _planner(TableReader(path, "planner", top.get_table("planner")))
