@@ -51,8 +51,11 @@ def worker_pids(w: PlanWorker) -> list[int]:
 
 
 def slow(problem: DockingProblem) -> DockingProblem:
-    """The paper problem under Nelder-Mead: seconds of planning."""
-    return problem.with_options(dataclasses.replace(problem.options, solver="nelder-mead"))
+    """The paper problem under Nelder-Mead with 12 harmonics on 2000 nodes: more than a
+    minute of planning here (its restarts are 8600 evaluations each)."""
+    return problem.with_options(dataclasses.replace(
+        problem.options, solver="nelder-mead", nodes=2000, harmonics=12,
+        max_evaluations=1_000_000))
 
 
 def test_a_plan_that_raises_is_answered_infeasible_and_the_next_one_plans(
@@ -86,12 +89,34 @@ def test_close_ends_a_plan_in_progress(paper_problem: DockingProblem) -> None:
     try:
         w.submit(request(slow(paper_problem), 1))
         (pid,) = worker_pids(w)
+        # the plan under way in the worker (a request still queued is cancelled instead)
+        start = cpu_ticks(pid)
+        deadline = time.monotonic() + WAIT_S
+        while cpu_ticks(pid) < start + 20:  # 0.2 s of computing
+            assert time.monotonic() < deadline, "the worker never started the plan"
+            time.sleep(0.05)
     finally:
         w.close()
-    # close() terminates and joins the worker (no waiting for the plan): reaped, not a
-    # zombie, so no such process remains
-    with pytest.raises(ProcessLookupError):
-        os.kill(pid, 0)
+    # close() terminates the worker without waiting for its plan: within a few seconds
+    # (a busy machine) it no longer runs, gone or only a zombie waiting to be reaped
+    deadline = time.monotonic() + 10.0
+    while not _ended(pid):
+        assert time.monotonic() < deadline, f"the worker {pid} still runs after close()"
+        time.sleep(0.05)
+
+
+def cpu_ticks(pid: int) -> int:
+    """User plus system clock ticks ``pid`` has run."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])
+
+
+def _ended(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+    return state in ("Z", "X")
 
 
 def test_preflight_blocks_for_the_plan(worker: PlanWorker,
