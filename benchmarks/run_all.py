@@ -217,7 +217,10 @@ def log_figures(r: dict) -> list[Figure]:
 
 
 def _generic_figures(name: str, r: dict) -> list[Figure]:
-    return [Figure(name, k, f"{v:.4g}" if isinstance(v, float) else str(v), "")
+    """One row a figure of a benchmark that runs once (the daemon's sessions, the
+    campaigns): its value is the median a repeat check compares."""
+    return [Figure(name, k, f"{v:.4g}" if isinstance(v, float) else str(v), "1",
+                   median=float(v) if isinstance(v, float) else float("nan"))
             for k, v in r.items() if not isinstance(v, dict | list)]
 
 
