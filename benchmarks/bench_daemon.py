@@ -34,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from mcap.reader import make_reader  # noqa: E402
 
+from benchmarks.stats import summary  # noqa: E402
 from companion.config import load_scenario  # noqa: E402
 from companion.daemon import Daemon, DaemonOptions  # noqa: E402
 
@@ -138,22 +139,35 @@ def run_session(config: Path, speedup: float, out: Path, *, stop_after_tracking_
     return out_d
 
 
+SESSIONS = 3  # of each kind in a full run: the figures are their medians, with the spread
+
+
 def run(quick: bool = False) -> dict[str, Any]:
-    """The three figures for ``benchmarks.run_all``: latency and jitter at 20x, CPU at 1x."""
+    """The figures for ``benchmarks.run_all``: latency and jitter at 20x, CPU at 1x, each
+    the median over ``SESSIONS`` sessions (one in a quick run) with its spread: one
+    session's p99 or CPU share swings by 10-25 % from the next on this machine."""
     config = ROOT / "configs" / "paper.toml"
+    n = 1 if quick else SESSIONS
+    fast, slow = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        fast = run_session(config, 20.0, Path(tmp) / "fast")
-        slow = run_session(config, 1.0, Path(tmp) / "slow",
-                           stop_after_tracking_s=5.0 if quick else 20.0)
-    return {"latency p50 at 20x (ms)": fast["latency_ms_p50"],
-            "latency p99 at 20x (ms, target <= 2)": fast["latency_ms_p99"],
-            "latency p99 at 1x (ms)": slow["latency_ms_p99"],
-            "setpoint jitter at 20x, vehicle time p99 (%)": fast["jitter_vehicle_p99_pct"],
+        for i in range(n):
+            fast.append(run_session(config, 20.0, Path(tmp) / f"fast{i}"))
+            slow.append(run_session(config, 1.0, Path(tmp) / f"slow{i}",
+                                    stop_after_tracking_s=5.0 if quick else 20.0))
+
+    def over(runs: list[dict[str, Any]], key: str) -> dict[str, float]:
+        return summary([r.get(key, float("nan")) for r in runs])
+
+    docked = sum(r["state"] == "docked" for r in fast)
+    return {"latency p50 at 20x (ms)": over(fast, "latency_ms_p50"),
+            "latency p99 at 20x (ms, target <= 2)": over(fast, "latency_ms_p99"),
+            "latency p99 at 1x (ms)": over(slow, "latency_ms_p99"),
+            "setpoint jitter at 20x, vehicle time p99 (%)": over(fast, "jitter_vehicle_p99_pct"),
             "setpoint jitter at 20x, wall time std (%, target <= 10)":
-                fast["jitter_wall_std_pct"],
-            "setpoint jitter at 1x, wall time std (%)": slow["jitter_wall_std_pct"],
-            "CPU at 1x (% of a core, target <= 5)": slow.get("cpu_pct_of_core", float("nan")),
-            "outcome at 20x": fast["state"]}
+                over(fast, "jitter_wall_std_pct"),
+            "setpoint jitter at 1x, wall time std (%)": over(slow, "jitter_wall_std_pct"),
+            "CPU at 1x (% of a core, target <= 5)": over(slow, "cpu_pct_of_core"),
+            "outcome at 20x": f"docked {docked} of {n}"}
 
 
 def main() -> None:

@@ -217,11 +217,20 @@ def log_figures(r: dict) -> list[Figure]:
 
 
 def _generic_figures(name: str, r: dict) -> list[Figure]:
-    """One row a figure of a benchmark that runs once (the daemon's sessions, the
-    campaigns): its value is the median a repeat check compares."""
-    return [Figure(name, k, f"{v:.4g}" if isinstance(v, float) else str(v), "1",
-                   median=float(v) if isinstance(v, float) else float("nan"))
-            for k, v in r.items() if not isinstance(v, dict | list)]
+    """One row a figure of the daemon's and the campaigns' benchmarks: a value measured
+    once, or a :func:`benchmarks.stats.summary` of several runs (its median and spread);
+    the median is what a repeat check compares."""
+    out = []
+    for k, v in r.items():
+        if isinstance(v, dict) and "median" in v:
+            text = f"median {v['median']:.4g} (min {v['min']:.4g}, max {v['max']:.4g})" if (
+                v["n"] > 1) else f"{v['median']:.4g}"
+            out.append(Figure(name, k, text, str(v["n"]), median=v["median"],
+                              spread=v["spread"] if v["n"] > 1 else float("nan")))
+        elif not isinstance(v, dict | list):
+            out.append(Figure(name, k, f"{v:.4g}" if isinstance(v, float) else str(v), "1",
+                              median=float(v) if isinstance(v, float) else float("nan")))
+    return out
 
 
 def _optional(name: str) -> Callable[[bool], dict] | None:

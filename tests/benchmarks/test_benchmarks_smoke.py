@@ -79,7 +79,7 @@ def test_run_all_figures_and_table() -> None:
     # a benchmark that raised is a "failed: ..." row: none here
     assert not [f.text for f in figs if f.text.startswith("failed")]
     daemon = {f.name: f for f in figs if f.benchmark == "daemon"}
-    assert daemon["outcome at 20x"].text == "docked"
+    assert daemon["outcome at 20x"].text == "docked 1 of 1"  # a quick run: one session
     p99 = daemon["latency p99 at 20x (ms, target <= 2)"]
     assert p99.median == pytest.approx(float(p99.text), rel=1e-3) and p99.median > 0.0
     assert p99.reps == "1"  # one session: the table says so, and a repeat check sees it
