@@ -89,11 +89,18 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _closed_loop(summary: dict[str, dict[str, Any]]) -> bool:
+    """Whether the campaign flew its plans (its metrics have the flown ones)."""
+    return bool(summary) and "flown_rmsd_m" in next(iter(summary.values()))["metrics"]
+
+
 def render_table(summary: dict[str, dict[str, Any]]) -> str:
     """A plain-text table: one line per experiment, mean +- std of the main metrics."""
-    cols = (("flight_time_s", "flight time s"), ("path_length_m", "path m"),
+    cols = [("flight_time_s", "flight time s"), ("path_length_m", "path m"),
             ("avg_speed_mps", "speed m/s"), ("violation_pct", "viol %"), ("rmsd_m", "RMSD m"),
-            ("plan_time_s", "plan s"))
+            ("plan_time_s", "plan s")]
+    if _closed_loop(summary):  # what the vehicle flew, as in the markdown table
+        cols += [("flown_rmsd_m", "flown RMSD m"), ("mouth_offset_m", "mouth off m")]
     head = f"{'experiment':<10} {'runs':>4} {'success':>8} {'redraws':>7} " + " ".join(
         f"{label:>15}" for _, label in cols)
     lines = [head]
@@ -121,8 +128,7 @@ def render_markdown(summary: dict[str, dict[str, Any]]) -> str:
     cols = [("flight_time_s", "flight time (s)", 1), ("path_length_m", "path length (m)", 1),
             ("avg_speed_mps", "avg speed (m/s)", 2), ("violation_pct", "violation (%)", 2),
             ("rmsd_m", "terminal RMSD (m)", 3), ("plan_time_s", "plan time (s)", 2)]
-    closed = bool(summary) and "flown_rmsd_m" in next(iter(summary.values()))["metrics"]
-    if closed:
+    if _closed_loop(summary):
         cols += [("flown_rmsd_m", "flown vs planned RMSD (m)", 2),
                  ("mouth_offset_m", "mouth offset (m)", 2)]
     head = ["experiment", "runs", "redraws", "feasible", "success", *(c[1] for c in cols)]

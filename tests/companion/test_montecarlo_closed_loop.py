@@ -123,3 +123,12 @@ def test_two_process_loop_spot_check(fast, rows) -> None:
     assert row["flown_rmsd_m"] < 1.0
     planned = rows[0]["flight_time_s"]  # the same scenario's plan
     assert 0.95 * planned < row["flown_time_s"] < 1.25 * planned
+
+
+def test_the_console_table_shows_what_was_flown(rows) -> None:
+    from companion.montecarlo.summary import render_table, summarise  # noqa: PLC0415
+
+    head, line = render_table(summarise(rows)).splitlines()
+    assert "flown RMSD m" in head and "mouth off m" in head
+    # the flown RMSD of the standard case, 0.09 m, is in its row
+    assert f"{rows[0]['flown_rmsd_m']:.3g}" in line
