@@ -139,3 +139,26 @@ def test_an_address_that_cannot_be_bound_is_one_line(tmp_path: Path,
     assert main([str(cfg), "--mavlink", "udpin:192.0.2.1:14550"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "udpin:192.0.2.1:14550" in err
+
+
+def test_seed_overrides_the_config_and_makes_the_run_repeatable(tmp_path: Path) -> None:
+    import json  # noqa: PLC0415
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text(speed=1.0, sim="seed = 1\n[sim.current]\nspeed_noise = 0.3\n"
+                                                "speed_max = 1.0"))
+
+    def final(seed: int, name: str) -> dict:
+        result = tmp_path / name
+        proc = subprocess.run(
+            [sys.executable, "-m", "sitl_sim", str(cfg), "--mavlink",
+             f"udpin:127.0.0.1:{free_udp_port()}", "--free-run", "--max-time", "20",
+             "--seed", str(seed), "--result", str(result)], cwd=ROOT, capture_output=True,
+            text=True, timeout=60, check=False)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(result.read_text())
+
+    a, b, c = final(3, "a.json"), final(3, "b.json"), final(4, "c.json")
+    assert a["seed"] == b["seed"] == 3 and c["seed"] == 4  # not the config's 1
+    assert a["final_position_ned_m"] == b["final_position_ned_m"]  # the same current drawn
+    assert a["final_position_ned_m"] != c["final_position_ned_m"]
