@@ -171,19 +171,12 @@ class DockJudge:
                           hull_yaw_deg)
 
     def timeout(self, t_s: float) -> DockResult:
-        """The verdict when time runs out before any crossing."""
+        """The verdict when time runs out before any crossing: the crossing's figures
+        (mouth offset, approach angle, speed) are unknown, null in the result JSON;
+        ``closest_approach_m`` says how near the mouth the vehicle came."""
         if self.result is not None:
             return self.result
-        offset = angle = speed = math.nan
-        if self._prev is not None:
-            _, rel, v, _ = self._prev
-            pose = self.pose(t_s)
-            offset = float(np.linalg.norm(rel - float(rel @ pose.axis_ned) * pose.axis_ned))
-            speed = float(np.linalg.norm(v))
-            if speed > 1e-9:
-                angle = math.degrees(math.acos(max(-1.0, min(1.0, float(
-                    v @ pose.axis_ned) / speed))))
-        self.result = self._result(Outcome.TIMEOUT, t_s, offset, angle, speed=speed,
+        self.result = self._result(Outcome.TIMEOUT, t_s, math.nan, math.nan, speed=math.nan,
                                    reason="no crossing of the mouth plane in time",
                                    crossing=None)
         return self.result

@@ -102,6 +102,9 @@ def test_crossing_backwards_does_not_count_and_timeout_reports_closest_approach(
     assert r.closest_approach_m == pytest.approx(0.0, abs=0.06)
     d = r.to_dict()
     assert d["outcome"] == "timeout" and d["crossing_position_ned_m"] is None
+    # no crossing, so no crossing figures (the contract's mouth offset is at the crossing)
+    assert d["mouth_offset_m"] is None and d["approach_angle_deg"] is None
+    assert d["speed_mps"] is None
 
 
 def test_the_true_dock_is_offset_from_the_scenario_dock() -> None:
