@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -162,6 +163,9 @@ def test_killed_writer_leaves_everything_older_than_two_seconds(tmp_path: Path) 
     child = Path(__file__).with_name("kill_writer_child.py")
     proc = subprocess.Popen([sys.executable, str(child), str(tmp_path)], stdout=subprocess.PIPE,
                             text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    # a child that falls silent would block the read below for ever: killed, it ends it
+    watchdog = threading.Timer(60.0, proc.kill)
+    watchdog.start()
     try:
         deadline = time.monotonic() + 20.0
         log_path = None
@@ -175,6 +179,7 @@ def test_killed_writer_leaves_everything_older_than_two_seconds(tmp_path: Path) 
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
+        watchdog.cancel()
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
