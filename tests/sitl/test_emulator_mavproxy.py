@@ -26,8 +26,9 @@ def test_mode_change_through_mavproxy_reaches_the_emulator(tmp_path: Path) -> No
              f"--out=udpout:127.0.0.1:{out_port}", "--daemon", "--non-interactive",
              "--streamrate=-1", "--no-state", f"--state-basedir={tmp_path}"],
             cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
-        c = Client(f"udpin:127.0.0.1:{out_port}")
+        c = None
         try:
+            c = Client(f"udpin:127.0.0.1:{out_port}")  # inside: MAVProxy is stopped if it fails
             hb = c.autopilot_heartbeat(wall_s=30.0, vehicle_s=60.0)
             assert hb.type == 12 and hb.custom_mode == 19, f"got {hb}"
             ack = c.command(176, 1, 2)  # ALT_HOLD, client -> MAVProxy -> emulator
@@ -36,7 +37,8 @@ def test_mode_change_through_mavproxy_reaches_the_emulator(tmp_path: Path) -> No
                                        vehicle_s=5.0)
             assert hb.get_srcSystem() == 1
         finally:
-            c.close()
+            if c is not None:
+                c.close()
             router.terminate()
             try:
                 router.wait(timeout=5)
