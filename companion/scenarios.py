@@ -15,10 +15,11 @@ import math
 
 import numpy as np
 
-from companion.config import Current, Dock, NoFlyZone, Scenario, StartPose, check_geometry
+from companion.config import Current, Dock, NoFlyZone, Scenario, StartPose
 from companion.errors import ConfigError
 from companion.planner.constraints import final_approach_errors
 from companion.planner.problem import problem_from_scenario
+from companion.scenario_geometry import check_geometry
 
 
 def _check(sc: Scenario) -> bool:

@@ -11,7 +11,8 @@ The reading of the paper's experiments is the one ``planner.md`` decides: the pa
 - ``3``: experiment 2 with start heading, current direction and dock heading drawn from
   U(0, 360 deg) instead.
 
-A draw whose geometry the scenario loader would reject (:func:`companion.config.check_geometry`:
+A draw whose geometry the scenario loader would reject
+(:func:`companion.scenario_geometry.check_geometry`:
 start or dock inside a grown no-fly zone, out of the depth band, which includes a dock above
 the surface, or a no-fly zone across the dock's approach corridor) is drawn again; the
 redraws are counted and their causes kept.
@@ -28,8 +29,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from companion.config import Scenario, check_geometry
+from companion.config import Scenario
 from companion.errors import CompanionError, ConfigError
+from companion.scenario_geometry import check_geometry
 
 EXPERIMENTS = ("standard", "1", "2", "3")
 MAX_REDRAWS = 1000

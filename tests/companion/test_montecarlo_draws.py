@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.config import NoFlyZone, check_geometry, load_scenario
+from companion.config import NoFlyZone, load_scenario
 from companion.montecarlo.draws import EXPERIMENTS, DrawError, draw, run_rng
+from companion.scenario_geometry import check_geometry
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
 
