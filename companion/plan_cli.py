@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.atomic_write import write_text_atomic
+from companion.atomic_write import unusable_output_file, write_text_atomic
 from companion.config import SOLVERS, load_scenario
 from companion.errors import CompanionError
 from companion.planner import CSV_COLUMNS, PlanResult, PlanStatus, plan, problem_from_scenario
@@ -56,17 +56,6 @@ def write_csv_atomic(path: str | Path, result: PlanResult) -> None:
     write_text_atomic(path, buf.getvalue())
 
 
-def _unusable_output(path: Path, config: Path) -> str:
-    """Why ``path`` cannot take an output file, or ''."""
-    if path.is_dir():
-        return "is a folder, want a file"
-    if not path.resolve().parent.is_dir():
-        return "its folder does not exist"
-    if path.resolve() == config.resolve():
-        return "is the config file itself"
-    return ""
-
-
 def run(ns: argparse.Namespace) -> int:
     err = sys.stderr
     try:
@@ -76,7 +65,7 @@ def run(ns: argparse.Namespace) -> int:
         return 2
     for opt in ("csv", "plot"):
         out = getattr(ns, opt)
-        why = "" if not out else _unusable_output(Path(out), Path(ns.config))
+        why = "" if not out else unusable_output_file(out, ns.config)
         if not why and opt == "plot" and out and Path(out).suffix.lower() != ".png":
             why = "want a .png file"
         if why:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from companion.arguments import positive_float
+from companion.atomic_write import unusable_output_file
 from companion.config import load_scenario
 from companion.errors import CompanionError, ConfigError, LinkError
 from sitl_sim import __version__
@@ -44,17 +45,6 @@ def _url(text: str) -> str:
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc).removeprefix(f"--mavlink {text!r}: ")
                                          ) from None
-
-
-def check_output_path(option: str, path: Path, config: Path) -> None:
-    """Refuse, before the run, an output file that cannot be written or would overwrite
-    the config: raises ``ConfigError`` naming the option and the path."""
-    if path.is_dir():
-        raise ConfigError(str(path), option, "is a directory, want a file")
-    if not path.parent.is_dir():
-        raise ConfigError(str(path), option, "its directory does not exist")
-    if path.resolve() == config.resolve():
-        raise ConfigError(str(path), option, "is the config file itself")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -92,8 +82,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.seed is not None:
             sim = dataclasses.replace(sim, seed=args.seed)
         for option, path in (("--result", args.result), ("--log", args.log)):
-            if path is not None:
-                check_output_path(option, path, Path(args.config))
+            why = "" if path is None else unusable_output_file(path, args.config)
+            if why:  # refused before the run: nothing is written
+                raise ConfigError(str(path), option, why)
         options = RunOptions(speedup=None if args.free_run else args.speedup,
                              max_time_s=args.max_time, exit_on_dock=args.exit_on_dock,
                              result_path=args.result, truth_log_path=args.log)

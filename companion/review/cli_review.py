@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.atomic_write import unusable_output_file
 from companion.errors import CompanionError, LogError
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
@@ -37,10 +38,9 @@ def add_review_arguments(parser: argparse.ArgumentParser) -> None:
 def _unusable_outputs(ns: argparse.Namespace) -> str:
     """Why an output option cannot be written, checked before anything is: '' if none."""
     for opt, path in (("--tlog", ns.tlog), ("--repair", ns.repair)):
-        if path and Path(path).is_dir():
-            return f"{opt} {path}: is a folder, want a file"
-        if path and not Path(path).resolve().parent.is_dir():
-            return f"{opt} {path}: its folder does not exist"
+        why = unusable_output_file(path) if path else ""
+        if why:
+            return f"{opt} {path}: {why}"
     for opt, path in (("--csv", ns.csv), ("--plots", ns.plots)):
         if path and Path(path).exists() and not Path(path).is_dir():
             return f"{opt} {path}: is a file, want a folder"

@@ -60,8 +60,8 @@ def test_signing_key_file_missing(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 @pytest.mark.parametrize("option", ["--result", "--log"])
 @pytest.mark.parametrize(("target", "problem"), [
-    ("taken", "is a directory"),
-    ("missing/out.json", "its directory does not exist"),
+    ("taken", "is a folder"),
+    ("missing/out.json", "its folder does not exist"),
     ("s.toml", "is the config file itself"),
 ])
 def test_unusable_output_path_is_refused_before_the_run(
