@@ -9,32 +9,68 @@ from __future__ import annotations
 
 import os
 import secrets
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import BinaryIO
 
 
-def write_text_atomic(path: str | Path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path``: a reader sees the old file or the new one, never
-    a part; nothing is left behind when the write fails."""
+@contextmanager
+def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
+    """A binary file that becomes ``path`` when the ``with`` block ends without an error:
+    a reader sees the old file or the new one, never a part; nothing is left behind when
+    the block fails."""
     target = Path(path)
     tmp = target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            yield f
         tmp.replace(target)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
 
 
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` through :func:`atomic_output`."""
+    with atomic_output(path) as f:
+        f.write(text.encode("utf-8"))
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether two paths name one file (through links and relative forms)."""
+    return Path(a).resolve() == Path(b).resolve()
+
+
 def unusable_output_file(path: str | Path, config: str | Path | None = None) -> str:
-    """Why ``path`` cannot take an output file, or '': a folder, a missing folder, or the
-    config file the run reads (``config``)."""
+    """Why ``path`` cannot take an output file, or '': a folder, a missing or read-only
+    folder, or the config file the run reads (``config``)."""
     p = Path(path)
     if p.is_dir():
         return "is a folder, want a file"
-    if not p.resolve().parent.is_dir():
+    folder = p.resolve().parent
+    if not folder.is_dir():
         return "its folder does not exist"
-    if config is not None and p.resolve() == Path(config).resolve():
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return "its folder is not writable"
+    if config is not None and same_file(p, config):
         return "is the config file itself"
+    return ""
+
+
+def unusable_output_folder(path: str | Path) -> str:
+    """Why ``path`` cannot be (or be created as) a folder of output files, or ''."""
+    p = Path(path).absolute()
+    if p.exists():
+        if not p.is_dir():
+            return "is a file, want a folder"
+        return "" if os.access(p, os.W_OK | os.X_OK) else "is not writable"
+    above = p.parent
+    while not above.exists():
+        above = above.parent
+    if not above.is_dir():
+        return f"cannot be created: {above} is a file"
+    if not os.access(above, os.W_OK | os.X_OK):
+        return f"cannot be created: {above} is not writable"
     return ""

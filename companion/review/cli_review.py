@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from companion.atomic_write import unusable_output_file
+from companion.atomic_write import same_file, unusable_output_file, unusable_output_folder
 from companion.errors import CompanionError, LogError
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
@@ -36,15 +36,31 @@ def add_review_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _unusable_outputs(ns: argparse.Namespace) -> str:
-    """Why an output option cannot be written, checked before anything is: '' if none."""
-    for opt, path in (("--tlog", ns.tlog), ("--repair", ns.repair)):
-        why = unusable_output_file(path) if path else ""
+    """Why an output option cannot be written, checked before anything is: '' if none.
+    No output may be a log this review reads, or another output."""
+    reads = [("the log being read", ns.log)] + (
+        [("the truth log being read", ns.truth)] if ns.truth else [])
+    files = [(opt, path) for opt, path in (("--tlog", ns.tlog), ("--repair", ns.repair))
+             if path]
+    for opt, path in files:
+        why = unusable_output_file(path) or next(
+            (f"is {what}" for what, log in reads if same_file(path, log)), "")
         if why:
             return f"{opt} {path}: {why}"
+    if len(files) == 2 and same_file(files[0][1], files[1][1]):
+        return f"--tlog and --repair name the same file, {ns.tlog}"
     for opt, path in (("--csv", ns.csv), ("--plots", ns.plots)):
-        if path and Path(path).exists() and not Path(path).is_dir():
-            return f"{opt} {path}: is a file, want a folder"
+        why = unusable_output_folder(path) if path else ""
+        if why:
+            return f"{opt} {path}: {why}"
     return ""
+
+
+def _make_folder(opt: str, folder: str) -> None:
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LogError(f"{opt} {folder}: cannot create ({exc.strerror or exc})") from exc
 
 
 def run_review(ns: argparse.Namespace) -> int:
@@ -58,6 +74,9 @@ def run_review(ns: argparse.Namespace) -> int:
         exports = bool(ns.csv or ns.tlog or ns.repair)
         rec = open_recording(ns.log, None if exports else SESSION_TOPICS)
         if "session" not in rec.metadata and not rec.channels.keys() & SESSION_TOPICS:
+            if not rec.clean and not rec.channels:
+                raise LogError(f"{ns.log}: cut before its session record and any channel "
+                               f"({rec.error}): nothing to review")
             raise LogError(f"{ns.log}: not a companion session log (no session record and "
                            "no session topic; an emulator truth log goes after --truth)")
         truth = open_recording(ns.truth) if ns.truth else None
@@ -65,6 +84,9 @@ def run_review(ns: argparse.Namespace) -> int:
             raise LogError(f"--truth {ns.truth}: not an emulator truth log (no /truth topic)")
         data = load_session(rec, truth)
         summary = summarize(data)
+        for opt, folder in (("--csv", ns.csv), ("--plots", ns.plots)):
+            if folder:  # both made before any export is written
+                _make_folder(opt, folder)
         notes = []
         if ns.csv:
             notes.append(f"csv: {len(export_csv(rec, ns.csv))} files in {ns.csv}")

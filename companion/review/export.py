@@ -12,6 +12,7 @@ exactly as received or sent, in log-time order.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import struct
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.atomic_write import atomic_output
 from companion.errors import LogError
 from companion.review.reader import Recording
 
@@ -62,10 +64,12 @@ def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
     columns: dict[str, None] = {}
     for r in rows:
         columns.update(dict.fromkeys(r))
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns), restval="")
-        w.writeheader()
-        w.writerows(rows)
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=list(columns), restval="")
+    w.writeheader()
+    w.writerows(rows)
+    with atomic_output(path) as f:
+        f.write(text.getvalue().encode("utf-8"))
 
 
 def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
@@ -123,7 +127,7 @@ def export_tlog(rec: Recording, out_file: str | Path,
     order = np.argsort(t, kind="stable")
     pack = struct.Struct(">Q").pack
     try:
-        with Path(out_file).open("wb") as f:
+        with atomic_output(out_file) as f:
             for i in order.tolist():
                 f.write(pack(int(t[i]) // 1000))
                 f.write(frames[i])

@@ -8,7 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from companion.atomic_write import write_text_atomic
+from companion.atomic_write import (
+    atomic_output,
+    unusable_output_file,
+    unusable_output_folder,
+    write_text_atomic,
+)
 
 
 def test_the_file_gets_the_umask_mode_and_no_temporary_is_left(tmp_path: Path) -> None:
@@ -28,7 +33,37 @@ def test_the_file_gets_the_umask_mode_and_no_temporary_is_left(tmp_path: Path) -
 def test_a_failed_write_keeps_the_old_file_and_leaves_nothing(tmp_path: Path) -> None:
     target = tmp_path / "summary.json"
     target.write_text("old")
-    with pytest.raises(TypeError):  # the write fails after the temporary file exists
-        write_text_atomic(target, 42)  # type: ignore[arg-type]
+    with pytest.raises(RuntimeError), atomic_output(target) as f:
+        f.write(b"new, half")
+        assert len(list(tmp_path.iterdir())) == 2  # the temporary file beside it
+        raise RuntimeError("the export failed half-way")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+def test_binary_output_replaces_the_file_whole(tmp_path: Path) -> None:
+    target = tmp_path / "frames.tlog"
+    target.write_bytes(b"old")
+    with atomic_output(target) as f:
+        f.write(b"\x00\x01")
+        assert target.read_bytes() == b"old"  # not yet: a reader sees the old file
+    assert target.read_bytes() == b"\x00\x01"
+
+
+def test_output_file_checks_name_what_is_wrong(tmp_path: Path) -> None:
+    config = tmp_path / "a.toml"
+    config.write_text("")
+    assert unusable_output_file(tmp_path) == "is a folder, want a file"
+    assert unusable_output_file(tmp_path / "no" / "x.csv") == "its folder does not exist"
+    assert unusable_output_file(tmp_path / "." / "a.toml", config) == "is the config file itself"
+    assert unusable_output_file(tmp_path / "x.csv", config) == ""
+
+
+def test_output_folder_checks_name_what_is_wrong(tmp_path: Path) -> None:
+    a_file = tmp_path / "afile"
+    a_file.write_text("")
+    assert unusable_output_folder(a_file) == "is a file, want a folder"
+    assert unusable_output_folder(a_file / "sub" / "deeper") == (
+        f"cannot be created: {a_file} is a file")
+    assert unusable_output_folder(tmp_path / "new" / "deeper") == ""
+    assert unusable_output_folder(tmp_path) == ""
