@@ -252,7 +252,8 @@ class Daemon:
                 if self._slog is not None:
                     self._slog.vehicle_state(ev.t_boot_s, ev.position_ned_m, ev.velocity_ned_mps,
                                              ev.roll_rad, ev.pitch_rad, ev.yaw_rad,
-                                             ev.yaw_rate_rad_s, ev.mode_name, ev.armed)
+                                             ev.yaw_rate_rad_s, ev.mode_name, ev.armed,
+                                             ev.position_t_boot_s, ev.attitude_t_boot_s)
             elif isinstance(ev, LandingTarget):
                 out.append(DockSeen(ev.t_boot_s, ev.position_ned_m))
             elif isinstance(ev, StatusText):

@@ -132,7 +132,8 @@ def log() -> Schema:
 # --------------------------------------------------------------------------- project topics
 def vehicle_state() -> Schema:
     return _obj("idvd.VehicleState", {
-        "t_boot_s": _num(), "position_ned_m": _vec3(), "velocity_ned_mps": _vec3(),
+        "t_boot_s": _num(), "position_t_boot_s": _num(), "attitude_t_boot_s": _num(),
+        "position_ned_m": _vec3(), "velocity_ned_mps": _vec3(),
         "roll_rad": _num(), "pitch_rad": _num(), "yaw_rad": _num(), "yaw_rate_rad_s": _num(),
         "mode": {"type": "string"}, "armed": {"type": "boolean"}})
 

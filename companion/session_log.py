@@ -117,13 +117,22 @@ class SessionLog(JsonLogFile):
     def vehicle_state(  # noqa: PLR0917 (positional: the daemon's call contract)
             self, t_boot_s: float, position_ned_m: Sequence[float],
             velocity_ned_mps: Sequence[float], roll_rad: float, pitch_rad: float,
-            yaw_rad: float, yaw_rate_rad_s: float, mode: str, armed: bool) -> None:
+            yaw_rad: float, yaw_rate_rad_s: float, mode: str, armed: bool,
+            position_t_boot_s: float | None = None, attitude_t_boot_s: float | None = None
+            ) -> None:
         """The telemetry the guidance used; also ``/vehicle/pose`` and ``/tf`` (ENU) when the
-        position and attitude are finite."""
+        position and attitude are finite. ``t_boot_s`` is the newer of the position's and
+        the attitude's sample times, which are logged beside it (``t_boot_s`` when not
+        given)."""
         now = self._clock_ns()
         p = _v3(position_ned_m)
         self._w.write_json(self._h["/vehicle/state"], {
-            "t_boot_s": float(t_boot_s), "position_ned_m": p,
+            "t_boot_s": float(t_boot_s),
+            "position_t_boot_s": float(t_boot_s if position_t_boot_s is None
+                                       else position_t_boot_s),
+            "attitude_t_boot_s": float(t_boot_s if attitude_t_boot_s is None
+                                       else attitude_t_boot_s),
+            "position_ned_m": p,
             "velocity_ned_mps": _v3(velocity_ned_mps), "roll_rad": float(roll_rad),
             "pitch_rad": float(pitch_rad), "yaw_rad": float(yaw_rad),
             "yaw_rate_rad_s": float(yaw_rate_rad_s), "mode": str(mode), "armed": bool(armed)},

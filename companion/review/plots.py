@@ -46,7 +46,7 @@ def plot_paths(data: SessionData) -> Figure:
     fig = Figure(figsize=(13, 6))
     top = fig.add_subplot(1, 2, 1)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
-    flown = data.states.position_ned_m
+    flown = data.track.position_ned_m
     for label, pos, _traj in _plans(data):
         top.plot(pos[:, 1], pos[:, 0], "--", label=label)
         ax3.plot(pos[:, 1], pos[:, 0], pos[:, 2], "--", label=label)
@@ -149,7 +149,7 @@ def plot_tracking(data: SessionData) -> Figure:
     """Setpoint against actual per NED axis, and the tracking error, states shaded."""
     fig = Figure(figsize=(10, 9))
     axes = [fig.add_subplot(4, 1, k + 1) for k in range(4)]
-    st, sp = data.states, data.setpoints
+    st, sp = data.track, data.setpoints
     for k, name in enumerate(("north", "east", "down")):
         ax = axes[k]
         _shade_states(ax, data)

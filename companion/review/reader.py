@@ -15,6 +15,7 @@ import io
 import json
 import logging
 import struct
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,6 +82,7 @@ class Recording:
     start_ns: int  # first and last log time read (0 when there are no messages)
     end_ns: int
     summary_counts: dict[str, int] = field(default_factory=dict)  # from the summary, if clean
+    damaged_chunks: int = 0  # chunks skipped whole: their data failed its checksum or codec
 
     @property
     def message_count(self) -> int:
@@ -88,11 +90,17 @@ class Recording:
 
     @property
     def banner(self) -> str:
-        """Empty for a clean file, else the 'not closed cleanly' line."""
-        if self.clean:
-            return ""
-        end = utc_text(self.end_ns) if self.message_count else "the start"
-        return (f"not closed cleanly: {self.message_count} messages recovered up to {end}")
+        """Empty for a clean, undamaged file, else what was lost: the 'not closed cleanly'
+        line and the damaged chunks skipped."""
+        parts = []
+        if not self.clean:
+            end = utc_text(self.end_ns) if self.message_count else "the start"
+            parts.append(f"not closed cleanly: {self.message_count} messages recovered up to "
+                         f"{end}")
+        if self.damaged_chunks:
+            parts.append(f"{self.damaged_chunks} damaged chunk(s) skipped, their messages "
+                         "lost; the rest read")
+        return "; ".join(parts)
 
     def count(self, topic: str) -> int:
         return self.counts.get(topic, 0)
@@ -122,6 +130,7 @@ class _Scan:
         self.counts: dict[int, int] = {}
         self.start_ns: int | None = None
         self.end_ns: int | None = None
+        self.damaged_chunks = 0
 
     def span(self, start_ns: int, end_ns: int) -> None:
         self.start_ns = start_ns if self.start_ns is None else min(self.start_ns, start_ns)
@@ -186,6 +195,10 @@ class _CutError(Exception):
     """The file ends inside a record (a writer that died)."""
 
 
+class _DamagedChunkError(Exception):
+    """A whole chunk record whose data does not decompress or fails its checksum."""
+
+
 def _read_exact(f: Any, n: int, where: str) -> bytes:
     data = f.read(n)
     if len(data) != n:
@@ -195,7 +208,7 @@ def _read_exact(f: Any, n: int, where: str) -> bytes:
 
 def _chunk_payload(body: bytes, scan: _Scan) -> bytes:
     """Decompressed records of a Chunk record body (its time span goes to ``scan``)."""
-    start, end, size, _crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
+    start, end, size, crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
     pos = _CHUNK_HEAD.size
     compression = body[pos:pos + name_len].decode()
     pos += name_len
@@ -203,16 +216,25 @@ def _chunk_payload(body: bytes, scan: _Scan) -> bytes:
     data = body[pos + 8:pos + 8 + data_len]
     if len(data) != data_len:
         raise _CutError("chunk shorter than declared")
-    scan.span(start, end)
-    if compression == "zstd":
-        return _zstd().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame  # noqa: PLC0415 (a dependency of mcap)
+    try:
+        if compression == "zstd":
+            out = _zstd().decompress(data, max_output_size=size)
+        elif compression == "lz4":
+            import lz4.frame  # noqa: PLC0415 (a dependency of mcap)
 
-        return lz4.frame.decompress(data)
-    if compression == "":
-        return data
-    raise LogError(f"unsupported chunk compression {compression!r}")
+            out = lz4.frame.decompress(data)
+        elif compression == "":
+            out = data
+        else:
+            raise LogError(f"unsupported chunk compression {compression!r}")
+    except LogError:
+        raise
+    except Exception as exc:  # the codec's own error types
+        raise _DamagedChunkError(f"{type(exc).__name__}: {exc}") from exc
+    if len(out) != size or (crc and zlib.crc32(out) != crc):
+        raise _DamagedChunkError("checksum or size mismatch")
+    scan.span(start, end)
+    return out
 
 
 def _zstd() -> Any:
@@ -243,7 +265,13 @@ def _scan_file(f: Any, scan: _Scan) -> tuple[bool, str, str]:
                 continue
             body = _read_exact(f, length, f"record 0x{op:02x}")
             if op == _OP_CHUNK:
-                scan.chunk(_chunk_payload(body, scan))
+                try:
+                    payload = _chunk_payload(body, scan)
+                except _DamagedChunkError as exc:  # its length is known: skip it, read on
+                    _LOG.warning("damaged chunk skipped (%s)", exc)
+                    scan.damaged_chunks += 1
+                    continue
+                scan.chunk(payload)
             elif op == _OP_MESSAGE:
                 scan.message(body)
             elif op == _OP_SCHEMA:
@@ -287,14 +315,15 @@ def open_recording(path: str | Path, topics: set[str] | None = None) -> Recordin
         messages={t: _finish_topic(*slot) for t, slot in scan.by_topic.items()},
         metadata=scan.metadata,
         counts={c.topic: scan.counts[cid] for cid, c in scan.channels.items()},
-        start_ns=scan.start_ns or 0, end_ns=scan.end_ns or 0, summary_counts=summary_counts)
+        start_ns=scan.start_ns or 0, end_ns=scan.end_ns or 0, summary_counts=summary_counts,
+        damaged_chunks=scan.damaged_chunks)
 
 
 def _summary_counts(f: Any) -> dict[str, int]:
     try:
         summary = make_reader(f).get_summary()
     except (McapError, struct.error, ValueError, OSError) as exc:
-        _LOG.warning("summary unreadable: %s", exc)
+        _LOG.warning("summary unreadable (%s: %s)", type(exc).__name__, exc)
         return {}
     if summary is None or summary.statistics is None:
         return {}

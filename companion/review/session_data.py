@@ -41,10 +41,15 @@ def _vectors(rows: list[dict[str, Any]], key: str) -> np.ndarray:
 
 @dataclass(frozen=True, slots=True)
 class States:
-    """Vehicle telemetry, N samples: ``t_boot_s`` (N,), ``position_ned_m`` (N, 3) ..."""
+    """Vehicle telemetry, N samples: ``t_boot_s`` (N,), ``position_ned_m`` (N, 3) ...
+
+    A row is logged on every new position or attitude sample; its ``t_boot_s`` is the newer
+    of the two sample times and ``position_t_boot_s`` the position's own (the same in logs
+    written before it was logged)."""
 
     log_time_ns: np.ndarray
     t_boot_s: np.ndarray
+    position_t_boot_s: np.ndarray
     position_ned_m: np.ndarray
     velocity_ned_mps: np.ndarray
     roll_rad: np.ndarray
@@ -53,6 +58,19 @@ class States:
     yaw_rate_rad_s: np.ndarray
     mode: list[str]
     armed: np.ndarray
+
+    def track(self) -> States:
+        """The rows that brought a new position, each at its position's time: the flown
+        path on one clock (a row after an attitude sample repeats the position it had)."""
+        p_t = self.position_t_boot_s
+        keep = np.flatnonzero(np.concatenate([[True], p_t[1:] != p_t[:-1]])) if len(
+            p_t) else np.zeros(0, int)
+        return States(log_time_ns=self.log_time_ns[keep], t_boot_s=p_t[keep],
+                      position_t_boot_s=p_t[keep], position_ned_m=self.position_ned_m[keep],
+                      velocity_ned_mps=self.velocity_ned_mps[keep],
+                      roll_rad=self.roll_rad[keep], pitch_rad=self.pitch_rad[keep],
+                      yaw_rad=self.yaw_rad[keep], yaw_rate_rad_s=self.yaw_rate_rad_s[keep],
+                      mode=[self.mode[i] for i in keep.tolist()], armed=self.armed[keep])
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +99,7 @@ class SessionData:
     scenario: Scenario | None
     scenario_error: str
     states: States
+    track: States  # ``states.track()``: the flown path
     setpoints: Setpoints
     plans: list[dict[str, Any]]
     guidance: list[dict[str, Any]]
@@ -127,15 +146,16 @@ def vehicle_clock(states_log_time_ns: np.ndarray, t_boot_s: np.ndarray,
 def load_session(rec: Recording, truth: Recording | None = None) -> SessionData:
     """Decode the topics of a session recording."""
     rows = rec.json("/vehicle/state")
-    # one pass into an (N, 11) table; None (JSON null) becomes NaN
-    table = np.array([(r["t_boot_s"], *r["position_ned_m"], *r["velocity_ned_mps"],
-                       r["roll_rad"], r["pitch_rad"], r["yaw_rad"], r["yaw_rate_rad_s"])
-                      for r in rows], dtype=float).reshape(-1, 11)
+    # one pass into an (N, 12) table; None (JSON null) becomes NaN
+    table = np.array([(r["t_boot_s"], r.get("position_t_boot_s", r["t_boot_s"]),
+                       *r["position_ned_m"], *r["velocity_ned_mps"], r["roll_rad"],
+                       r["pitch_rad"], r["yaw_rad"], r["yaw_rate_rad_s"])
+                      for r in rows], dtype=float).reshape(-1, 12)
     states = States(
-        log_time_ns=rec.raw("/vehicle/state").log_time_ns,
-        t_boot_s=table[:, 0], position_ned_m=table[:, 1:4], velocity_ned_mps=table[:, 4:7],
-        roll_rad=table[:, 7], pitch_rad=table[:, 8], yaw_rad=table[:, 9],
-        yaw_rate_rad_s=table[:, 10], mode=[str(r["mode"]) for r in rows],
+        log_time_ns=rec.raw("/vehicle/state").log_time_ns, t_boot_s=table[:, 0],
+        position_t_boot_s=table[:, 1], position_ned_m=table[:, 2:5],
+        velocity_ned_mps=table[:, 5:8], roll_rad=table[:, 8], pitch_rad=table[:, 9],
+        yaw_rad=table[:, 10], yaw_rate_rad_s=table[:, 11], mode=[str(r["mode"]) for r in rows],
         armed=np.array([bool(r["armed"]) for r in rows], dtype=bool))
     sp = rec.json("/setpoint")
     setpoints = Setpoints(t_boot_s=_floats(sp, "t_boot_s"),
@@ -152,5 +172,6 @@ def load_session(rec: Recording, truth: Recording | None = None) -> SessionData:
     events.sort(key=lambda e: (np.nan_to_num(e.t_boot_s), e.kind))
     scenario, error = _scenario(rec)
     return SessionData(recording=rec, scenario=scenario, scenario_error=error, states=states,
-                       setpoints=setpoints, plans=rec.json("/plan"), guidance=guidance,
-                       events=events, link_stats=rec.json("/link/stats"), truth=truth)
+                       track=states.track(), setpoints=setpoints, plans=rec.json("/plan"),
+                       guidance=guidance, events=events, link_stats=rec.json("/link/stats"),
+                       truth=truth)

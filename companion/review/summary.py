@@ -13,6 +13,7 @@ from companion.review.reader import Recording, utc_text
 from companion.review.session_data import SessionData
 
 OUTCOMES = ("docked", "missed", "collision", "timeout", "aborted", "failed")
+EXTRAPOLATE_PERIODS = 2.0
 _LINK_WORDS = {"bad_packets": ("bad packet", "crc"), "rejected_signatures": ("signature",),
                "blackouts": ("blackout", "link lost")}
 
@@ -24,30 +25,33 @@ def _r(x: float | None, nd: int = 3) -> float | None:
 
 
 def tracking_error(data: SessionData) -> tuple[np.ndarray, np.ndarray]:
-    """Vehicle position against the setpoint nearest in vehicle time, while setpoints flow.
+    """Vehicle position against the setpoints, while setpoints flow: each position sample
+    (at its own time) against the setpoint position interpolated to that time between the
+    two setpoints around it; times in a gap of over twice the usual setpoint period (no
+    setpoints flowing) and outside the stream are left out.
 
     Returns ``t_boot_s`` (K,) and the error norm in metres (K,)."""
-    st, sp = data.states, data.setpoints
-    if len(sp.t_boot_s) == 0 or len(st.t_boot_s) == 0:
+    st, sp = data.track, data.setpoints
+    if len(sp.t_boot_s) < 2 or len(st.t_boot_s) == 0:
         return np.zeros(0), np.zeros(0)
     order = np.argsort(sp.t_boot_s, kind="stable")
     ts, ps = sp.t_boot_s[order], sp.position_ned_m[order]
     t = st.t_boot_s
-    i = np.clip(np.searchsorted(ts, t), 1, len(ts) - 1) if len(ts) > 1 else np.zeros(len(t), int)
-    if len(ts) > 1:
-        left_closer = np.abs(t - ts[i - 1]) <= np.abs(ts[i] - t)
-        i = np.where(left_closer, i - 1, i)
-    gap = np.median(np.diff(ts)) if len(ts) > 1 else 1.0
-    active = (t >= ts[0] - gap) & (t <= ts[-1] + gap)
-    err = np.linalg.norm(st.position_ned_m[active] - ps[i[active]], axis=1)
+    i = np.clip(np.searchsorted(ts, t, side="right"), 1, len(ts) - 1)
+    span = ts[i] - ts[i - 1]
+    gap = float(np.median(np.diff(ts)))
+    active = (t >= ts[0]) & (t <= ts[-1]) & (span <= 2.0 * gap)
+    f = np.divide(t - ts[i - 1], span, out=np.zeros(len(t)), where=span > 0.0)[:, None]
+    want = ps[i - 1] + f * (ps[i] - ps[i - 1])
+    err = np.linalg.norm(st.position_ned_m[active] - want[active], axis=1)
     return t[active], err
 
 
 def clearances(data: SessionData) -> list[dict[str, Any]]:
     """Minimum distance from the flown path to each no-fly sphere's surface."""
-    if data.scenario is None or len(data.states.t_boot_s) == 0:
+    if data.scenario is None or len(data.track.t_boot_s) == 0:
         return []
-    p = data.states.position_ned_m
+    p = data.track.position_ned_m
     out = []
     for i, z in enumerate(data.scenario.no_fly):
         d = np.linalg.norm(p - np.asarray(z.center_ned_m), axis=1) - z.radius_m
@@ -55,13 +59,17 @@ def clearances(data: SessionData) -> list[dict[str, Any]]:
         out.append({"zone": i, "center_ned_m": list(z.center_ned_m), "radius_m": z.radius_m,
                     "min_clearance_m": _r(float(d[k])),
                     "min_clearance_hull_m": _r(float(d[k]) - data.scenario.vehicle.radius_m),
-                    "t_boot_s": _r(float(data.states.t_boot_s[k]))})
+                    "t_boot_s": _r(float(data.track.t_boot_s[k]))})
     return out
 
 
 def mouth_crossing(data: SessionData) -> dict[str, Any]:
     """Mouth offset and approach angle: the truth log's if given, else from the flown path
-    where it first crosses the mouth plane (inwards along the dock axis)."""
+    where it first crosses the mouth plane (inwards along the dock axis). A path that ends
+    short of the plane, heading in fast enough to reach it within ``EXTRAPOLATE_PERIODS``
+    telemetry periods (the log of a docking ends at the dock's report, up to a sample
+    before the plane), is carried on in a straight line at its last velocity."""
+    none = {"mouth_offset_m": None, "approach_angle_deg": None, "speed_mps": None}
     if data.truth is not None:
         outs = data.truth.json("/truth/outcome")
         if outs:
@@ -69,26 +77,33 @@ def mouth_crossing(data: SessionData) -> dict[str, Any]:
             return {"source": "truth", "mouth_offset_m": _r(res.get("mouth_offset_m")),
                     "approach_angle_deg": _r(res.get("approach_angle_deg")),
                     "speed_mps": _r(res.get("speed_mps"))}
-    if data.scenario is None or len(data.states.t_boot_s) < 2:
-        return {"source": "none", "mouth_offset_m": None, "approach_angle_deg": None,
-                "speed_mps": None}
+    tr = data.track
+    if data.scenario is None or len(tr.t_boot_s) < 2:
+        return {"source": "none", **none}
     dock = data.scenario.dock
     axis = dock.axis_ned
-    rel = data.states.position_ned_m - np.asarray(dock.position_ned_m)
+    rel = tr.position_ned_m - np.asarray(dock.position_ned_m)
     s = rel @ axis
     crossing = np.nonzero((s[:-1] < 0.0) & (s[1:] >= 0.0))[0]
-    if crossing.size == 0:
-        return {"source": "flown path (never crossed the mouth plane)", "mouth_offset_m": None,
-                "approach_angle_deg": None, "speed_mps": None}
-    k = int(crossing[0])
-    f = -s[k] / (s[k + 1] - s[k])
-    at = rel[k] + f * (rel[k + 1] - rel[k])
+    source = "flown path"
+    if crossing.size:
+        k = int(crossing[0])
+        f = -s[k] / (s[k + 1] - s[k])
+        at = rel[k] + f * (rel[k + 1] - rel[k])
+        v = tr.velocity_ned_mps[k] + f * (tr.velocity_ned_mps[k + 1] - tr.velocity_ned_mps[k])
+    else:
+        v = tr.velocity_ned_mps[-1]
+        closing = float(v @ axis)
+        period = float(np.median(np.diff(tr.t_boot_s)))
+        if not (s[-1] < 0.0 and closing > 0.0
+                and -s[-1] / closing <= EXTRAPOLATE_PERIODS * period):
+            return {"source": "flown path (never crossed the mouth plane)", **none}
+        at = rel[-1] + v * (-s[-1] / closing)
+        source = f"flown path, carried {-s[-1]:.2f} m on to the mouth plane"
     offset = float(np.linalg.norm(at - (at @ axis) * axis))
-    v = data.states.velocity_ned_mps[k] + f * (data.states.velocity_ned_mps[k + 1]
-                                               - data.states.velocity_ned_mps[k])
     speed = float(np.linalg.norm(v))
     angle = math.degrees(math.acos(max(-1.0, min(1.0, float(v @ axis) / speed)))) if speed else 0.0
-    return {"source": "flown path", "mouth_offset_m": _r(offset),
+    return {"source": source, "mouth_offset_m": _r(offset),
             "approach_angle_deg": _r(angle), "speed_mps": _r(speed)}
 
 
@@ -173,36 +188,46 @@ def summarize(data: SessionData) -> dict[str, Any]:
     }
 
 
+def _txt(value: Any, unit: str = "") -> str:
+    """A summary figure as text: 'n/a' when the log did not have it."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, list):
+        return "-".join(_txt(v) for v in value) + unit
+    return f"{value}{unit}"
+
+
 def render(summary: dict[str, Any]) -> str:
-    """The summary as one screen of text."""
+    """The summary as one screen of text ('n/a' for a figure the log does not give)."""
     s = summary
     lines = []
     if s["banner"]:
         lines.append(f"!! {s['banner']}")
     lines.append(f"{s['file']}  scenario {s['scenario']!r}  version {s['version']}")
-    lines.append(f"start {s['start_utc']}  duration {s['duration_s']} s  vehicle time "
-                 f"{s['vehicle_time_s']}")
+    lines.append(f"start {_txt(s['start_utc'])}  duration {_txt(s['duration_s'], ' s')}  "
+                 f"vehicle time {_txt(s['vehicle_time_s'], ' s')}")
     o = s["outcome"]
     lines.append(f"outcome: {o['outcome']} (from {o['source']}); final guidance state "
-                 f"{s['final_guidance_state']}")
+                 f"{_txt(s['final_guidance_state'])}")
     p = s["plans"]
     trig = ", ".join(f"{k} x{v}" for k, v in p["triggers"].items()) or "none"
     lines.append(f"plans: {p['count']} ({p['replans']} replans); triggers: {trig}")
     sp = s["setpoints"]
     te = s["tracking_error_m"]
-    lines.append(f"setpoints: {sp['count']} at {sp['rate_hz']} Hz; tracking error RMS "
-                 f"{te['rms']} m, max {te['max']} m")
+    lines.append(f"setpoints: {sp['count']} at {sp['rate_hz']} Hz of vehicle time; tracking "
+                 f"error RMS {_txt(te['rms'], ' m')}, max {_txt(te['max'], ' m')}")
     for c in s["no_fly_clearance"]:
         lines.append(f"no-fly {c['zone']}: min clearance {c['min_clearance_m']} m "
                      f"(hull {c['min_clearance_hull_m']} m) at t={c['t_boot_s']} s")
     if s["scenario_error"]:
         lines.append(f"no-fly clearance unavailable: {s['scenario_error']}")
     m = s["mouth"]
-    lines.append(f"mouth: offset {m['mouth_offset_m']} m, approach angle "
-                 f"{m['approach_angle_deg']} deg, speed {m['speed_mps']} m/s ({m['source']})")
+    lines.append(f"mouth: offset {_txt(m['mouth_offset_m'], ' m')}, approach angle "
+                 f"{_txt(m['approach_angle_deg'], ' deg')}, speed {_txt(m['speed_mps'], ' m/s')}"
+                 f" ({m['source']})")
     lk = s["link"]
     lines.append(f"link: bad packets {lk['bad_packets']}, rejected signatures "
                  f"{lk['rejected_signatures']}, blackouts {lk['blackouts']} ({lk['source']})")
     busy = [f"{t} {v['count']}" for t, v in s["topics"].items() if v["count"]]
-    lines.append("messages: " + ", ".join(busy))
+    lines.append("messages: " + (", ".join(busy) or "none"))
     return "\n".join(lines)

@@ -85,19 +85,61 @@ def test_without_truth_the_mouth_is_estimated_from_the_flown_path(rec, data) -> 
     assert alone["outcome"] == {"outcome": "docked", "source": "/guidance/state"}
 
 
-def test_tracking_error_is_zero_when_the_vehicle_sits_on_its_setpoints(tmp_path) -> None:
+def test_tracking_error_is_zero_when_the_vehicle_flies_its_setpoints(tmp_path) -> None:
+    # setpoints at 10 Hz along a line at (1, 2) m/s; the vehicle on that line, its position
+    # sampled 0.01 s after each setpoint, and each position repeated 0.05 s later by a row
+    # that brought only a new attitude (the daemon logs one on either sample)
     from companion.session_log import SessionLog  # noqa: PLC0415
 
     log = SessionLog.open(tmp_path, "t", "", "v", {})
     for k in range(50):
         t = 10.0 + 0.1 * k
-        log.setpoint(t, [k, 2 * k, 5.0], [1, 2, 0], None, 0.0, None, 2496, 1)
-        log.vehicle_state(t + 0.01, [k, 2 * k, 5.0], [1, 2, 0], 0, 0, 0, 0, "GUIDED", True)
+        log.setpoint(t, [k, 2 * k, 5.0], [10, 20, 0], None, 0.0, None, 2496, 1)
+        on_line = [k + 0.1, 2 * (k + 0.1), 5.0]
+        log.vehicle_state(t + 0.01, on_line, [10, 20, 0], 0, 0, 0, 0, "GUIDED", True,
+                          t + 0.01, t)
+        log.vehicle_state(t + 0.06, on_line, [10, 20, 0], 0, 0, 0, 0, "GUIDED", True,
+                          t + 0.01, t + 0.06)
     log.vehicle_state(20.0, [0, 0, 5.0], [0, 0, 0], 0, 0, 0, 0, "GUIDED", True)  # after: ignored
     log.close()
     s = summarize(load_session(open_recording(log.path)))
-    assert s["tracking_error_m"] == {"rms": 0.0, "max": 0.0, "samples": 50}
+    # the last position comes after the last setpoint: out of the stream
+    assert s["tracking_error_m"] == {"rms": 0.0, "max": 0.0, "samples": 49}
     assert s["setpoints"]["rate_hz"] == pytest.approx(10.0)
+
+
+def _session_ending_short(tmp_path: Path, gap_m: float, speed_mps: float) -> dict[str, Any]:
+    """A paper-scenario session whose last positions run down the dock axis (north, 0.3 m
+    east of it) at ``speed_mps`` and stop ``gap_m`` before the mouth (north 150 m)."""
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    config = (Path(__file__).resolve().parents[2] / "configs" / "paper.toml").read_text()
+    log = SessionLog.open(tmp_path, "paper", config, "v", {})
+    for k in range(20):
+        t = 50.0 + 0.05 * k
+        north = 150.0 - gap_m - speed_mps * 0.05 * (19 - k)
+        log.vehicle_state(t, [north, 75.3, 10.0], [speed_mps, 0, 0], 0, 0, 0, 0, "GUIDED",
+                          True)
+    log.close()
+    return summarize(load_session(open_recording(log.path)))["mouth"]
+
+
+def test_a_path_ending_just_short_of_the_mouth_is_carried_on_to_it(tmp_path) -> None:
+    # the log of a docking ends at the dock's report, up to a sample before the plane
+    mouth = _session_ending_short(tmp_path, gap_m=0.05, speed_mps=1.3)
+    assert mouth["source"] == "flown path, carried 0.05 m on to the mouth plane"
+    assert mouth["mouth_offset_m"] == pytest.approx(0.3, abs=1e-6)
+    assert mouth["approach_angle_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert mouth["speed_mps"] == pytest.approx(1.3)
+
+
+def test_a_path_that_stops_short_of_the_mouth_never_crossed_it(tmp_path) -> None:
+    # 0.5 m short at 1.3 m/s is 7.7 telemetry periods of 0.05 s away: not carried on
+    far = _session_ending_short(tmp_path / "far", gap_m=0.5, speed_mps=1.3)
+    assert far["source"] == "flown path (never crossed the mouth plane)"
+    assert far["mouth_offset_m"] is None
+    stopped = _session_ending_short(tmp_path / "stopped", gap_m=0.01, speed_mps=0.0)
+    assert stopped["mouth_offset_m"] is None
 
 
 def test_tlog_reads_back_with_pymavlink_with_the_same_messages(rec, tmp_path) -> None:
@@ -193,6 +235,8 @@ def test_cli_a_log_in_the_wrong_place_is_one_line_exit_2(args, named) -> None:
     ("--tlog", "no/such/x.tlog", "its folder does not exist"),
     ("--repair", "taken", "is a folder"),
     ("--plots", "file.txt", "is a file"),
+    ("--plots", "file.txt/sub", "cannot be created"),
+    ("--csv", "file.txt/sub", "cannot be created"),
 ])
 def test_cli_an_unusable_output_is_refused_before_any_export(tmp_path, option, where,
                                                              named) -> None:
@@ -203,6 +247,25 @@ def test_cli_an_unusable_output_is_refused_before_any_export(tmp_path, option, w
     assert code == 2 and out == "" and named in err and option in err, err
     assert not (tmp_path / "csv").exists(), "an export written before the refusal"
     assert (tmp_path / "file.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize(("outputs", "named"), [
+    (("--tlog", "{log}"), "--tlog {log}: is the log being read"),
+    (("--repair", "{log}"), "--repair {log}: is the log being read"),
+    (("--repair", "{truth}", "--truth", "{truth}"), "is the truth log being read"),
+    (("--tlog", "{dir}/x", "--repair", "{dir}/./x"), "--tlog and --repair name the same file"),
+])
+def test_cli_no_output_overwrites_a_log_or_another_output(tmp_path, outputs, named) -> None:
+    log, truth = tmp_path / "session.mcap", tmp_path / "truth.mcap"
+    log.write_bytes(SESSION.read_bytes())
+    truth.write_bytes(TRUTH.read_bytes())
+    fill = {"log": str(log), "truth": str(truth), "dir": str(tmp_path)}
+    args = [a.format(**fill) for a in outputs]
+    code, out, err = _run(str(log), "--csv", str(tmp_path / "csv"), *args)
+    assert code == 2 and out == "" and named.format(**fill) in err, err
+    assert log.read_bytes() == SESSION.read_bytes()
+    assert truth.read_bytes() == TRUTH.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["session.mcap", "truth.mcap"]
 
 
 def test_run_review_takes_a_namespace_from_add_review_arguments(tmp_path) -> None:
@@ -231,3 +294,34 @@ def test_reading_only_the_session_topics_gives_the_same_summary(data) -> None:
     rec = open_recording(SESSION, SESSION_TOPICS)
     assert "/tf" in rec.channels and "/tf" not in rec.messages  # counted, not kept
     assert_same(summarize(load_session(rec, open_recording(TRUTH))), summarize(data))
+
+
+def _chunk_offsets(blob: bytes) -> list[tuple[int, int]]:
+    """(offset, length) of every Chunk record of an MCAP file."""
+    out, pos = [], 8
+    while pos + 9 <= len(blob):
+        op, length = blob[pos], int.from_bytes(blob[pos + 1:pos + 9], "little")
+        if op == 0x06:
+            out.append((pos, length))
+        if op == 0x02:  # footer
+            break
+        pos += 9 + length
+    return out
+
+
+def test_a_damaged_chunk_is_skipped_and_the_chunks_after_it_are_read(tmp_path) -> None:
+    blob = bytearray(SESSION.read_bytes())
+    chunks = _chunk_offsets(bytes(blob))
+    assert len(chunks) >= 3
+    at, length = chunks[1]
+    middle = at + 9 + length // 2  # inside the compressed data, past the chunk's header
+    blob[middle:middle + 10] = b"\xff" * 10
+    bad = tmp_path / "damaged.mcap"
+    bad.write_bytes(bytes(blob))
+    rec, whole = open_recording(bad), open_recording(SESSION)
+    assert rec.damaged_chunks == 1 and rec.clean
+    assert rec.end_ns == whole.end_ns  # the last chunk was read
+    assert 0 < rec.message_count < whole.message_count
+    code, out, _ = _run(str(bad))
+    assert code == 0
+    assert out.startswith("!! 1 damaged chunk(s) skipped, their messages lost; the rest read")
