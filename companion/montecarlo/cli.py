@@ -147,6 +147,6 @@ def run(ns: argparse.Namespace) -> int:
         if s["failures"]:
             causes = ", ".join(f"{k} x{v}" for k, v in s["failures"].items())
             sys.stdout.write(f"failures {exp}: {causes}\n")
-    sys.stdout.write(f"{len(rows)} runs in {wall:.1f} s; wrote {paths['rows_csv']}, "
-                     f"{paths['rows_json']}, {paths['summary_json']}, {out / FIGURE_PNG}\n")
+    wrote = ", ".join(str(p) for p in [*paths.values(), out / FIGURE_PNG])
+    sys.stdout.write(f"{len(rows)} runs in {wall:.1f} s; wrote {wrote}\n")
     return 0

@@ -1,7 +1,7 @@
 """Per-experiment statistics of a campaign's rows.
 
 For each metric: the count of finite values, mean, standard deviation (sample, ``ddof=1``;
-0 for a single value), min and max. ``metrics`` takes each metric over its population
+0 for a single value), median, min and max. ``metrics`` takes each metric over its population
 (:data:`POPULATIONS`): the plan's shape (flight time, path length, average speed, terminal
 RMSD) over the feasible plans, since an infeasible plan's time means nothing; the violation
 percentage and the plan time over every run that was planned (has a trajectory), since a
@@ -48,14 +48,15 @@ def in_population(row: dict[str, Any], metric: str) -> bool:
 
 
 def stats(values: list[float]) -> dict[str, float | int | None]:
-    """n, mean, std (ddof=1), min, max of the finite values (None when there are none)."""
+    """n, mean, std (ddof=1), median, min, max of the finite values (None when there are
+    none)."""
     a = np.array([v for v in values if isinstance(v, int | float) and math.isfinite(v)],
                  dtype=float)
     if a.size == 0:
-        return {"n": 0, "mean": None, "std": None, "min": None, "max": None}
+        return {"n": 0, "mean": None, "std": None, "median": None, "min": None, "max": None}
     return {"n": int(a.size), "mean": float(a.mean()),
             "std": float(a.std(ddof=1)) if a.size > 1 else 0.0,
-            "min": float(a.min()), "max": float(a.max())}
+            "median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
 
 
 def _metric_names(rows: list[dict[str, Any]]) -> tuple[str, ...]:
@@ -118,13 +119,13 @@ def render_table(summary: dict[str, dict[str, Any]]) -> str:
 def _cell(st: dict[str, Any], digits: int) -> str:
     if st["mean"] is None:
         return "-"
-    return (f"{st['mean']:.{digits}f} ± {st['std']:.{digits}f} "
-            f"[{st['min']:.{digits}f}, {st['max']:.{digits}f}]")
+    return (f"{st['mean']:.{digits}f} ± {st['std']:.{digits}f}, median "
+            f"{st['median']:.{digits}f} [{st['min']:.{digits}f}, {st['max']:.{digits}f}]")
 
 
 def render_markdown(summary: dict[str, dict[str, Any]]) -> str:
-    """A markdown table: per experiment, mean ± std [min, max] of each metric over its
-    population, success rate and redraws."""
+    """A markdown table: per experiment, mean ± std, median [min, max] of each metric over
+    its population, success rate and redraws."""
     cols = [("flight_time_s", "flight time (s)", 1), ("path_length_m", "path length (m)", 1),
             ("avg_speed_mps", "avg speed (m/s)", 2), ("violation_pct", "violation (%)", 2),
             ("rmsd_m", "terminal RMSD (m)", 3), ("plan_time_s", "plan time (s)", 2)]

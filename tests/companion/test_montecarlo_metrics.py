@@ -93,8 +93,9 @@ def test_failure_causes() -> None:
 
 
 def test_stats_by_hand() -> None:
-    s = stats([1.0, 2.0, 3.0, float("nan")])
-    assert s == {"n": 3, "mean": 2.0, "std": 1.0, "min": 1.0, "max": 3.0}
+    s = stats([1.0, 2.0, 6.0, float("nan")])
+    assert s == {"n": 3, "mean": 3.0, "std": pytest.approx(2.6457513), "median": 2.0,
+                 "min": 1.0, "max": 6.0}
     assert stats([5.0])["std"] == 0.0
     assert stats([float("nan")])["mean"] is None
 
@@ -123,12 +124,12 @@ def test_summary_by_hand() -> None:
     assert one["failures"] == {"current_across_dock": 1, "infeasible:sway": 1}
     # the plan's shape over the feasible plans only
     assert one["metrics"]["flight_time_s"] == {"n": 2, "mean": 15.0,
-                                               "std": pytest.approx(7.0710678), "min": 10.0,
-                                               "max": 20.0}
+                                               "std": pytest.approx(7.0710678), "median": 15.0,
+                                               "min": 10.0, "max": 20.0}
     # every finite value
     assert one["metrics_all"]["flight_time_s"] == {"n": 3, "mean": 30.0,
                                                    "std": pytest.approx(26.457513),
-                                                   "min": 10.0, "max": 60.0}
+                                                   "median": 20.0, "min": 10.0, "max": 60.0}
     # violations and plan time over every planned run (a trajectory, feasible or not)
     assert one["metrics"]["violation_pct"]["n"] == 3
     assert one["metrics"]["violation_pct"]["mean"] == pytest.approx(10.0 / 3)
@@ -138,7 +139,7 @@ def test_summary_by_hand() -> None:
     table = render_table(s)
     assert "standard" in table and "50.0%" in table
     md = render_markdown(s).splitlines()
-    assert md[3].startswith("| 1 | 4 | 4 | 2 | 50 % | 15.0 ± 7.1 [10.0, 20.0] |")
+    assert md[3].startswith("| 1 | 4 | 4 | 2 | 50 % | 15.0 ± 7.1, median 15.0 [10.0, 20.0] |")
 
 
 def test_progress_line() -> None:
