@@ -57,6 +57,7 @@ from companion.guidance_reference import (
 from companion.guidance_step import (
     Step,
     auto_start,
+    clock_went_back,
     dock_seen,
     fail_holding,
     guided,
@@ -139,7 +140,10 @@ class Guidance:
     # ------------------------------------------------------------------ clock
     def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
         before = st.m.vehicle
+        was = st.now
         st.set(clock=clock_on_telemetry(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
+        if st.now < was:
+            clock_went_back(st)
         state = st.m.state
         if state == S.WAITING_LINK:
             st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "

@@ -2,8 +2,14 @@
 vehicle's clock is seen to run (1 in real time, K under an emulator's speed-up K).
 
 Pure functions over :class:`companion.guidance_types.VehicleClock`. The estimate never runs
-backwards; a telemetry sample more than a second older than the newest seen means the
-autopilot rebooted, and the clock starts again.
+backwards but in two cases: a telemetry sample more than a second older than the newest
+seen means the autopilot rebooted, and the clock starts again; a sample more than
+``STALL_S`` behind the estimate means the vehicle's clock stood still while no sample came
+(an emulator paused, an autopilot that froze), and the estimate, which ran on through the
+silence, comes back to the sample (with the rate window started afresh, so the stall does
+not count as a slow rate). Held instead, the estimate would stand still for the whole
+silence, every sample would look that old, and the guidance would call the link lost
+again at every sample until the vehicle's clock caught up.
 
 Samples reach us late by a varying delay (the autopilot's loop, the link, our own poll), and
 a late sample says the vehicle's clock is behind where it is. So the extrapolation starts
@@ -43,12 +49,19 @@ LEAD_MAX_WALL_S = 0.01
 # and at least this much vehicle time: in real time a serial link's delay spreads over tens
 # of milliseconds, which must not move the base from the least-delayed sample either
 LEAD_MAX_FLOOR_S = 0.05
+# a sample this far behind the estimate (vehicle seconds) is a stall, not a delay: five
+# times the lead allowed at 20x, and well under the default link timeout (2 s)
+STALL_S = 1.0
 
 
 def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
     """The clock after a telemetry sample of vehicle time ``t_boot_s`` at ``wall_s``."""
     if t_boot_s < c.last_t_boot_s - 1.0:
         c = VehicleClock()
+    elif c.now_t_boot_s - t_boot_s > max(STALL_S, 2.0 * LEAD_MAX_WALL_S * c.rate):
+        c = dataclasses.replace(c, now_t_boot_s=t_boot_s, base_t_boot_s=t_boot_s,
+                                base_wall_s=wall_s, anchor_t_boot_s=t_boot_s,
+                                anchor_wall_s=wall_s)
     if c.anchor_wall_s == -math.inf:
         c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
     elif wall_s - c.anchor_wall_s >= RATE_WINDOW_WALL_S:

@@ -266,6 +266,38 @@ def test_stale_telemetry_is_link_loss_then_replan_when_it_returns() -> None:
     assert rig.request().trigger == "link return"
 
 
+def test_a_paused_vehicle_clock_is_one_link_loss_and_one_replan() -> None:
+    # at 10x the emulator is paused for 4 s of wall time: no telemetry, and its clock
+    # stands still; the estimate runs 40 s of vehicle time ahead meanwhile. Resumed, its
+    # samples are 40 s behind that estimate: the clock must come back to them, or every
+    # sample would look 40 s old and the link be lost again at each one
+    rig = tracking_rig(speedup=10.0)
+    rig.advance(10.0)  # 1 s of wall time: the clock has learnt the rate
+    assert rig.memory.clock.rate == pytest.approx(10.0, rel=0.01)
+    rig.log.clear()
+    for _ in range(400):  # 4 s of wall time, vehicle time standing still
+        rig.wall += 0.01
+        rig.step(telemetry=False)
+    assert [c[0] for c in changes(rig.log)] == [S.LINK_LOST]
+    paused_at = rig.t
+    rig.advance(0.5)
+    rig.answer(straight_plan(rig.north))
+    rig.advance(2.0)
+    got = changes(rig.log)
+    # back on the last plan at once, its replan asked for once
+    assert [c[0] for c in got] == [S.LINK_LOST, S.TRACKING], got
+    assert "telemetry back in GUIDED, on the last plan (0.0 m off" in got[1][1]
+    requests = [a for a in rig.log if isinstance(a, RequestPlan)]
+    assert [r.trigger for r in requests] == ["link return"]
+    # the replan starts a planning lead after the vehicle's time, not 40 s on
+    assert paused_at < requests[0].t_start_s < paused_at + 5.0, requests[0].t_start_s
+    assert rig.memory.clock.now_t_boot_s == pytest.approx(rig.t, abs=0.2)
+    assert rig.memory.clock.rate == pytest.approx(10.0, rel=0.05)  # the stall is no rate
+    sent = [sp.setpoint.t_boot_s for sp in setpoints(rig.log)]
+    assert len(sent) >= 19 and sent[-1] == pytest.approx(rig.t, abs=0.2)  # 10 Hz again
+    assert any("clock stood still" in a.message for a in rig.log if isinstance(a, LogEvent))
+
+
 def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     rig = tracking_rig(max_retries=1, abort_error_m=8.0, replan_error_m=3.0)
     rig.east = 9.0
