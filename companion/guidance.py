@@ -43,7 +43,13 @@ from collections.abc import Iterable
 import numpy as np
 
 from companion.config import Vec3
-from companion.guidance_checks import at_standoff, mouth_verdict, plan_overdue, replan_trigger
+from companion.guidance_checks import (
+    at_standoff,
+    mouth_verdict,
+    plan_overdue,
+    replan_trigger,
+    zone_crossed,
+)
 from companion.guidance_clock import clock_at, clock_on_telemetry
 from companion.guidance_reference import (
     adopt,
@@ -203,8 +209,14 @@ class Guidance:
             return
         if st.m.state == S.PLANNING:
             if not r.feasible:
+                # the planner is deterministic: the same problem again gives the same answer,
+                # so the retries left are not spent on it; the coast line or the back-off was
+                # streamed: hold
                 code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
-                st.go(S.FAILED, f"no feasible plan ({p.trigger}): {why}", exit_code=code)
+                left = self.config.max_retries - st.m.retries
+                fail_holding(st, f"no feasible plan ({p.trigger}): {why}: holding"
+                                 + (f" ({left} retries left unused)" if st.m.retries and left
+                                    else ""), code)
                 return
             ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
             st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
@@ -361,7 +373,15 @@ class Guidance:
                          EXIT_GAVE_UP)
             return
         n, e, d = np.asarray(self._dock(m)) - cfg.standoff_m * cfg.problem.dock.axis_ned
-        point = Reference("point", st.now, origin_ned_m=(float(n), float(e), float(d)))
+        standoff = (float(n), float(e), float(d))
+        zone = None if m.vehicle is None else zone_crossed(
+            cfg, [(m.vehicle.position_ned_m, standoff)])
+        if zone is not None:
+            fail_holding(st, f"{reason}; the straight way back to the stand-off point "
+                             f"{[round(x, 2) for x in standoff]} crosses no-fly zone "
+                             f"{zone}: holding", EXIT_GAVE_UP)
+            return
+        point = Reference("point", st.now, origin_ned_m=standoff)
         st.go(S.ABORT, f"{reason}: back off to the stand-off point", reference=point,
               retries=m.retries + 1, pending=None)
 
@@ -382,6 +402,14 @@ class Guidance:
             plan_fits = (m.reference.kind == "plan" and m.plan_dock_ned_m is not None
                          and math.dist(m.plan_dock_ned_m, dock) <= cfg.dock_moved_m)
             if not plan_fits and (m.reference.kind != "axis" or dock != self._dock(m)):
+                axis_start = tuple(np.asarray(dock) - cfg.problem.dock.approach_length_m
+                                   * cfg.problem.dock.axis_ned)
+                here = m.vehicle.position_ned_m if m.vehicle is not None else axis_start
+                zone = zone_crossed(cfg, [(here, dock), (axis_start, dock)])
+                if zone is not None:
+                    self._abort(st, f"the run down the dock axis to "
+                                    f"{[round(x, 2) for x in dock]} crosses no-fly zone {zone}")
+                    return
                 st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock)
                 st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")
         if st.now + 1e-9 < m.next_setpoint_t_s:

@@ -28,6 +28,21 @@ class Verdict:
     reason: str = ""
 
 
+def zone_crossed(cfg: GuidanceConfig, legs: list[tuple[Vec3, Vec3]]) -> int | None:
+    """The first no-fly zone (its index; radii grown by the hull and the margin, as the
+    planner's) that one of the straight ``legs`` (start, end) passes through or ends in,
+    or None: the check for a straight line flown outside a plan (the back-off to the
+    stand-off point, the run down the dock axis)."""
+    centers, radii = cfg.problem.sphere_centers_ned_m, cfg.problem.sphere_radii_m
+    for a, b in legs:
+        pa, d = np.asarray(a, dtype=float), np.asarray(b, dtype=float) - np.asarray(a)
+        f = np.clip((centers - pa) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
+        gap = np.linalg.norm(pa + f[:, None] * d - centers, axis=1) - radii
+        if (gap < 0.0).any():
+            return int(np.argmax(gap < 0.0))
+    return None
+
+
 def at_standoff(cfg: GuidanceConfig, dock: Vec3, v: VehicleState, point_ned_m: Vec3) -> bool:
     """Whether an aborting vehicle has backed off far enough to plan again: near the
     stand-off point, or beyond it on the dock axis and still moving away."""

@@ -119,8 +119,8 @@ def setpoints(actions: list[Action]) -> list[SendSetpoint]:
     return [a for a in actions if isinstance(a, SendSetpoint)]
 
 
-def make(auto_start: bool = True, **kw: object) -> Rig:
-    sc = parse_scenario(SCENARIO)
+def make(auto_start: bool = True, no_fly: tuple[dict, ...] = (), **kw: object) -> Rig:
+    sc = parse_scenario({**SCENARIO, "no_fly": list(no_fly)})
     cfg = replace(GuidanceConfig.from_scenario(sc, auto_start=auto_start), **kw)
     return Rig(Guidance(cfg))
 
@@ -128,8 +128,8 @@ def make(auto_start: bool = True, **kw: object) -> Rig:
 FAR = 50.0  # a preflight plan that starts away from the vehicle: it is not joined
 
 
-def tracking_rig(speedup: float = 1.0, **kw: object) -> Rig:
-    rig = make(**kw)
+def tracking_rig(speedup: float = 1.0, no_fly: tuple[dict, ...] = (), **kw: object) -> Rig:
+    rig = make(no_fly=no_fly, **kw)
     rig.speedup = speedup
     rig.step()
     rig.answer(straight_plan(FAR))
@@ -318,6 +318,73 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     assert got[-1][0] == S.FAILED and "gave up after 1 retries" in got[-1][1]
     assert rig.memory.exit_code == 4
     assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
+
+
+def test_an_infeasible_first_plan_fails_holding() -> None:
+    rig = make()
+    rig.step()
+    rig.answer(straight_plan(FAR))
+    rig.mode, rig.armed = 4, True
+    rig.step()
+    assert rig.memory.state == S.PLANNING  # the coast line streams
+    acts = rig.answer(straight_plan(0.0, ok=False))
+    got = changes(acts)
+    assert got[-1] == (S.FAILED, "no feasible plan (start): violated: no_fly: holding")
+    assert rig.memory.exit_code == 3
+    assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
+
+
+def test_an_infeasible_retry_fails_holding_without_spending_the_other_retries() -> None:
+    rig = tracking_rig(max_retries=2, abort_error_m=8.0, replan_error_m=3.0)
+    rig.east = 9.0
+    rig.step()
+    rig.north, rig.east = 84.0, 0.0
+    assert changes(rig.step())[0][1] == "at the stand-off point: retry 1 of 2: replan"
+    acts = rig.answer(straight_plan(rig.north, ok=False))
+    got = changes(acts)
+    assert got[-1] == (S.FAILED, "no feasible plan (retry 1): violated: no_fly: holding "
+                                 "(1 retries left unused)")
+    assert rig.memory.exit_code == 4
+    assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
+
+
+# a zone beside the plan (north 80, 4.5 m east; grown by the hull radius and the margin to
+# 2.6 m), clear of the straight plan down east = 0 and of the dock's corridor
+BESIDE = ({"center": [80.0, 4.5, 10.0], "radius": 2.0},)
+
+
+def test_an_abort_whose_way_back_crosses_a_zone_fails_holding() -> None:
+    rig = tracking_rig(no_fly=BESIDE, abort_error_m=8.0, replan_error_m=3.0)
+    rig.north, rig.east = 75.0, 9.0  # the straight way to the stand-off point (85, 0)
+    acts = rig.step()                # runs through the zone's centre
+    got = changes(acts)
+    assert got[-1][0] == S.FAILED, got
+    assert got[-1][1].startswith("tracking error ")
+    assert got[-1][1].endswith("; the straight way back to the stand-off point "
+                               "[85.0, 0.0, 10.0] crosses no-fly zone 0: holding")
+    assert rig.memory.exit_code == 4
+    assert setpoints(acts)[-1].hold
+    clear = tracking_rig(no_fly=BESIDE, abort_error_m=8.0, replan_error_m=3.0)
+    clear.north, clear.east = 75.0, -9.0  # the other side: the way back is clear
+    assert changes(clear.step())[0][0] == S.ABORT
+
+
+def test_the_run_down_the_axis_to_a_dock_moved_into_a_zone_aborts() -> None:
+    # the dock estimate moves 6 m east, into a zone there: the plan no longer fits, and the
+    # run down the axis to the estimate would end inside the zone
+    rig = tracking_rig(no_fly=({"center": [100.0, 6.0, 10.0], "radius": 1.5},))
+    rig.north = 86.0
+    rig.t = rig.request().t_start_s + 86.0 - rig.request().problem.start.position_ned_m[0]
+    assert changes(rig.step())[0][0] == S.TERMINAL
+    for _ in range(40):
+        rig.step(DockSeen(rig.t, (100.0, 6.0, 10.0)))
+        if rig.memory.state != S.TERMINAL:
+            break
+    got = changes(rig.log)
+    assert got[-1][0] == S.ABORT, got
+    assert "the run down the dock axis to" in got[-1][1] and "crosses no-fly zone 0" in got[-1][1]
+    assert all(a.message.find("down the dock axis to") != 0 for a in rig.log
+               if isinstance(a, LogEvent))  # never streamed
 
 
 def test_a_first_plan_that_never_comes_back_fails_holding_not_coasting_on() -> None:
