@@ -97,6 +97,9 @@ __all__ = ["Guidance", "GuidanceConfig", "GuidanceState", "Memory"]
 S = GuidanceState
 
 
+AGAIN = " (again)"  # the trigger of a plan asked once more in planning: asked no more
+
+
 class Guidance:
     """The state machine's rules for one configuration; keeps no state between calls."""
 
@@ -219,6 +222,17 @@ class Guidance:
                                     else ""), code)
                 return
             ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
+            v = st.m.vehicle
+            if gap > self.config.abort_error_m and v is not None and not p.trigger.endswith(
+                    AGAIN):
+                # the vehicle left the line the plan started on: adopted, the plan would
+                # abort at once and spend a retry; plan once more from where it is
+                coast = self._coast(v)
+                st.set(reference=coast)
+                st.event("warning", f"plan ready ({p.trigger}) but the vehicle is {gap:.1f} m "
+                                    "from it: planning again from the vehicle")
+                self._request(st, p.trigger + AGAIN, coast)
+                return
             st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
             st.go(S.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
                               f"mouth, planned in {latency:.1f} s, {gap:.1f} m off it")
@@ -327,7 +341,7 @@ class Guidance:
             return
         want = sample(ref, v.position_t_boot_s, v.position_ned_m)
         if ref.kind == "plan" and cfg.retime_gain > 0.0:
-            ref = retime(ref, want, v.position_ned_m, cfg.retime_gain)
+            ref = retime(ref, want, v.position_ned_m, cfg.retime_gain, v.position_t_boot_s)
             st.set(reference=ref)
             want = sample(ref, v.position_t_boot_s, v.position_ned_m)
         error = math.dist(v.position_ned_m, want.position_ned_m)

@@ -233,13 +233,18 @@ def adopt(vehicle: VehicleState | None, plan: PlanResult, t_start_s: float
     return Reference("plan", vehicle.position_t_boot_s - float(tr.t_s[i]), plan=plan), gap
 
 
-def retime(ref: Reference, want: RefSample, position_ned_m: Vec3, gain: float) -> Reference:
-    """Slide the plan's time origin so the reference stays abreast of the vehicle: the path
-    is kept, its timing follows the vehicle (a vehicle that fell behind a plan riding the
-    surge limit could never catch up, and would reach the mouth too fast)."""
+def retime(ref: Reference, want: RefSample, position_ned_m: Vec3, gain: float,
+           t_s: float) -> Reference:
+    """Slide the plan's time origin so the reference stays abreast of the vehicle at
+    vehicle time ``t_s``: the path is kept, its timing follows the vehicle (a vehicle that
+    fell behind a plan riding the surge limit could never catch up, and would reach the
+    mouth too fast). Never past the plan's start (``t0_s <= t_s``): behind the first
+    sample the reference holds there, and an origin slid on would keep the target on
+    that point for as long as it takes to slide back once the vehicle has passed it
+    (seconds, the vehicle pulled back meanwhile)."""
     vel = np.asarray(want.velocity_ned_mps)
     speed2 = float(vel @ vel)
     if speed2 < 0.01:
         return ref
     along = float((np.asarray(position_ned_m) - np.asarray(want.position_ned_m)) @ vel)
-    return Reference("plan", ref.t0_s - gain * along / speed2, plan=ref.plan)
+    return Reference("plan", min(ref.t0_s - gain * along / speed2, t_s), plan=ref.plan)

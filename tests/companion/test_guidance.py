@@ -320,6 +320,24 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
 
 
+def test_a_plan_ready_far_from_the_vehicle_is_asked_for_once_more() -> None:
+    # the first plan comes back 12 m from where the vehicle is (it left the coast line the
+    # plan started on): adopted, it would abort at once; it is asked for again, once
+    rig = make(abort_error_m=8.0)
+    rig.step()
+    rig.answer(straight_plan(FAR))
+    rig.mode, rig.armed = 4, True
+    rig.step()
+    rig.east = 12.0
+    acts = rig.answer(straight_plan(rig.north))
+    assert not changes(acts), changes(acts)  # still planning
+    assert rig.memory.state == S.PLANNING
+    assert rig.request().trigger == "start (again)"
+    assert setpoints(rig.advance(0.2))  # the coast line from the vehicle streams meanwhile
+    acts = rig.answer(straight_plan(rig.north))  # far again: adopted this time
+    assert changes(acts)[0][0] == S.TRACKING
+
+
 def test_an_infeasible_first_plan_fails_holding() -> None:
     rig = make()
     rig.step()

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from companion.guidance_reference import COAST_CLEAR_S, coast_line, sample, start_of
+from companion.guidance_reference import COAST_CLEAR_S, coast_line, retime, sample, start_of
 from companion.guidance_types import Reference
 from companion.planner import PlanResult, PlanStatus, Trajectory
 from companion.telemetry import VehicleState
@@ -45,6 +45,34 @@ def test_a_start_from_the_plan_carries_its_turn() -> None:
 def test_a_start_from_a_line_has_no_acceleration() -> None:
     ref = Reference("line", 0.0, origin_ned_m=(0.0, 0.0, 10.0), velocity_ned_mps=(1.0, 0.0, 0.0))
     assert start_of(ref, 5.0).accel_ned_mps2 == (0.0, 0.0, 0.0)
+
+
+def straight_north(start_n: float, speed_mps: float = 1.0) -> PlanResult:
+    t = np.linspace(0.0, 50.0, 501)
+    pos = np.column_stack([start_n + speed_mps * t, np.zeros(t.size), np.full(t.size, 10.0)])
+    vel = np.tile([speed_mps, 0.0, 0.0], (t.size, 1))
+    z = np.zeros(t.size)
+    traj = Trajectory(t, pos, vel, np.zeros((t.size, 3)), z, z, z, vel.copy())
+    return PlanResult(PlanStatus.FEASIBLE, "test", traj, {}, 1.0, 1, 1, 0.1)
+
+
+def test_retiming_holds_at_the_plan_start_and_follows_a_vehicle_that_passes_it() -> None:
+    # the vehicle comes up 5 m behind the plan's first point at 1 m/s, the plan's clock
+    # retimed on every telemetry sample (20 Hz) as the guidance does
+    ref = Reference("plan", 0.0, plan=straight_north(50.0))
+    lags = []
+    for k in range(200):
+        t = 0.05 * k
+        north = 45.0 + t
+        want = sample(ref, t)
+        ref = retime(ref, want, (north, 0.0, 10.0), 0.2, t)
+        assert ref.t0_s <= t  # never past the plan's start
+        lags.append(north - sample(ref, t).position_ned_m[0])
+    # behind the start the target is the start; 3 s after passing it (north 53) the target
+    # is abreast of the vehicle again, not still at north 50
+    assert lags[0] == pytest.approx(-5.0)
+    assert abs(lags[-1]) < 0.5, lags[-1]
+    assert abs(lags[160]) < 1.0, lags[160]
 
 
 # ----------------------------------------------------------------------- the coast line
