@@ -57,12 +57,15 @@ DEFAULT_BAUD = 115200  # pymavlink's, for a serial device given without one
 _NETWORK_PREFIXES = ("udpin:", "udpout:", "udpbcast:", "udp:", "tcpin:", "tcp:")
 
 
-def _check_network_url(url: str) -> None:
-    """Check ``PREFIX:HOST:PORT`` before pymavlink sees it (it leaks the socket on a bad one)."""
+def _network_address(url: str) -> tuple[str, int] | None:
+    """(host, port) of ``PREFIX:HOST:PORT``, None for a serial device; raises
+    :class:`LinkSettingError` for a malformed one (checked before pymavlink sees it: it
+    leaks the socket on a bad one)."""
     prefix = next((p for p in _NETWORK_PREFIXES if url.startswith(p)), None)
     if prefix is None:
         if ":" not in url:  # a serial device: checked by serial_device
-            return
+            serial_device(url)
+            return None
         prefix = ""  # pymavlink's legacy HOST:PORT, UDP in
     host, sep, port_text = url[len(prefix):].rpartition(":")
     if not sep or not host:
@@ -74,11 +77,38 @@ def _check_network_url(url: str) -> None:
             f"MAVLink connection {url!r}: port {port_text!r} is not a number") from None
     if not 0 <= port <= 65535:
         raise LinkSettingError(f"MAVLink connection {url!r}: port {port} is out of range")
+    return host, port
+
+
+def _check_network_url(url: str) -> None:
+    """The address well formed, and its host name known."""
+    address = _network_address(url)
+    if address is None:
+        return
+    host, port = address
     try:
         socket.getaddrinfo(host, port)
     except (OSError, UnicodeError) as exc:
         # a name that does not resolve may be the network's fault: a link that failed
         raise LinkError(f"MAVLink connection {url!r}: unknown host {host!r} ({exc})") from None
+
+
+def check_link_settings(url: str, *, system_id: int = 0,
+                        signing_key_path: str | os.PathLike[str] | None = None,
+                        signing_required: bool = False) -> SigningConfig | None:
+    """What :func:`connect` checks before it opens anything: the URL's form, the system id,
+    the signing key (read). Raises :class:`LinkSettingError` (bad input); returns the
+    signing configuration, if any."""
+    if not isinstance(url, str) or not url.strip():
+        raise LinkSettingError("MAVLink connection URL is empty")
+    _network_address(url)
+    if not 0 <= system_id <= 254:
+        raise LinkSettingError(f"system id must be 1..254 (or 0 to learn it), got {system_id}")
+    if signing_required and signing_key_path is None:
+        raise LinkSettingError("signing is required but no signing key file was given")
+    if signing_key_path is None:
+        return None
+    return SigningConfig(load_signing_key(signing_key_path), required=signing_required)
 
 
 def close_quietly(conn: Any) -> None:
@@ -95,15 +125,8 @@ def connect(url: str, *, system_id: int = 0, signing_key_path: str | os.PathLike
     Raises :class:`LinkError` with a one-line message for a bad URL, a device or port that
     cannot be opened, a log file given as a link, a bad system id or a bad key file.
     """
-    if not isinstance(url, str) or not url.strip():
-        raise LinkSettingError("MAVLink connection URL is empty")
-    if not 0 <= system_id <= 254:
-        raise LinkSettingError(f"system id must be 1..254 (or 0 to learn it), got {system_id}")
-    if signing_required and signing_key_path is None:
-        raise LinkSettingError("signing is required but no signing key file was given")
-    signing = None
-    if signing_key_path is not None:
-        signing = SigningConfig(load_signing_key(signing_key_path), required=signing_required)
+    signing = check_link_settings(url, system_id=system_id, signing_key_path=signing_key_path,
+                                  signing_required=signing_required)
     source = system_id or link_options.get("provisional_system_id", 1)
     conn = open_connection(url, source_system=source, source_component=COMPANION_COMPONENT_ID)
     try:

@@ -30,7 +30,7 @@ from typing import Any
 
 from companion import __version__
 from companion.config import Scenario
-from companion.connection import connect
+from companion.connection import check_link_settings, connect
 from companion.guidance import Guidance
 from companion.guidance_types import (
     EXIT_GAVE_UP,
@@ -130,9 +130,16 @@ class Daemon:
     # ------------------------------------------------------------------ set-up
     def _open(self) -> tuple[Link, SessionLog | None]:
         c = self.scenario.companion
-        key = self.options.signing_key_file or c.signing_key_file
-        if key and not Path(key).is_absolute():
-            key = str(Path(self.scenario.source_path).parent / key)
+        # --signing-key is a path as the shell gave it; [companion].signing_key_file is
+        # relative to the config file's folder
+        key = self.options.signing_key_file
+        if not key and c.signing_key_file:
+            key = c.signing_key_file
+            if not Path(key).is_absolute():
+                key = str(Path(self.scenario.source_path).parent / key)
+        # bad input is refused before the session log is made: nothing is written for it
+        check_link_settings(self.options.url, system_id=c.system_id,
+                            signing_key_path=key or None, signing_required=c.signing_required)
         slog = None
         if self.options.log_dir is not None:
             slog = SessionLog.open(self.options.log_dir, self.scenario.name, self.scenario.text,

@@ -3,6 +3,8 @@ documented exit code, no traceback, no log started."""
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -16,9 +18,10 @@ ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "configs" / "paper.toml"
 
 
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "companion", "run", *args], cwd=ROOT,
-                          check=False, capture_output=True, text=True, timeout=120)
+def run(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "companion", "run", *args], cwd=cwd,
+                          check=False, capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
 
 
 def one_line(proc: subprocess.CompletedProcess[str]) -> str:
@@ -73,11 +76,14 @@ def test_a_bad_option_value_is_exit_2(tmp_path: Path) -> None:
     ("udpin:127.0.0.1:99999", "out of range"),
     ("udpout:127.0.0.1", "want udpout:HOST:PORT"),
 ])
-def test_a_malformed_connection_string_is_bad_input(url: str, named: str) -> None:
-    proc = run(str(PAPER), "--connect", url)
+def test_a_malformed_connection_string_is_bad_input(tmp_path: Path, url: str, named: str
+                                                   ) -> None:
+    logs = tmp_path / "logs"
+    proc = run(str(PAPER), "--connect", url, "--log-dir", str(logs))
     assert proc.returncode == 2, proc.stderr
     err = one_line(proc)
     assert url in err and named in err, err
+    assert not logs.exists() or not any(logs.iterdir()), "a log written for bad input"
 
 
 def test_a_missing_signing_key_file_is_bad_input(tmp_path: Path) -> None:
@@ -86,3 +92,25 @@ def test_a_missing_signing_key_file_is_bad_input(tmp_path: Path) -> None:
     assert proc.returncode == 2, proc.stderr
     err = one_line(proc)
     assert str(key) in err and "cannot read" in err
+
+
+def test_a_relative_signing_key_is_read_from_the_current_folder(tmp_path: Path) -> None:
+    # the option is a path as the shell gave it; only [companion].signing_key_file is
+    # relative to the config's folder. A 32-byte key beside the shell, none beside the
+    # config: the daemon gets past the key and waits for a vehicle until it is stopped
+    (tmp_path / "here.key").write_bytes(bytes(range(32)))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "companion", "run", str(PAPER), "--connect",
+         "udpin:127.0.0.1:14998", "--signing-key", "here.key"], cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(ROOT)}, stderr=subprocess.PIPE, text=True)
+    try:
+        with pytest.raises(subprocess.TimeoutExpired):
+            proc.wait(timeout=3.0)  # still running: the key was read
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            _out, err = proc.communicate(timeout=30.0)
+        finally:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert "signing key" not in err, err
