@@ -97,6 +97,9 @@ __all__ = ["Guidance", "GuidanceConfig", "GuidanceState", "Memory"]
 S = GuidanceState
 
 
+# the vehicle-time estimate runs on through a silence at most this far past the link
+# timeout: the link is called lost, and no other timer runs on unseen time
+AHEAD_MARGIN_S = 0.5
 AGAIN = " (again)"  # the trigger of a plan asked once more in planning: asked no more
 
 
@@ -137,7 +140,7 @@ class Guidance:
                 self._plan_done(st, item)
             if st.m.state in FINAL_STATES:
                 return st.m, st.actions
-        st.set(clock=clock_at(st.m.clock, wall_s))
+        st.set(clock=clock_at(st.m.clock, wall_s, self.config.link_timeout_s + AHEAD_MARGIN_S))
         if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and self._stale(st.m):
             st.go(S.LINK_LOST, f"no telemetry for {st.now - st.m.clock.last_t_boot_s:.1f} s "
                                "of vehicle time: stop streaming, the autopilot holds")
@@ -149,10 +152,12 @@ class Guidance:
     # ------------------------------------------------------------------ clock
     def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
         before = st.m.vehicle
-        was = st.now
+        was, last = st.now, st.m.clock.last_t_boot_s
         st.set(clock=clock_on_telemetry(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
         if st.now < was:
-            clock_went_back(st)
+            clock_went_back(st, "the vehicle's clock restarted (a reboot?)"
+                            if v.t_boot_s < last - 1.0 else
+                            "the vehicle's clock stood still while no telemetry came")
         state = st.m.state
         if state == S.WAITING_LINK:
             st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "

@@ -88,11 +88,11 @@ def send_setpoint(st: Step, cfg: GuidanceConfig) -> None:
     st.set(next_setpoint_t_s=slot + period, setpoints=m.setpoints + 1)
 
 
-def clock_went_back(st: Step) -> None:
-    """The vehicle-time estimate came back (a stalled vehicle clock, see
-    :mod:`companion.guidance_clock`): every time stamp the memory holds from the estimate
-    that ran on is brought back to now, so no setpoint slot, period or timeout waits for
-    the time the estimate had run ahead."""
+def clock_went_back(st: Step, why: str) -> None:
+    """The vehicle-time estimate came back (a stalled or restarted vehicle clock, see
+    :mod:`companion.guidance_clock`; ``why`` says which): every time stamp the memory
+    holds from the estimate that ran on is brought back to now, so no setpoint slot,
+    period or timeout waits for the time the estimate had run ahead."""
     m, now = st.m, st.now
     p = m.pending
     st.set(next_setpoint_t_s=min(m.next_setpoint_t_s, now),
@@ -101,8 +101,7 @@ def clock_went_back(st: Step) -> None:
            last_arm_request_t_s=min(m.last_arm_request_t_s, now),
            pending=None if p is None else dataclasses.replace(
                p, t_request_s=min(p.t_request_s, now)))
-    st.event("warning", "the vehicle's clock stood still while no telemetry came: vehicle "
-                        "time taken back to its telemetry")
+    st.event("warning", f"{why}: vehicle time taken back to its telemetry")
 
 
 def dock_seen(st: Step, d: DockSeen) -> None:

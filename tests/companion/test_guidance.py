@@ -298,6 +298,46 @@ def test_a_paused_vehicle_clock_is_one_link_loss_and_one_replan() -> None:
     assert any("clock stood still" in a.message for a in rig.log if isinstance(a, LogEvent))
 
 
+def test_no_plan_times_out_on_vehicle_time_nobody_saw_pass() -> None:
+    # at 20x the preflight plan is out when the emulator pauses for 3 s of wall time (60 s
+    # of vehicle time at the learnt rate, the plan timeout): the estimate stops a little
+    # past the link timeout, so the plan is not declared lost on time that never passed
+    rig = make()
+    rig.speedup = 20.0
+    rig.step()
+    assert rig.request().trigger == "preflight"
+    rig.advance(20.0)  # 1 s of wall time, the plan still out
+    for _ in range(300):
+        rig.wall += 0.01
+        rig.step(telemetry=False)
+    assert rig.memory.state == S.LINK_LOST, changes(rig.log)
+    assert rig.memory.clock.now_t_boot_s - rig.t == pytest.approx(2.5)  # timeout + 0.5 s
+    rig.advance(0.5)
+    assert rig.memory.exit_code is None, changes(rig.log)
+    rig.answer(straight_plan(FAR))
+    assert rig.memory.preflight_ok
+
+
+def test_samples_late_in_a_burst_are_a_delay_not_a_stalled_clock() -> None:
+    # at 20x the companion's loop is held up for 60 ms: the samples queued meanwhile come
+    # in one burst, the first 1.2 s of vehicle time behind the estimate; the clock keeps
+    # going forward (only a silence of wall time between samples is a stall)
+    c = VehicleClock()
+    wall, t = 0.0, 0.0
+    for _ in range(400):  # 2 s of wall time at 20x, a sample every 5 ms
+        wall += 0.005
+        t += 0.1
+        c = clock_at(clock_on_telemetry(c, t, wall), wall)
+    late_wall = wall + 0.06
+    c = clock_at(c, late_wall)
+    before = c.now_t_boot_s
+    for _k in range(12):  # the 12 samples sent during the hold-up, read at once
+        t += 0.1
+        c = clock_on_telemetry(c, t, late_wall)
+        assert c.now_t_boot_s >= before
+    assert c.now_t_boot_s == pytest.approx(t, abs=0.25)
+
+
 def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     rig = tracking_rig(max_retries=1, abort_error_m=8.0, replan_error_m=3.0)
     rig.east = 9.0
@@ -385,6 +425,14 @@ def test_an_abort_whose_way_back_crosses_a_zone_fails_holding() -> None:
     clear = tracking_rig(no_fly=BESIDE, abort_error_m=8.0, replan_error_m=3.0)
     clear.north, clear.east = 75.0, -9.0  # the other side: the way back is clear
     assert changes(clear.step())[0][0] == S.ABORT
+    # inside the zone's margin (2.4 m from its centre: grown 2.6 m, real 2 m), the way back
+    # leading out of it: the vehicle backs off
+    margin = tracking_rig(no_fly=BESIDE, abort_error_m=8.0, replan_error_m=3.0)
+    margin.north, margin.east = 80.0, 2.1
+    assert changes(margin.step())[0][0] == S.ABORT
+    deeper = tracking_rig(no_fly=BESIDE, abort_error_m=8.0, replan_error_m=3.0)
+    deeper.north, deeper.east = 80.0, 6.9  # in the margin on the far side: the way back
+    assert changes(deeper.step())[-1][0] == S.FAILED  # runs through the zone's middle
 
 
 def test_the_run_down_the_axis_to_a_dock_moved_into_a_zone_aborts() -> None:
