@@ -49,18 +49,37 @@ def _unusable_outputs(ns: argparse.Namespace) -> str:
             return f"{opt} {path}: {why}"
     if len(files) == 2 and same_file(files[0][1], files[1][1]):
         return f"--tlog and --repair name the same file, {ns.tlog}"
-    for opt, path in (("--csv", ns.csv), ("--plots", ns.plots)):
-        why = unusable_output_folder(path) if path else ""
+    folders = [(opt, path, kind) for opt, path, kind in (("--csv", ns.csv, ".csv"),
+                                                         ("--plots", ns.plots, ".png")) if path]
+    for opt, path, _kind in folders:
+        why = unusable_output_folder(path)
         if why:
             return f"{opt} {path}: {why}"
+    for opt, path in files:  # the exports name their files in their folders by topic
+        for folder_opt, folder, kind in folders:
+            if Path(path).suffix.lower() == kind and same_file(Path(path).parent, folder):
+                return (f"{opt} {path}: is in the {folder_opt} folder, where that export "
+                        f"writes its {kind} files")
     return ""
 
 
-def _make_folder(opt: str, folder: str) -> None:
+def _make_folders(folders: list[tuple[str, str]]) -> None:
+    """Make the export folders, all before any export is written; on a failure the ones
+    this made are removed again (they are empty) and LogError names the option."""
+    made: list[Path] = []
     try:
-        Path(folder).mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise LogError(f"{opt} {folder}: cannot create ({exc.strerror or exc})") from exc
+        for opt, folder in folders:
+            p = Path(folder).absolute()
+            new = [q for q in (p, *p.parents) if not q.exists()]
+            try:
+                p.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise LogError(f"{opt} {folder}: cannot create ({exc.strerror or exc})") from exc
+            made.extend(new)  # deepest first
+    except LogError:
+        for q in made:
+            q.rmdir()
+        raise
 
 
 def run_review(ns: argparse.Namespace) -> int:
@@ -84,9 +103,7 @@ def run_review(ns: argparse.Namespace) -> int:
             raise LogError(f"--truth {ns.truth}: not an emulator truth log (no /truth topic)")
         data = load_session(rec, truth)
         summary = summarize(data)
-        for opt, folder in (("--csv", ns.csv), ("--plots", ns.plots)):
-            if folder:  # both made before any export is written
-                _make_folder(opt, folder)
+        _make_folders([(opt, f) for opt, f in (("--csv", ns.csv), ("--plots", ns.plots)) if f])
         notes = []
         if ns.csv:
             notes.append(f"csv: {len(export_csv(rec, ns.csv))} files in {ns.csv}")

@@ -15,6 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from companion.atomic_write import atomic_output
 from companion.errors import LogError
 from companion.geometry import ned_to_body
 from companion.review.session_data import SessionData
@@ -201,6 +202,7 @@ def save_plots(data: SessionData, out_dir: str | Path) -> list[Path]:
         fig = build(data)
         fig.tight_layout()
         path = folder / f"{name}.png"
-        fig.savefig(path, dpi=110)
+        with atomic_output(path) as f:
+            fig.savefig(f, format="png", dpi=110)
         paths.append(path)
     return paths

@@ -28,14 +28,21 @@ def tracking_error(data: SessionData) -> tuple[np.ndarray, np.ndarray]:
     """Vehicle position against the setpoints, while setpoints flow: each position sample
     (at its own time) against the setpoint position interpolated to that time between the
     two setpoints around it; times in a gap of over twice the usual setpoint period (no
-    setpoints flowing) and outside the stream are left out.
+    setpoints flowing) and outside the stream are left out, and so are setpoints that a
+    later one re-stamps (sent on a clock that ran ahead).
 
     Returns ``t_boot_s`` (K,) and the error norm in metres (K,)."""
     st, sp = data.track, data.setpoints
-    if len(sp.t_boot_s) < 2 or len(st.t_boot_s) == 0:
+    # in the order sent: a setpoint whose time a later one does not pass was sent on a
+    # vehicle-time estimate that ran ahead (taken back when a stalled clock resumed), and
+    # the later ones stand for that time
+    t_sp = sp.t_boot_s
+    later = np.append(np.minimum.accumulate(t_sp[::-1])[::-1][1:], np.inf) if len(
+        t_sp) else t_sp
+    keep = t_sp < later
+    ts, ps = t_sp[keep], sp.position_ned_m[keep]
+    if len(ts) < 2 or len(st.t_boot_s) == 0:
         return np.zeros(0), np.zeros(0)
-    order = np.argsort(sp.t_boot_s, kind="stable")
-    ts, ps = sp.t_boot_s[order], sp.position_ned_m[order]
     t = st.t_boot_s
     i = np.clip(np.searchsorted(ts, t, side="right"), 1, len(ts) - 1)
     span = ts[i] - ts[i - 1]

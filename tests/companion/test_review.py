@@ -108,6 +108,35 @@ def test_tracking_error_is_zero_when_the_vehicle_flies_its_setpoints(tmp_path) -
     assert s["setpoints"]["rate_hz"] == pytest.approx(10.0)
 
 
+def test_tracking_error_leaves_out_gaps_and_setpoints_sent_ahead_of_time(tmp_path) -> None:
+    # on the line of the test above: setpoints 10-12 s; then three stamped 12.1-12.3 s on
+    # a clock that ran ahead, pointing far off, before the clock was taken back to the
+    # vehicle's and the stream went on from 12.05 s to 13 s; none for 3 s (a link loss);
+    # 16-17 s. The vehicle is on the line throughout, 1 m off it in the gap
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+
+    def line(t: float) -> list[float]:
+        return [10.0 * (t - 10.0), 20.0 * (t - 10.0), 5.0]
+
+    stamps = ([10.0 + 0.1 * k for k in range(21)] + [12.1, 12.2, 12.3]
+              + [12.05 + 0.1 * k for k in range(10)] + [16.0 + 0.1 * k for k in range(11)])
+    for t in stamps:
+        where = [0.0, 0.0, 50.0] if t in (12.1, 12.2, 12.3) else line(t)
+        log.setpoint(t, where, [10, 20, 0], None, 0.0, None, 2496, 1)
+    times = [10.005 + 0.05 * k for k in range(140)]
+    for t in times:
+        p = line(t)
+        if 13.0 < t < 16.0:
+            p[2] += 1.0
+        log.vehicle_state(t, p, [10, 20, 0], 0, 0, 0, 0, "GUIDED", True)
+    log.close()
+    s = summarize(load_session(open_recording(log.path)))
+    inside = sum(1 for t in times if not 12.95 < t < 16.0)  # 12.95: the last setpoint
+    assert s["tracking_error_m"] == {"rms": 0.0, "max": 0.0, "samples": inside}
+
+
 def _session_ending_short(tmp_path: Path, gap_m: float, speed_mps: float) -> dict[str, Any]:
     """A paper-scenario session whose last positions run down the dock axis (north, 0.3 m
     east of it) at ``speed_mps`` and stop ``gap_m`` before the mouth (north 150 m)."""
@@ -254,18 +283,23 @@ def test_cli_an_unusable_output_is_refused_before_any_export(tmp_path, option, w
     (("--repair", "{log}"), "--repair {log}: is the log being read"),
     (("--repair", "{truth}", "--truth", "{truth}"), "is the truth log being read"),
     (("--tlog", "{dir}/x", "--repair", "{dir}/./x"), "--tlog and --repair name the same file"),
+    (("--tlog", "{dir}/csv/setpoint.csv"), "is in the --csv folder, where that export writes"),
+    (("--repair", "{dir}/p/paths.png", "--plots", "{dir}/p"), "is in the --plots folder"),
 ])
 def test_cli_no_output_overwrites_a_log_or_another_output(tmp_path, outputs, named) -> None:
     log, truth = tmp_path / "session.mcap", tmp_path / "truth.mcap"
     log.write_bytes(SESSION.read_bytes())
     truth.write_bytes(TRUTH.read_bytes())
+    for folder in ("csv", "p"):  # an earlier export's folders
+        (tmp_path / folder).mkdir()
     fill = {"log": str(log), "truth": str(truth), "dir": str(tmp_path)}
     args = [a.format(**fill) for a in outputs]
     code, out, err = _run(str(log), "--csv", str(tmp_path / "csv"), *args)
     assert code == 2 and out == "" and named.format(**fill) in err, err
     assert log.read_bytes() == SESSION.read_bytes()
     assert truth.read_bytes() == TRUTH.read_bytes()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["session.mcap", "truth.mcap"]
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
+        "csv", "p", "session.mcap", "truth.mcap"]
 
 
 def test_run_review_takes_a_namespace_from_add_review_arguments(tmp_path) -> None:
@@ -325,3 +359,12 @@ def test_a_damaged_chunk_is_skipped_and_the_chunks_after_it_are_read(tmp_path) -
     code, out, _ = _run(str(bad))
     assert code == 0
     assert out.startswith("!! 1 damaged chunk(s) skipped, their messages lost; the rest read")
+
+
+def test_a_folder_made_for_one_export_is_removed_when_the_next_cannot_be(tmp_path) -> None:
+    # a dangling link passes the checks (nothing is there) but cannot be made a folder
+    (tmp_path / "plots").symlink_to(tmp_path / "nowhere")
+    code, out, err = _run(str(SESSION), "--csv", str(tmp_path / "new" / "csv"), "--plots",
+                          str(tmp_path / "plots"))
+    assert code == 2 and out == "" and "--plots" in err and "cannot create" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plots"]  # no new/csv left
