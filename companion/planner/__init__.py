@@ -148,6 +148,19 @@ def _bad_problem(problem: DockingProblem) -> str:
     return ""
 
 
+def _end_inside_zone(problem: DockingProblem) -> tuple[str, float] | None:
+    """('start' or 'dock mouth', depth in metres) when an end of every path lies inside a
+    grown no-fly sphere (a start in the margin, a dock estimate moved into a zone): no
+    plan can pass the dense check, which measures every sample's cut, the ends included."""
+    if problem.sphere_radii_m.size == 0:
+        return None
+    for which, at in (("start", problem.start_position), ("dock mouth", problem.end_position)):
+        cut = problem.sphere_radii_m - np.linalg.norm(problem.sphere_centers_ned_m - at, axis=1)
+        if float(cut.max()) > TOLERANCE:
+            return which, float(cut.max())
+    return None
+
+
 def _nearest_sample(problem: DockingProblem, traj: Trajectory) -> int:
     """Index of the sample of ``traj`` nearest the problem's start."""
     return int(np.argmin(np.linalg.norm(traj.position_ned_m - problem.start_position, axis=1)))
@@ -300,6 +313,14 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
             time.perf_counter() - t0,
             message=(f"the current makes the entry speed {limit + excess:.2f} m/s over ground "
                      f"(limit {limit:.2f} m/s): entry_speed"))
+    inside = _end_inside_zone(problem)
+    if inside:
+        which, depth = inside
+        violations["no_fly"] = depth
+        return PlanResult(
+            PlanStatus.INFEASIBLE, name, None, violations, float("inf"), 0, 0,
+            time.perf_counter() - t0,
+            message=f"the {which} is {depth:.2f} m inside a grown no-fly zone: no_fly")
     checked: dict[bytes, tuple[ProfileMargins, dict[str, float], Kinematics]] = {}
 
     def checked_dense(theta: np.ndarray) -> tuple[ProfileMargins, dict[str, float], Kinematics]:

@@ -230,6 +230,24 @@ def test_dock_behind_a_wall_of_spheres_is_infeasible_and_names_the_zone(
     assert result.profile == LIMIT_PROFILE
 
 
+@pytest.mark.parametrize(("end", "which"), [("dock", "dock mouth"), ("start", "start")])
+def test_an_end_inside_a_grown_zone_is_infeasible_without_a_search(
+        paper: Scenario, end: str, which: str) -> None:
+    # a dock estimate moved into a zone, a start in a zone's margin: no path can pass the
+    # dense check, whose samples include both ends; said at once, without a search
+    problem = problem_from_scenario(paper)
+    c, r = problem.sphere_centers_ned_m[2], float(problem.sphere_radii_m[2])
+    at = (float(c[0]), float(c[1]) + r - 0.4, float(c[2]))  # 0.4 m inside its grown radius
+    if end == "dock":
+        problem = problem.with_dock_position(at)
+    else:
+        problem = problem.with_start(dataclasses.replace(problem.start, position_ned_m=at))
+    result = plan(problem)
+    assert result.status is PlanStatus.INFEASIBLE and result.evaluations == 0
+    assert result.violations["no_fly"] == pytest.approx(0.4)
+    assert result.message == f"the {which} is 0.40 m inside a grown no-fly zone: no_fly"
+
+
 def test_start_on_the_dock_is_a_bad_problem(paper: Scenario) -> None:
     start = dataclasses.replace(paper.start, position_ned_m=paper.dock.position_ned_m)
     result = plan(problem_from_scenario(dataclasses.replace(paper, start=start, no_fly=())))
