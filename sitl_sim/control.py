@@ -157,7 +157,7 @@ class InnerLoops:
         r_max = g.yaw_rate_max_rad_s
         r_cmd = min(max(r_ff + g.yaw_kp * _wrap(yaw_d - psi), -r_max), r_max)
         uf = max(abs(u), g.fin_speed_min_mps)
-        fin_gain = 1.0 / (uf * uf)
+        fin_gain = (1.0 if u >= 0.0 else -1.0) / (uf * uf)  # the fins' lift goes as u |u|
         n_cmd = (k[4] * g.yaw_rate_kp * (r_cmd - r) - co.N_uv * u * v - co.N_ur * u * r_cmd
                  - co.N_vv * v * abs(v) - co.N_rr * r * abs(r))
         rudder = n_cmd * fin_gain / co.N_uudr

@@ -85,7 +85,7 @@ def make_stepper(params: VehicleParams) -> Stepper:
               q: float, r: float, T: float, dr: float, ds: float, Fy: float, Fz: float,
               cn: float, ce: float, cd: float) -> tuple[float, ...]:
         sph, cph, sth, cth, sps, cps = sin(phi), cos(phi), sin(th), cos(th), sin(psi), cos(psi)
-        uu = u * u
+        uu = u * abs(u)  # fin lift: with the flow, so reversed when the vehicle backs
         # forces and moments without the acceleration terms, rigid-body terms moved right
         X = (-WB * sth + X_uu * u * abs(u) + X_wq * w * q + X_qq * q * q + X_vr * v * r
              + X_rr * r * r + T + m * (v * r - w * q - zg * p * r))

@@ -177,8 +177,10 @@ def nav_controller_output(mav: Any, s: Snapshot) -> Any:
         bearing -= 360
     dist = min(round(float(np.hypot(d[0], d[1]))), 65535)
     nav_bearing = bearing if tgt.yaw_rad is None else round(math.degrees(tgt.yaw_rad))
+    # alt_error as ArduPilot's: the target's altitude above the vehicle (up positive), so
+    # a target deeper than the vehicle is negative
     return mav.nav_controller_output_encode(0.0, math.degrees(s.truth.pitch_rad), nav_bearing,
-                                            bearing, dist, float(d[2]), 0.0, 0.0)
+                                            bearing, dist, float(-d[2]), 0.0, 0.0)
 
 
 BUILDERS: MappingProxyType[int, Callable[[Any, Snapshot], Any | None]] = MappingProxyType({

@@ -224,3 +224,25 @@ def test_surface_mode_climbs() -> None:
     tgt = ap.update(0.0, truth())
     assert tgt is not None and tgt.velocity_ned_mps is not None
     assert tgt.velocity_ned_mps[2] < 0.0
+
+
+def test_nav_controller_output_reports_the_altitude_error_up_positive() -> None:
+    # ArduPilot's alt_error is the target's altitude above the vehicle: a target 1 m deeper
+    # than the vehicle (depth 6 against 5) is -1 m
+    import os  # noqa: PLC0415
+
+    os.environ["MAVLINK20"] = "1"
+    from types import SimpleNamespace  # noqa: PLC0415
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: PLC0415
+
+    from sitl_sim.telemetry_out import nav_controller_output  # noqa: PLC0415
+
+    ap = guided_armed()
+    assert ap.handle_setpoint(PositionTarget(1, POS_VEL_YAW, (14.0, 23.0, 6.0), (1.0, 0.0, 0.0),
+                                             yaw_rad=0.3), 1.0, truth())
+    ap.update(1.1, truth())
+    snap = SimpleNamespace(truth=truth(), status=ap.status(1.1))
+    msg = nav_controller_output(mavlink2.MAVLink(None), snap)  # type: ignore[arg-type]
+    assert msg.alt_error == pytest.approx(-1.0)
+    assert msg.wp_dist == 5 and msg.target_bearing == 37  # 3 m north, 4 m east

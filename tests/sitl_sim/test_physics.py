@@ -61,6 +61,21 @@ def test_four_degree_rudder_turns_at_published_rate(params: VehicleParams) -> No
     assert x[11] < 0.0, "a positive rudder (Prestero's sign) turns to port"
 
 
+def test_the_rudder_turns_the_other_way_when_the_vehicle_backs(params: VehicleParams) -> None:
+    # fin lift goes with the flow (u |u|): the same rudder, moving ahead and astern at the
+    # same speed, gives opposite yaw accelerations of the same size
+    step = make_stepper(params)
+    rates = []
+    for u in (1.0, -1.0):
+        x = [0.0] * 12
+        x[2], x[6] = 10.0, u
+        step(x, 0.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01)
+        rates.append(x[11])
+    assert rates[0] < 0.0 < rates[1]  # ahead: to port (Prestero's sign); astern: starboard
+    # (to 1 %: within the step the sway the fin starts feeds back through the hull terms)
+    assert rates[1] == pytest.approx(-rates[0], rel=0.01)
+
+
 def test_unpowered_vehicle_drifts_with_the_current(params: VehicleParams) -> None:
     current = OceanParams.constant(0.4, math.radians(60.0))
     sim = VehicleSim(params, Ocean(current), (0.0, 0.0, 20.0), yaw_rad=0.0, speed_mps=1.5)
