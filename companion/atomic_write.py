@@ -32,6 +32,32 @@ def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
         raise
 
 
+def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
+    """Write several files all or none: each to a temporary file beside it, then every one
+    renamed over its target. ``files`` maps a name for errors (an option, say) to (path,
+    content); an OSError is re-raised naming that name and the target, not a temporary
+    file, and no temporary file is left behind."""
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for name, (path, data) in files.items():
+            target = Path(path)
+            tmp = target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+            try:
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+                temps.append((tmp, target))
+                with os.fdopen(fd, "wb") as f:
+                    f.write(data)
+            except OSError as exc:
+                raise OSError(exc.errno, f"{name} {target}: cannot write "
+                                         f"({exc.strerror or exc})") from exc
+        for tmp, target in temps:
+            tmp.replace(target)
+    except BaseException:
+        for tmp, _target in temps:
+            tmp.unlink(missing_ok=True)
+        raise
+
+
 def write_text_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` through :func:`atomic_output`."""
     with atomic_output(path) as f:
@@ -46,16 +72,23 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 def unusable_output_file(path: str | Path, config: str | Path | None = None) -> str:
     """Why ``path`` cannot take an output file, or '': a folder, a missing or read-only
     folder, or the config file the run reads (``config``)."""
+    if not str(path):
+        return "is empty, want a file name"
     p = Path(path)
-    if p.is_dir():
-        return "is a folder, want a file"
-    folder = p.resolve().parent
-    if not folder.is_dir():
-        return "its folder does not exist"
-    if not os.access(folder, os.W_OK | os.X_OK):
-        return "its folder is not writable"
-    if config is not None and same_file(p, config):
-        return "is the config file itself"
+    try:
+        if p.is_dir():
+            return "is a folder, want a file"
+        folder = p.resolve().parent
+        if folder.exists() and not folder.is_dir():
+            return f"its folder {folder} is a file"
+        if not folder.is_dir():
+            return "its folder does not exist"
+        if not os.access(folder, os.W_OK | os.X_OK):
+            return "its folder is not writable"
+        if config is not None and same_file(p, config):
+            return "is the config file itself"
+    except OSError as exc:  # a name too long, a loop of links
+        return f"cannot be used ({exc.strerror or exc})"
     return ""
 
 

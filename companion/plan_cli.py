@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.atomic_write import unusable_output_file, write_text_atomic
+from companion.atomic_write import same_file, unusable_output_file, write_all_atomic
 from companion.config import SOLVERS, load_scenario
 from companion.errors import CompanionError
 from companion.planner import CSV_COLUMNS, PlanResult, PlanStatus, plan, problem_from_scenario
@@ -46,14 +46,30 @@ def result_summary(result: PlanResult) -> dict[str, Any]:
     }
 
 
-def write_csv_atomic(path: str | Path, result: PlanResult) -> None:
-    """The plan CSV (header ``CSV_COLUMNS``), written whole or not at all."""
+def plan_csv(result: PlanResult) -> str:
+    """The plan CSV's text (header ``CSV_COLUMNS``)."""
     if result.trajectory is None:
         raise CompanionError("no trajectory to write")
     buf = io.StringIO()
     buf.write(",".join(CSV_COLUMNS) + "\n")
     np.savetxt(buf, result.trajectory.csv_rows(), delimiter=",", fmt="%.9g")
-    write_text_atomic(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def _unusable_outputs(ns: argparse.Namespace) -> str:
+    """Why ``--csv`` or ``--plot`` cannot be written, before any planning: '' if both can."""
+    for opt in ("csv", "plot"):
+        out = getattr(ns, opt)
+        if out is None:
+            continue
+        why = unusable_output_file(out, ns.config)
+        if not why and opt == "plot" and Path(out).suffix.lower() != ".png":
+            why = "want a .png file"
+        if why:
+            return f"--{opt} {out}: {why}"
+    if ns.csv and ns.plot and same_file(ns.csv, ns.plot):
+        return f"--csv and --plot name the same file, {ns.plot}"
+    return ""
 
 
 def run(ns: argparse.Namespace) -> int:
@@ -63,27 +79,25 @@ def run(ns: argparse.Namespace) -> int:
     except CompanionError as exc:
         err.write(f"companion plan: {exc}\n")
         return 2
-    for opt in ("csv", "plot"):
-        out = getattr(ns, opt)
-        why = "" if not out else unusable_output_file(out, ns.config)
-        if not why and opt == "plot" and out and Path(out).suffix.lower() != ".png":
-            why = "want a .png file"
-        if why:
-            err.write(f"companion plan: --{opt} {out}: {why}\n")
-            return 2
+    why = _unusable_outputs(ns)
+    if why:
+        err.write(f"companion plan: {why}\n")
+        return 2
     result = plan(problem_from_scenario(sc), solver=ns.solver)
     if result.status is PlanStatus.BAD_PROBLEM:  # the scenario, not the search: bad input
         err.write(f"companion plan: {ns.config}: [start] and [dock]: {result.message}\n")
         return 2
-    try:
-        if ns.csv and result.trajectory is not None:
-            write_csv_atomic(ns.csv, result)
-        if ns.plot and result.trajectory is not None:
-            from companion.plan_plot import save_plan_figure  # noqa: PLC0415 (slow import)
+    outputs: dict[str, tuple[str | Path, bytes]] = {}
+    if ns.csv and result.trajectory is not None:
+        outputs["--csv"] = (ns.csv, plan_csv(result).encode("utf-8"))
+    if ns.plot and result.trajectory is not None:
+        from companion.plan_plot import plan_figure_png  # noqa: PLC0415 (slow import)
 
-            save_plan_figure(sc, result, ns.plot)
+        outputs["--plot"] = (ns.plot, plan_figure_png(sc, result))
+    try:
+        write_all_atomic(outputs)  # both or neither
     except OSError as exc:
-        err.write(f"companion plan: cannot write output: {exc}\n")
+        err.write(f"companion plan: {exc.strerror or exc}\n")
         return 2
     summary = result_summary(result)
     if ns.json:

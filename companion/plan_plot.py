@@ -4,7 +4,7 @@ against their bounds."""
 
 from __future__ import annotations
 
-from pathlib import Path
+import io
 
 import matplotlib
 
@@ -79,9 +79,13 @@ def plan_figure(sc: Scenario, result: PlanResult) -> Figure:
     return fig
 
 
-def save_plan_figure(sc: Scenario, result: PlanResult, path: str | Path) -> None:
+def plan_figure_png(sc: Scenario, result: PlanResult) -> bytes:
+    """The figure as PNG bytes (written by the caller with its other outputs)."""
     fig = plan_figure(sc, result)
     try:
-        fig.savefig(path, dpi=90)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=90)
+        return buf.getvalue()
     finally:
         plt.close(fig)
+

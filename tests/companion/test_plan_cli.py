@@ -223,6 +223,8 @@ def test_a_missing_config_and_a_missing_output_folder_exit_2(
     ("--plot", "taken", "is a folder"),
     ("--plot", "plan.txt", "want a .png file"),
     ("--csv", "scn.toml", "is the config file itself"),
+    ("--plot", "a" * 300 + ".png", "cannot be used (File name too long)"),
+    ("--plot", "scn.toml/x.png", "is a file"),
 ])
 def test_an_unusable_output_exits_2_before_planning_and_writes_nothing(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, name: str,
@@ -257,3 +259,33 @@ def test_the_plot_is_a_png_and_the_text_summary_names_the_status(
     out = capsys.readouterr().out
     assert out.splitlines()[0].split() == ["status", "feasible"]
     assert "violations    none" in out
+
+
+def test_the_same_file_for_both_outputs_is_refused(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    same = tmp_path / "same.png"
+    assert main(["plan", str(PAPER), "--csv", str(same), "--plot", str(tmp_path / "." /
+                                                                     "same.png")]) == 2
+    assert "--csv and --plot name the same file" in capsys.readouterr().err
+    assert not same.exists()
+
+
+def test_an_empty_output_name_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plan", str(PAPER), "--csv", ""]) == 2
+    assert "--csv : is empty, want a file name" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_when_one_output_cannot_be_written_neither_is(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    # /proc passes the checks made before planning (a folder, writable to root) but takes
+    # no new file: the CSV, ready first, must not be left behind alone
+    csv = tmp_path / "plan.csv"
+    code = main(["plan", str(PAPER), "--csv", str(csv), "--plot", "/proc/plan.png"])
+    err = capsys.readouterr().err
+    if code == 2 and "its folder is not writable" in err:
+        pytest.skip("not root: /proc is refused before planning")
+    assert code == 2 and err.count("\n") == 1, err
+    assert "--plot /proc/plan.png: cannot write" in err and ".tmp" not in err, err
+    assert list(tmp_path.iterdir()) == []
