@@ -325,6 +325,26 @@ def _companion(r: TableReader) -> CompanionConfig:
     return c
 
 
+def _check_vehicle_can(path: str, vehicle: VehicleLimits, start: StartPose, dock: Dock
+                       ) -> None:
+    """The start and the dock within what the vehicle can fly: the dock's approach speed
+    within the surge limits, the start no faster than ``surge_max`` (slower is a vehicle
+    at rest, which the emulator starts from), both pitches within ``pitch_max``."""
+    if not vehicle.surge_min_mps <= dock.approach_speed_mps <= vehicle.surge_max_mps:
+        raise ConfigError(path, "[dock].approach_speed",
+                          f"{dock.approach_speed_mps} m/s is outside the vehicle's surge "
+                          f"limits [{vehicle.surge_min_mps}, {vehicle.surge_max_mps}]")
+    if start.speed_mps > vehicle.surge_max_mps:
+        raise ConfigError(path, "[start].speed", f"{start.speed_mps} m/s is above the "
+                          f"vehicle's surge_max ({vehicle.surge_max_mps} m/s)")
+    limit = math.degrees(vehicle.pitch_max_rad)
+    for key, pitch in (("[start].pitch_deg", start.pitch_rad), ("[dock].pitch_deg",
+                                                                 dock.pitch_rad)):
+        if abs(pitch) > vehicle.pitch_max_rad + 1e-12:
+            raise ConfigError(path, key, f"{math.degrees(pitch):g} deg is beyond the "
+                              f"vehicle's pitch_max_deg ({limit:g} deg)")
+
+
 def parse_scenario(data: Mapping[str, Any], path: str = "<memory>", text: str = "") -> Scenario:
     """Validate a decoded TOML document; raises :class:`ConfigError` naming the key."""
     top = TableReader(path, "", data)
@@ -332,10 +352,7 @@ def parse_scenario(data: Mapping[str, Any], path: str = "<memory>", text: str = 
     vehicle = _vehicle(TableReader(path, "vehicle", top.get_table("vehicle")))
     start = _start(TableReader(path, "start", top._raw("start", REQUIRED)))
     dock = _dock(TableReader(path, "dock", top._raw("dock", REQUIRED)))
-    if not vehicle.surge_min_mps <= dock.approach_speed_mps <= vehicle.surge_max_mps:
-        raise ConfigError(path, "[dock].approach_speed",
-                          f"{dock.approach_speed_mps} m/s is outside the vehicle's surge "
-                          f"limits [{vehicle.surge_min_mps}, {vehicle.surge_max_mps}]")
+    _check_vehicle_can(path, vehicle, start, dock)
     current = _current(TableReader(path, "current", top.get_table("current")))
     no_fly = _no_fly(path, top._raw("no_fly", []))
     planner = _planner(TableReader(path, "planner", top.get_table("planner")))

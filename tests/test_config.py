@@ -87,6 +87,22 @@ def test_surge_min_above_surge_max_is_refused() -> None:
     refused(d, "[vehicle].surge_min", "2.5")
 
 
+def test_a_start_faster_than_the_vehicle_is_refused_but_at_rest_is_not() -> None:
+    d = paper_data()
+    d["start"]["speed"] = 5.0
+    refused(d, "[start].speed", "5.0 m/s is above the vehicle's surge_max (2.0 m/s)")
+    d["start"]["speed"] = 0.0  # a vehicle at rest: where the emulator may start it
+    assert parse_scenario(d).start.speed_mps == 0.0
+
+
+@pytest.mark.parametrize(("section", "pitch"), [("start", 45.0), ("dock", -25.0)])
+def test_a_pitch_beyond_the_vehicle_limit_is_refused(section: str, pitch: float) -> None:
+    d = paper_data()
+    d[section]["pitch_deg"] = pitch
+    refused(d, f"[{section}].pitch_deg", f"{pitch:g} deg is beyond the vehicle's pitch_max_deg "
+                                         "(20 deg)")
+
+
 @pytest.mark.parametrize("speed", [0.3, 2.5])
 def test_approach_speed_outside_the_surge_limits_is_refused(speed: float) -> None:
     # the planner would otherwise enter at the nearest surge in the limits, unasked
