@@ -230,6 +230,17 @@ def test_dock_behind_a_wall_of_spheres_is_infeasible_and_names_the_zone(
     assert result.profile == LIMIT_PROFILE
 
 
+def test_a_current_that_stalls_the_start_is_planned_with_the_quintic_heading(
+        paper: Scenario) -> None:
+    # 1 m/s against the start (1 m/s of surge north-east-ish): the vehicle barely moves over
+    # ground at first and the zero-sway heading swings, 5x the heading-rate limit; the
+    # retry with the prescribed heading plans it
+    sc = dataclasses.replace(paper, current=Current(1.0, math.pi))
+    result = plan(problem_from_scenario(sc))
+    assert result.feasible, result.message
+    assert result.options is not None and result.options.heading == "quintic"
+
+
 @pytest.mark.parametrize(("end", "which"), [("dock", "dock mouth"), ("start", "start")])
 def test_an_end_inside_a_grown_zone_is_infeasible_without_a_search(
         paper: Scenario, end: str, which: str) -> None:
