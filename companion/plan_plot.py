@@ -38,7 +38,7 @@ def plan_figure(sc: Scenario, result: PlanResult) -> Figure:
     top.plot(d[1], d[0], "ks", label="dock")
     top.plot(p[0, 1], p[0, 0], "go", label="start")
     top.set(xlabel="east (m)", ylabel="north (m)", title="Top view (NED)", aspect="equal")
-    top.legend(loc="best", fontsize="small")
+    top.legend(loc="best", fontsize="small", framealpha=0.5)
     ax3 = fig.add_subplot(grid[1, 0], projection="3d")
     ax3.plot(p[:, 1], p[:, 0], -p[:, 2], "b-", label="planned path")
     uu, vv = np.mgrid[0:2 * np.pi:16j, 0:np.pi:8j]
@@ -47,7 +47,17 @@ def plan_figure(sc: Scenario, result: PlanResult) -> Figure:
         ax3.plot_wireframe(c[1] + r * np.cos(uu) * np.sin(vv), c[0] + r * np.sin(uu) * np.sin(vv),
                            -(c[2] + r * np.cos(vv)), color="r", alpha=0.3, linewidth=0.5)
     ax3.plot([d[1]], [d[0]], [-d[2]], "ks")
-    ax3.set(xlabel="east (m)", ylabel="north (m)", zlabel="up (m)", title="3-D path")
+    # true scale across, the vertical stretched (and said so) when the depth range is under
+    # a quarter of the horizontal one, so that a dive shows and a sphere stays a sphere
+    # across
+    pts = np.vstack([p, *[np.asarray(z.center_ned_m) + z.radius_m * np.array(
+        [[1, 1, 1], [-1, -1, -1]]) for z in sc.no_fly]])
+    span = np.maximum(pts.max(axis=0) - pts.min(axis=0), 1e-6)
+    across = max(span[0], span[1])
+    stretch = max(1, int(0.25 * across / span[2]))
+    ax3.set_box_aspect((span[1], span[0], span[2] * stretch))
+    ax3.set(xlabel="east (m)", ylabel="north (m)", zlabel="up (m)",
+            title="3-D path" + ("" if stretch == 1 else f" (vertical x{stretch})"))
     t = tr.t_s
     body = tr.body_velocity_mps
     sp = fig.add_subplot(grid[0, 1])
@@ -68,11 +78,17 @@ def plan_figure(sc: Scenario, result: PlanResult) -> Figure:
     hd.set(xlabel="time (s)", ylabel="deg", title="Heading")
     hd.legend(fontsize="small")
     hr = fig.add_subplot(grid[1, 2])
-    hr.plot(t, np.degrees(tr.yaw_rate_rad_s), "b-", label="heading rate")
+    rate = np.degrees(tr.yaw_rate_rad_s)
+    hr.plot(t, rate, "b-", label="heading rate")
     lim = np.degrees(v.yaw_rate_max_rad_s)
     hr.axhline(lim, color="r", label="heading-rate bounds")
     hr.axhline(-lim, color="r")
-    hr.set(xlabel="time (s)", ylabel="deg/s", title="Heading rate")
+    title = "Heading rate"
+    peak = float(np.nanmax(np.abs(rate))) if rate.size else 0.0
+    if peak > 3.0 * lim:  # a spike of an infeasible plan would flatten the rest
+        hr.set_ylim(-3.0 * lim, 3.0 * lim)
+        title += f" (clipped at 3x the bound; peak {peak:.0f} deg/s)"
+    hr.set(xlabel="time (s)", ylabel="deg/s", title=title)
     hr.legend(fontsize="small")
     fig.suptitle(f"{sc.name}: {result.status.value}, flight time {result.flight_time_s:.1f} s, "
                  f"path {result.path_length_m:.1f} m ({result.solver})")

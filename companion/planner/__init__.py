@@ -78,6 +78,9 @@ NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near f
 SINGULAR_YAW_RATE_FACTOR = 3.0  # 10 missed a 1 m/s current against the start (5.3x)
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
+NODE_SPACING_SHARE = 0.75
+NODE_PATH_FACTOR = 1.2
+MAX_AUTO_NODES = 400
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 REPLAN_SLACK = 1.2
 REPLAN_SLACK_S = 2.0
@@ -146,6 +149,23 @@ def _bad_problem(problem: DockingProblem) -> str:
     if not lim.surge_min_mps <= problem.dock.approach_speed_mps <= lim.surge_max_mps:
         return "dock approach speed outside the surge limits"
     return ""
+
+
+def _dense_enough(problem: DockingProblem) -> DockingProblem:
+    """The problem with enough nodes that a path of the straight distance (times
+    ``NODE_PATH_FACTOR``) has one at least every ``NODE_SPACING_SHARE`` of the smallest
+    grown sphere's radius, at most ``MAX_AUTO_NODES``: with nodes farther apart than the
+    spheres are wide the search cannot see which way round a sphere is shorter (a 1 km
+    plan past the paper's spheres flew 770 s on 64 nodes, 426 s on 192)."""
+    radii = problem.sphere_radii_m
+    if radii.size == 0:
+        return problem
+    spacing = NODE_SPACING_SHARE * float(radii.min())
+    needed = math.ceil(NODE_PATH_FACTOR * problem.straight_distance_m / spacing)
+    o = problem.options
+    if needed <= o.nodes:
+        return problem
+    return problem.with_options(dataclasses.replace(o, nodes=min(needed, MAX_AUTO_NODES)))
 
 
 def _end_inside_zone(problem: DockingProblem) -> tuple[str, float] | None:
@@ -267,6 +287,8 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
         problem = problem.with_dock(dataclasses.replace(
             problem.dock, approach_speed_mps=warm_start.dock.approach_speed_mps,
             crab_rad=warm_start.dock.crab_rad))
+    if warm_start is None:
+        problem = _dense_enough(problem)
     name = solver or problem.options.solver
     result = _plan_once(problem, warm_start, name)
     if name != "route-refine" or result.status is not PlanStatus.INFEASIBLE or (

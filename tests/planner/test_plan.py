@@ -230,6 +230,20 @@ def test_dock_behind_a_wall_of_spheres_is_infeasible_and_names_the_zone(
     assert result.profile == LIMIT_PROFILE
 
 
+def test_a_long_mission_past_small_spheres_gets_nodes_to_see_them(paper: Scenario) -> None:
+    # 990 m to a dock past the paper's spheres (all near the start): on 64 nodes, 16 m
+    # apart, the search wound about them and flew 770 s; the nodes now come at least every
+    # 0.75 of the smallest grown radius, and the plan is as short as in open water
+    dock = dataclasses.replace(paper.dock, position_ned_m=(750.0, 750.0, 30.0))
+    problem = problem_from_scenario(dataclasses.replace(paper, dock=dock))
+    result = plan(problem)
+    open_water = plan(problem_from_scenario(dataclasses.replace(paper, dock=dock, no_fly=())))
+    assert result.feasible and open_water.feasible
+    assert result.options is not None and result.options.nodes > paper.planner.nodes
+    assert result.flight_time_s < 1.02 * open_water.flight_time_s, (
+        result.flight_time_s, open_water.flight_time_s)
+
+
 def test_a_current_that_stalls_the_start_is_planned_with_the_quintic_heading(
         paper: Scenario) -> None:
     # 1 m/s against the start (1 m/s of surge north-east-ish): the vehicle barely moves over
