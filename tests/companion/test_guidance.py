@@ -128,6 +128,17 @@ def make(auto_start: bool = True, no_fly: tuple[dict, ...] = (), **kw: object) -
 FAR = 50.0  # a preflight plan that starts away from the vehicle: it is not joined
 
 
+def planning_rig(**kw: object) -> Rig:
+    """Preflight done, the vehicle in GUIDED and armed: planning its first plan, the coast
+    line streaming."""
+    rig = make(**kw)
+    rig.step()
+    rig.answer(straight_plan(FAR))
+    rig.mode, rig.armed = 4, True
+    rig.step()
+    return rig
+
+
 def tracking_rig(speedup: float = 1.0, no_fly: tuple[dict, ...] = (), **kw: object) -> Rig:
     rig = make(no_fly=no_fly, **kw)
     rig.speedup = speedup
@@ -363,11 +374,7 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
 def test_a_plan_ready_far_from_the_vehicle_is_asked_for_once_more() -> None:
     # the first plan comes back 12 m from where the vehicle is (it left the coast line the
     # plan started on): adopted, it would abort at once; it is asked for again, once
-    rig = make(abort_error_m=8.0)
-    rig.step()
-    rig.answer(straight_plan(FAR))
-    rig.mode, rig.armed = 4, True
-    rig.step()
+    rig = planning_rig(abort_error_m=8.0)
     rig.east = 12.0
     acts = rig.answer(straight_plan(rig.north))
     assert not changes(acts), changes(acts)  # still planning
@@ -379,11 +386,7 @@ def test_a_plan_ready_far_from_the_vehicle_is_asked_for_once_more() -> None:
 
 
 def test_an_infeasible_first_plan_fails_holding() -> None:
-    rig = make()
-    rig.step()
-    rig.answer(straight_plan(FAR))
-    rig.mode, rig.armed = 4, True
-    rig.step()
+    rig = planning_rig()
     assert rig.memory.state == S.PLANNING  # the coast line streams
     acts = rig.answer(straight_plan(0.0, ok=False))
     got = changes(acts)
@@ -454,11 +457,7 @@ def test_the_run_down_the_axis_to_a_dock_moved_into_a_zone_aborts() -> None:
 
 
 def test_a_first_plan_that_never_comes_back_fails_holding_not_coasting_on() -> None:
-    rig = make(plan_timeout_s=20.0)
-    rig.step()
-    rig.answer(straight_plan(FAR))
-    rig.mode, rig.armed = 4, True
-    rig.step()
+    rig = planning_rig(plan_timeout_s=20.0)
     assert rig.memory.state == S.PLANNING  # streaming the coast line, a plan requested
     assert setpoints(rig.advance(19.0))  # the coast line streams while the plan is out
     assert rig.memory.state == S.PLANNING
