@@ -50,7 +50,7 @@ from companion.guidance_checks import (
     replan_trigger,
     zone_crossed,
 )
-from companion.guidance_clock import clock_at, clock_on_telemetry
+from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync
 from companion.guidance_reference import (
     adopt,
     axis_line,
@@ -153,11 +153,13 @@ class Guidance:
     def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
         before = st.m.vehicle
         was, last = st.now, st.m.clock.last_t_boot_s
-        st.set(clock=clock_on_telemetry(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
+        update = clock_resync if st.m.state == S.LINK_LOST else clock_on_telemetry
+        st.set(clock=update(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
         if st.now < was:
             clock_went_back(st, "the vehicle's clock restarted (a reboot?)"
                             if v.t_boot_s < last - 1.0 else
-                            "the vehicle's clock stood still while no telemetry came")
+                            "telemetry back behind the vehicle time run on through the "
+                            "silence (the vehicle's clock stood still)")
         state = st.m.state
         if state == S.WAITING_LINK:
             st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "

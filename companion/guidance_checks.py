@@ -33,14 +33,16 @@ def zone_crossed(cfg: GuidanceConfig, legs: list[tuple[Vec3, Vec3]]) -> int | No
     planner's) that one of the straight ``legs`` (start, end) passes through or ends in,
     or None: the check for a straight line flown outside a plan (the back-off to the
     stand-off point, the run down the dock axis). A leg that starts inside a zone and
-    heads out of it (a vehicle already in the margin, backing off) does not count for
-    that zone: along a straight line the distance to a centre only grows once it grows."""
+    leads out of it, ending outside (a vehicle already in the margin, backing off), does
+    not count for that zone: along a straight line the distance to a centre only grows
+    once it grows."""
     centers, radii = cfg.problem.sphere_centers_ned_m, cfg.problem.sphere_radii_m
     for a, b in legs:
         pa, d = np.asarray(a, dtype=float), np.asarray(b, dtype=float) - np.asarray(a)
         f = np.clip((centers - pa) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
         gap = np.linalg.norm(pa + f[:, None] * d - centers, axis=1) - radii
-        leaving = (np.linalg.norm(pa - centers, axis=1) < radii) & ((pa - centers) @ d >= 0.0)
+        leaving = ((np.linalg.norm(pa - centers, axis=1) < radii) & ((pa - centers) @ d >= 0.0)
+                   & (np.linalg.norm(pa + d - centers, axis=1) >= radii))  # and ends out
         hit = (gap < 0.0) & ~leaving
         if hit.any():
             return int(np.argmax(hit))

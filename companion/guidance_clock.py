@@ -3,18 +3,15 @@ vehicle's clock is seen to run (1 in real time, K under an emulator's speed-up K
 
 Pure functions over :class:`companion.guidance_types.VehicleClock`. The estimate never runs
 backwards but in two cases: a telemetry sample more than a second older than the newest
-seen means the autopilot rebooted, and the clock starts again; a sample more than
-``STALL_S`` behind the estimate after a silence of over ``STALL_WALL_S`` of wall time
-means the vehicle's clock stood still while no sample came (an emulator paused, an
-autopilot that froze), and the estimate, which ran on through the silence, comes back to
-the sample (with the rate window started afresh, so the stall does not count as a slow
-rate). Held instead, the estimate would stand still for the whole silence, every sample
-would look that old, and the guidance would call the link lost again at every sample
-until the vehicle's clock caught up. Samples that come late in a burst (the companion's
-own loop held up) arrive without such a silence between them and are a delay, not a
-stall. Through a silence the estimate runs on at most ``ahead_max_s`` past the last
-sample (:func:`clock_at`): far enough to call the link lost, not so far that the timers
-running on vehicle time (a plan's timeout) fire on time nobody saw pass.
+seen means the autopilot rebooted, and the clock starts again; and the guidance, when
+telemetry comes back after it called the link lost, takes the estimate back to the
+returning sample if that is behind it (:func:`clock_resync`): the vehicle's clock stood
+still while no sample came (an emulator paused, an autopilot that froze), and the
+estimate, which ran on through the silence, would otherwise make every fresh sample look
+that old, and the link lost again at each one, until the vehicle's clock caught up.
+Through a silence the estimate runs on at most ``ahead_max_s`` past the last sample
+(:func:`clock_at`): far enough to call the link lost, not so far that the timers running
+on vehicle time (a plan's timeout) fire on time nobody saw pass.
 
 Samples reach us late by a varying delay (the autopilot's loop, the link, our own poll), and
 a late sample says the vehicle's clock is behind where it is. So the extrapolation starts
@@ -54,21 +51,12 @@ LEAD_MAX_WALL_S = 0.01
 # and at least this much vehicle time: in real time a serial link's delay spreads over tens
 # of milliseconds, which must not move the base from the least-delayed sample either
 LEAD_MAX_FLOOR_S = 0.05
-# a sample this far behind the estimate (vehicle seconds) is a stall, not a delay: five
-# times the lead allowed at 20x, and well under the default link timeout (2 s)
-STALL_S = 1.0
-STALL_WALL_S = 0.25  # and this much wall time without a sample before it
 
 
 def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
     """The clock after a telemetry sample of vehicle time ``t_boot_s`` at ``wall_s``."""
     if t_boot_s < c.last_t_boot_s - 1.0:
         c = VehicleClock()
-    elif (c.now_t_boot_s - t_boot_s > max(STALL_S, 2.0 * LEAD_MAX_WALL_S * c.rate)
-          and wall_s - c.last_wall_s > STALL_WALL_S):
-        c = dataclasses.replace(c, now_t_boot_s=t_boot_s, base_t_boot_s=t_boot_s,
-                                base_wall_s=wall_s, anchor_t_boot_s=t_boot_s,
-                                anchor_wall_s=wall_s)
     if c.anchor_wall_s == -math.inf:
         c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
     elif wall_s - c.anchor_wall_s >= RATE_WINDOW_WALL_S:
@@ -85,6 +73,17 @@ def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> Vehic
         if base_t_boot_s is not None:
             c = dataclasses.replace(c, base_t_boot_s=base_t_boot_s, base_wall_s=wall_s)
     return dataclasses.replace(c, now_t_boot_s=max(c.now_t_boot_s, t_boot_s))
+
+
+def clock_resync(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
+    """The clock after the first sample back from a lost link: when the estimate ran ahead
+    of it (the vehicle's clock stood still), from that sample, with the rate window
+    started afresh (the silence is no slow rate); else as :func:`clock_on_telemetry`."""
+    if c.base_wall_s != -math.inf and c.last_t_boot_s - 1.0 <= t_boot_s < c.now_t_boot_s:
+        c = dataclasses.replace(c, now_t_boot_s=t_boot_s, base_t_boot_s=t_boot_s,
+                                base_wall_s=wall_s, anchor_t_boot_s=t_boot_s,
+                                anchor_wall_s=wall_s)
+    return clock_on_telemetry(c, t_boot_s, wall_s)
 
 
 def new_base_t_boot_s(c: VehicleClock, t_boot_s: float, wall_s: float) -> float | None:

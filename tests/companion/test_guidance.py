@@ -12,6 +12,7 @@ import pytest
 
 from companion.config import parse_scenario
 from companion.guidance import Guidance
+from companion.guidance_checks import zone_crossed
 from companion.guidance_clock import clock_at, clock_on_telemetry
 from companion.guidance_types import (
     Action,
@@ -309,6 +310,24 @@ def test_a_paused_vehicle_clock_is_one_link_loss_and_one_replan() -> None:
     assert any("clock stood still" in a.message for a in rig.log if isinstance(a, LogEvent))
 
 
+@pytest.mark.parametrize(("speedup", "pause_wall_s", "timeout_s"), [
+    (20.0, 0.15, 2.0),  # just past the link timeout's 0.1 s of wall time
+    (1.0, 4.0, 0.5),    # a short link timeout in real time
+])
+def test_a_pause_of_any_length_past_the_link_timeout_is_one_link_loss(
+        speedup: float, pause_wall_s: float, timeout_s: float) -> None:
+    rig = tracking_rig(speedup=speedup, link_timeout_s=timeout_s)
+    rig.advance(20.0 if speedup > 1.0 else 2.0)  # a second or more of wall time
+    rig.log.clear()
+    for _ in range(round(pause_wall_s / 0.005)):  # vehicle time standing still
+        rig.wall += 0.005
+        rig.step(telemetry=False)
+    rig.advance(1.0)
+    got = changes(rig.log)
+    assert [c[0] for c in got] == [S.LINK_LOST, S.TRACKING], got
+    assert [a.trigger for a in rig.log if isinstance(a, RequestPlan)] == ["link return"]
+
+
 def test_no_plan_times_out_on_vehicle_time_nobody_saw_pass() -> None:
     # at 20x the preflight plan is out when the emulator pauses for 3 s of wall time (60 s
     # of vehicle time at the learnt rate, the plan timeout): the estimate stops a little
@@ -433,6 +452,10 @@ def test_an_abort_whose_way_back_crosses_a_zone_fails_holding() -> None:
     margin = tracking_rig(no_fly=BESIDE, abort_error_m=8.0, replan_error_m=3.0)
     margin.north, margin.east = 80.0, 2.1
     assert changes(margin.step())[0][0] == S.ABORT
+    cfg = margin.guidance.config  # a leg out of the margin that stops short of leaving
+    assert zone_crossed(cfg, [((80.0, 2.1, 10.0), (80.0, 1.95, 10.0))]) == 0
+    assert zone_crossed(cfg, [((80.0, 2.1, 10.0), (80.0, 2.1, 10.0))]) == 0
+    assert zone_crossed(cfg, [((80.0, 2.1, 10.0), (85.0, 0.0, 10.0))]) is None
     deeper = tracking_rig(no_fly=BESIDE, abort_error_m=8.0, replan_error_m=3.0)
     deeper.north, deeper.east = 80.0, 6.9  # in the margin on the far side: the way back
     assert changes(deeper.step())[-1][0] == S.FAILED  # runs through the zone's middle
