@@ -33,10 +33,13 @@ def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
 
 
 def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
-    """Write several files all or none: each to a temporary file beside it, then every one
-    renamed over its target. ``files`` maps a name for errors (an option, say) to (path,
-    content); an OSError is re-raised naming that name and the target, not a temporary
-    file, and no temporary file is left behind."""
+    """Write several files: each to a temporary file beside it, and only when every one is
+    written, each renamed over its target. A write that fails (a full disk, a place that
+    takes no files) leaves every target as it was; a rename that fails (rare: an existing
+    file this user may not replace) leaves the ones renamed before it. ``files`` maps a
+    name for errors (an option, say) to (path, content); an OSError is re-raised naming
+    that name and the target, not a temporary file, and no temporary file is left
+    behind."""
     temps: list[tuple[Path, Path]] = []
     try:
         for name, (path, data) in files.items():
@@ -50,8 +53,12 @@ def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
             except OSError as exc:
                 raise OSError(exc.errno, f"{name} {target}: cannot write "
                                          f"({exc.strerror or exc})") from exc
-        for tmp, target in temps:
-            tmp.replace(target)
+        for (tmp, target), name in zip(temps, files, strict=True):
+            try:
+                tmp.replace(target)
+            except OSError as exc:
+                raise OSError(exc.errno, f"{name} {target}: cannot replace "
+                                         f"({exc.strerror or exc})") from exc
     except BaseException:
         for tmp, _target in temps:
             tmp.unlink(missing_ok=True)
@@ -95,15 +102,21 @@ def unusable_output_file(path: str | Path, config: str | Path | None = None) -> 
 def unusable_output_folder(path: str | Path) -> str:
     """Why ``path`` cannot be (or be created as) a folder of output files, or ''."""
     p = Path(path).absolute()
-    if p.exists():
-        if not p.is_dir():
-            return "is a file, want a folder"
-        return "" if os.access(p, os.W_OK | os.X_OK) else "is not writable"
-    above = p.parent
-    while not above.exists():
-        above = above.parent
-    if not above.is_dir():
-        return f"cannot be created: {above} is a file"
-    if not os.access(above, os.W_OK | os.X_OK):
-        return f"cannot be created: {above} is not writable"
+    try:
+        if p.exists():
+            if not p.is_dir():
+                return "is a file, want a folder"
+            return "" if os.access(p, os.W_OK | os.X_OK) else "is not writable"
+        above = p.parent
+        while not above.exists():
+            above = above.parent
+        if not above.is_dir():
+            return f"cannot be created: {above} is a file"
+        if not os.access(above, os.W_OK | os.X_OK):
+            return f"cannot be created: {above} is not writable"
+        longest = max(len(part.encode()) for part in p.relative_to(above).parts)
+        if longest > os.pathconf(above, "PC_NAME_MAX"):
+            return f"cannot be created: a name in it is {longest} bytes long, over the limit"
+    except OSError as exc:  # a name too long, a loop of links
+        return f"cannot be used ({exc.strerror or exc})"
     return ""

@@ -52,9 +52,9 @@ def plan_figure(sc: Scenario, result: PlanResult) -> Figure:
     # across
     pts = np.vstack([p, *[np.asarray(z.center_ned_m) + z.radius_m * np.array(
         [[1, 1, 1], [-1, -1, -1]]) for z in sc.no_fly]])
-    span = np.maximum(pts.max(axis=0) - pts.min(axis=0), 1e-6)
+    span = np.maximum(pts.max(axis=0) - pts.min(axis=0), 1.0)  # a level path: 1 m deep
     across = max(span[0], span[1])
-    stretch = max(1, int(0.25 * across / span[2]))
+    stretch = min(max(1, int(0.25 * across / span[2])), 10)
     ax3.set_box_aspect((span[1], span[0], span[2] * stretch))
     ax3.set(xlabel="east (m)", ylabel="north (m)", zlabel="up (m)",
             title="3-D path" + ("" if stretch == 1 else f" (vertical x{stretch})"))

@@ -75,7 +75,8 @@ DENSE_RUNG = 1.1  # of the ladder of dense sample counts: at most 10 % more samp
 DENSE_SLACK = 1.05  # the coarse steps bound the dense ones only roughly
 TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
 NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near feasible
-SINGULAR_YAW_RATE_FACTOR = 3.0  # 10 missed a 1 m/s current against the start (5.3x)
+SINGULAR_YAW_RATE_FACTOR = 3.0  # the excess over the limit, in limits: 10 missed a 1 m/s
+# current against the start (an excess of 5.3 limits)
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
 NODE_SPACING_SHARE = 0.75

@@ -8,6 +8,7 @@ that was not closed cleanly is reviewed as far as it goes, with a banner; not an
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from collections.abc import Sequence
@@ -63,9 +64,17 @@ def _unusable_outputs(ns: argparse.Namespace) -> str:
     return ""
 
 
+def _is_folder(p: Path) -> bool:
+    try:
+        return p.is_dir()
+    except OSError:  # a name too long to look up
+        return False
+
+
 def _make_folders(folders: list[tuple[str, str]]) -> None:
-    """Make the export folders, all before any export is written; on a failure the ones
-    this made are removed again (they are empty) and LogError names the option."""
+    """Make the export folders, all before any export is written; on a failure every
+    folder this made is removed again, deepest first (they are empty), and LogError
+    names the option."""
     made: list[Path] = []
     try:
         for opt, folder in folders:
@@ -75,10 +84,12 @@ def _make_folders(folders: list[tuple[str, str]]) -> None:
                 p.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise LogError(f"{opt} {folder}: cannot create ({exc.strerror or exc})") from exc
-            made.extend(new)  # deepest first
+            finally:
+                made.extend(q for q in new if _is_folder(q))
     except LogError:
-        for q in made:
-            q.rmdir()
+        for q in sorted(set(made), key=lambda q: len(q.parts), reverse=True):
+            with contextlib.suppress(OSError):  # not empty: not ours to empty, left as it is
+                q.rmdir()
         raise
 
 

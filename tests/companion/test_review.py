@@ -368,3 +368,14 @@ def test_a_folder_made_for_one_export_is_removed_when_the_next_cannot_be(tmp_pat
                           str(tmp_path / "plots"))
     assert code == 2 and out == "" and "--plots" in err and "cannot create" in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plots"]  # no new/csv left
+
+
+def test_a_folder_name_too_long_is_refused_before_any_folder_is_made(tmp_path) -> None:
+    # the --plots folder under the --csv one, its own name too long for the file system:
+    # refused by the checks, so neither folder nor any parent is made
+    long = "x" * 300
+    code, _out, err = _run(str(SESSION), "--csv", str(tmp_path / "q" / "csv"), "--plots",
+                           str(tmp_path / "q" / "csv" / "sub" / long))
+    assert code == 2 and err.count("\n") == 1, err
+    assert "--plots" in err and "300 bytes long, over the limit" in err, err
+    assert list(tmp_path.iterdir()) == []

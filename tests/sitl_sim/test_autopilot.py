@@ -226,12 +226,11 @@ def test_surface_mode_climbs() -> None:
     assert tgt.velocity_ned_mps[2] < 0.0
 
 
-def test_nav_controller_output_reports_the_altitude_error_up_positive() -> None:
+def test_nav_controller_output_reports_the_altitude_error_up_positive(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     # ArduPilot's alt_error is the target's altitude above the vehicle: a target 1 m deeper
     # than the vehicle (depth 6 against 5) is -1 m
-    import os  # noqa: PLC0415
-
-    os.environ["MAVLINK20"] = "1"
+    monkeypatch.setenv("MAVLINK20", "1")
     from types import SimpleNamespace  # noqa: PLC0415
 
     from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: PLC0415
