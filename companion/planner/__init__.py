@@ -79,6 +79,7 @@ SINGULAR_YAW_RATE_FACTOR = 3.0  # the excess over the limit, in limits: 10 misse
 # current against the start (an excess of 5.3 limits)
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
+NODE_TRIGGER_SHARE = 2.0
 NODE_SPACING_SHARE = 0.75
 NODE_PATH_FACTOR = 1.2
 MAX_AUTO_NODES = 400
@@ -153,19 +154,22 @@ def _bad_problem(problem: DockingProblem) -> str:
 
 
 def _dense_enough(problem: DockingProblem) -> DockingProblem:
-    """The problem with enough nodes that a path of the straight distance (times
-    ``NODE_PATH_FACTOR``) has one at least every ``NODE_SPACING_SHARE`` of the smallest
-    grown sphere's radius, at most ``MAX_AUTO_NODES``: with nodes farther apart than the
-    spheres are wide the search cannot see which way round a sphere is shorter (a 1 km
-    plan past the paper's spheres flew 770 s on 64 nodes, 426 s on 192)."""
+    """The problem with more nodes when the configured ones would lie more than
+    ``NODE_TRIGGER_SHARE`` of the smallest grown sphere's radius apart along a path of
+    ``NODE_PATH_FACTOR`` times the straight distance: then enough for one every
+    ``NODE_SPACING_SHARE`` of that radius, at most ``MAX_AUTO_NODES``. With nodes farther
+    apart than the spheres are wide the search cannot see which way round a sphere is
+    shorter (a 1 km plan past the paper's spheres flew 770 s on 64 nodes, 425 s on 241).
+    The 200-scenario suites (50-300 m) stay under the trigger (1.85 radii at most), where
+    more nodes changed the plans by -0.1 to +2.6 %."""
     radii = problem.sphere_radii_m
     if radii.size == 0:
         return problem
-    spacing = NODE_SPACING_SHARE * float(radii.min())
-    needed = math.ceil(NODE_PATH_FACTOR * problem.straight_distance_m / spacing)
     o = problem.options
-    if needed <= o.nodes:
+    path_m = NODE_PATH_FACTOR * problem.straight_distance_m
+    if path_m / o.nodes <= NODE_TRIGGER_SHARE * float(radii.min()):
         return problem
+    needed = math.ceil(path_m / (NODE_SPACING_SHARE * float(radii.min())))
     return problem.with_options(dataclasses.replace(o, nodes=min(needed, MAX_AUTO_NODES)))
 
 
