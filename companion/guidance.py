@@ -31,8 +31,10 @@ latch -- or the vehicle past the throat inside the funnel radius). Side states: 
 GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
 stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
 error past ``abort_error_m`` or the approach lost near the mouth: back off to the stand-off
-point on the dock axis, then plan again, at most ``max_retries`` times, then hold and fail),
-failed (no feasible plan: nothing streamed, the reason said).
+point on the dock axis, then plan again, at most ``max_retries`` times, then hold and fail;
+a straight line flown outside a plan, the back-off or the run down the axis, is checked
+against the no-fly zones first), failed (the reason said; when anything was streamed, one
+hold setpoint first).
 """
 
 from __future__ import annotations

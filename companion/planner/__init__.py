@@ -18,21 +18,18 @@ import numpy as np
 
 from companion.planner.constraints import (
     CONSTRAINTS,
-    EXACT,
     SCALES,
     TIMING_FREE,
     entry_speed_excess,
     final_approach_errors,
-    hinges,
-    worst,
 )
+from companion.planner.dense import TOLERANCE, dense_check
 from companion.planner.fit import fit_to_points
 from companion.planner.kinematics import (
     LIMIT_PROFILE,
     SEARCH_PROFILE,
     Kinematics,
     ProfileMargins,
-    evaluate,
     n_params,
 )
 from companion.planner.problem import (
@@ -42,7 +39,6 @@ from companion.planner.problem import (
     problem_from_scenario,
     start_from_surge,
 )
-from companion.planner.reference import uniform_basis
 from companion.planner.result import CSV_COLUMNS, PlanResult, PlanStatus, Trajectory
 from companion.planner.solvers import (
     FIT_POINTS,
@@ -69,11 +65,6 @@ __all__ = [
     "start_from_surge",
 ]
 
-MIN_DENSE = 200
-MAX_DENSE = 100_000  # a 1 km path needs about 25,000: uniform in s is not uniform in arc
-DENSE_RUNG = 1.1  # of the ladder of dense sample counts: at most 10 % more samples
-DENSE_SLACK = 1.05  # the coarse steps bound the dense ones only roughly
-TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
 NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near feasible
 SINGULAR_YAW_RATE_FACTOR = 3.0  # the excess over the limit, in limits: 10 missed a 1 m/s
 # current against the start (an excess of 5.3 limits)
@@ -86,49 +77,6 @@ MAX_AUTO_NODES = 400
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 REPLAN_SLACK = 1.2
 REPLAN_SLACK_S = 2.0
-
-
-def _dense_count(needed: float) -> int:
-    """The sample count of a dense check: ``needed`` rounded up to a rung of a geometric
-    ladder (``MIN_DENSE * DENSE_RUNG ** k``, at most ``MAX_DENSE``), so that the replans of
-    one mission, whose paths shorten a little each time, share a few cached bases instead
-    of building one for every count."""
-    if needed <= MIN_DENSE:
-        return MIN_DENSE
-    k = math.ceil(math.log(needed / MIN_DENSE) / math.log(DENSE_RUNG) - 1e-9)
-    return min(math.ceil(MIN_DENSE * DENSE_RUNG**k - 1e-9), MAX_DENSE)
-
-
-def _dense(problem: DockingProblem, theta: np.ndarray, profile: ProfileMargins) -> Kinematics:
-    """The plan at ``dense_per_m`` samples per metre and 10 per second at the least.
-
-    Uniform in s is not uniform in arc length or time: the sample count is scaled by the
-    widest step of a coarser evaluation, and raised once more if a step still exceeds
-    either bound (the steps shrink in proportion to the count). The coarse evaluation
-    skips the speed profile's repair passes: its arc steps do not depend on the speed, and
-    a time step it underestimates is caught by that check."""
-    kin = evaluate(problem, uniform_basis(problem.options.nodes, problem.options.harmonics),
-                   theta[None], 0, profile=profile)
-    n = 0
-    for _ in range(3):
-        darc, dt = np.diff(kin.arc_m[0]), np.diff(kin.t_s[0])
-        over = max(float(darc.max()) * problem.options.dense_per_m, float(dt.max()) * 10.0)
-        if n and over <= 1.0:
-            break
-        n = _dense_count((n or darc.size) * over * DENSE_SLACK)
-        kin = evaluate(problem, uniform_basis(n, problem.options.harmonics), theta[None],
-                       profile=profile)
-    return kin
-
-
-def dense_check(problem: DockingProblem, theta: np.ndarray, *, profile: ProfileMargins
-                ) -> tuple[dict[str, float], Kinematics]:
-    """Worst violation of every constraint on the dense resampling, and the samples, with
-    the speed profile ``profile``: a result's trajectory is ``result.params`` timed with
-    ``result.profile``, the search's candidates are timed with ``SEARCH_PROFILE``."""
-    kin = _dense(problem, theta, profile)
-    w = worst(hinges(problem, kin, EXACT))
-    return {k: (float(v[0]) if v[0] > TOLERANCE else 0.0) for k, v in w.items()}, kin
 
 
 def _trajectory(kin: Kinematics) -> Trajectory:

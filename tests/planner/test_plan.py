@@ -15,13 +15,9 @@ from companion.geometry import body_to_ned
 from companion.montecarlo.draws import draw
 from companion.planner import (
     CONSTRAINTS,
-    DENSE_RUNG,
-    MAX_DENSE,
-    MIN_DENSE,
     PlanResult,
     PlanStatus,
     VehicleStart,
-    _dense_count,
     dense_check,
     plan,
     problem_from_scenario,
@@ -29,6 +25,7 @@ from companion.planner import (
     solved_problem,
 )
 from companion.planner.constraints import TIMING_FREE
+from companion.planner.dense import DENSE_RUNG, MAX_DENSE, MIN_DENSE, _dense_count
 from companion.planner.kinematics import LIMIT_PROFILE, SEARCH_PROFILE
 from companion.planner.problem import DockingProblem
 from companion.scenarios import random_scenario, suite
