@@ -117,6 +117,8 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
     pre_approach = approach - axis * turn_radius
     centers, radii = problem.sphere_centers_ned_m, problem.sphere_radii_m
     grown = radii + ROUTE_CLEARANCE_M
+    if _in_the_corridor(problem):  # already on the way in: straight to the mouth
+        return np.vstack([p0, pf])
     head = [p0]
     if segment_clear(p0[None], lead_out[None], centers, grown)[0]:
         head.append(lead_out)
@@ -133,6 +135,23 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
     # the same at the dock end, seen backwards: leave the corridor against the dock axis
     back = _turn_in(route[::-1], len(tail) - 1, -axis, radius)
     return back[::-1]
+
+
+def _in_the_corridor(problem: DockingProblem) -> bool:
+    """Whether the start is in the approach corridor already: within ``approach_length``
+    of the mouth, inside the cone, and moving over ground into it within the cone's
+    half-angle. A route through the approach point would then turn back to fly the
+    corridor again (a dock 6 m ahead was a U-turn, infeasible after 17,000 evaluations)."""
+    d = problem.dock
+    axis = d.axis_ned
+    rel = problem.end_position - problem.start_position  # start to mouth
+    along = float(rel @ axis)
+    dist = float(np.linalg.norm(rel))
+    v = problem.start_velocity
+    speed = float(np.linalg.norm(v))
+    cos_half = np.cos(0.5 * d.entrance_angle_rad)
+    return bool(0.0 < along <= d.approach_length_m and along >= cos_half * dist
+                and speed > 0.0 and float(v @ axis) >= cos_half * speed)
 
 
 def _turn_in(route: np.ndarray, at: int, heading: np.ndarray, radius: float) -> np.ndarray:

@@ -227,6 +227,21 @@ def test_dock_behind_a_wall_of_spheres_is_infeasible_and_names_the_zone(
     assert result.profile == LIMIT_PROFILE
 
 
+@pytest.mark.parametrize("ahead_m", [6.0, 10.0, 15.0])
+def test_a_start_in_the_approach_corridor_is_flown_straight_in(paper: Scenario,
+                                                               ahead_m: float) -> None:
+    # the dock straight ahead, closer than the approach length, in the paper's current: the
+    # route no longer turns back to the approach point behind the start (6 m was infeasible
+    # after 17,000 evaluations, 15 m took 3 s)
+    start = dataclasses.replace(paper.start, position_ned_m=(50.0, 50.0, 5.0), yaw_rad=0.0)
+    dock = dataclasses.replace(paper.dock, position_ned_m=(50.0 + ahead_m, 50.0, 5.0),
+                               yaw_rad=0.0)
+    result = plan(problem_from_scenario(dataclasses.replace(paper, start=start, dock=dock,
+                                                            no_fly=())))
+    assert result.feasible, result.message
+    assert result.path_length_m < 1.05 * ahead_m
+
+
 def test_a_long_mission_past_small_spheres_gets_nodes_to_see_them(paper: Scenario) -> None:
     # 990 m to a dock past the paper's spheres (all near the start): on 64 nodes, 16 m
     # apart, the search wound about them and flew 770 s; the nodes now come at least every
