@@ -25,10 +25,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from companion.config import load_scenario
 from companion.daemon import Daemon, DaemonOptions
 from companion.errors import CompanionError
-from sitl_sim.sim_config import sim_config_of
+from sitl_sim.sim_config import load_whole_scenario
 
 PROGRESS_PERIOD_S = 5.0
 EMULATOR_STOP_S = 10.0  # wall seconds the emulator gets to write its verdict and exit
@@ -139,8 +138,7 @@ def run(ns: argparse.Namespace) -> int:
     else:
         config = Path(ns.config)
     try:
-        sc = load_scenario(config)
-        sim_config_of(sc)  # the emulator's [sim], refused here rather than in its log
+        sc = load_whole_scenario(config)  # [sim] too: refused here rather than in its log
     except CompanionError as exc:
         _say(f"companion demo: {exc}", err=True)
         return 2

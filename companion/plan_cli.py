@@ -13,9 +13,10 @@ from typing import Any
 import numpy as np
 
 from companion.atomic_write import same_file, unusable_output_file, write_all_atomic
-from companion.config import SOLVERS, load_scenario
+from companion.config import SOLVERS
 from companion.errors import CompanionError
 from companion.planner import CSV_COLUMNS, PlanResult, PlanStatus, plan, problem_from_scenario
+from sitl_sim.sim_config import load_whole_scenario
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -75,7 +76,7 @@ def _unusable_outputs(ns: argparse.Namespace) -> str:
 def run(ns: argparse.Namespace) -> int:
     err = sys.stderr
     try:
-        sc = load_scenario(ns.config)
+        sc = load_whole_scenario(ns.config)
     except CompanionError as exc:
         err.write(f"companion plan: {exc}\n")
         return 2

@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 
 from companion.arguments import positive_float
-from companion.config import load_scenario
 from companion.daemon import Daemon, DaemonOptions
 from companion.errors import CompanionError, ConfigError, LinkError, LinkSettingError, LogError
+from sitl_sim.sim_config import load_whole_scenario
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,7 +39,7 @@ def run(ns: argparse.Namespace) -> int:
                         format="companion %(levelname)s %(name)s: %(message)s")
     err = sys.stderr
     try:
-        sc = load_scenario(ns.config)
+        sc = load_whole_scenario(ns.config)
     except ConfigError as exc:
         err.write(f"companion run: {exc}\n")
         return 2

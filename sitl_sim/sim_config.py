@@ -12,9 +12,10 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from companion.config import Scenario
+from companion.config import Scenario, load_scenario
 from companion.table_reader import TableReader
 
 ARDUSUB_VERSIONS = ("4.7", "4.8")
@@ -206,3 +207,12 @@ def parse_sim_config(path: str, table: Mapping[str, Any]) -> SimConfig:
 def sim_config_of(scenario: Scenario) -> SimConfig:
     """The validated ``[sim]`` table of a loaded scenario."""
     return parse_sim_config(scenario.source_path, scenario.sim)
+
+
+def load_whole_scenario(path: str | Path) -> Scenario:
+    """A scenario file loaded and checked whole, its ``[sim]`` section included (the
+    contract: an unknown key or a wrong type anywhere is a clear error), for every command
+    that reads a config, whether it starts an emulator or not. Raises ``ConfigError``."""
+    scenario = load_scenario(path)
+    sim_config_of(scenario)
+    return scenario

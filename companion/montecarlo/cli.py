@@ -3,8 +3,8 @@
 
 Writes ``rows.csv``, ``rows.json``, ``summary.json``, ``summary.md`` and ``fig6.png`` into
 ``--out`` and prints the summary table. Exit codes: 0 the campaign ran (whatever its success rate),
-2 bad input (with ``--closed-loop`` also the emulator's ``[sim]``) or an unavailable mode (one
-line on stderr).
+2 bad input (the emulator's ``[sim]`` included) or an unavailable mode (one line on
+stderr).
 """
 
 from __future__ import annotations
@@ -17,14 +17,14 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from companion.config import SOLVERS, load_scenario
+from companion.config import SOLVERS
 from companion.errors import CompanionError
 from companion.montecarlo.campaign import CampaignSpec, run_campaign
 from companion.montecarlo.draws import EXPERIMENTS
 from companion.montecarlo.output import FIGURE_PNG, write_campaign
 from companion.montecarlo.progress import ProgressBar
 from companion.montecarlo.summary import render_markdown, render_table, summarise
-from sitl_sim.sim_config import sim_config_of
+from sitl_sim.sim_config import load_whole_scenario
 
 PROG = "companion montecarlo"
 
@@ -92,7 +92,7 @@ def _check(ns: argparse.Namespace) -> str:
 def run(ns: argparse.Namespace) -> int:
     err = sys.stderr
     try:
-        sc = load_scenario(ns.config)
+        sc = load_whole_scenario(ns.config)
     except CompanionError as exc:
         err.write(f"{PROG}: {exc}\n")
         return 2
@@ -100,12 +100,6 @@ def run(ns: argparse.Namespace) -> int:
     if why:
         err.write(f"{PROG}: {why}\n")
         return 2
-    if ns.closed_loop:  # every run flies the emulator: its [sim] must hold before the first
-        try:
-            sim_config_of(sc)
-        except CompanionError as exc:
-            err.write(f"{PROG}: {exc}\n")
-            return 2
     out = Path(ns.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

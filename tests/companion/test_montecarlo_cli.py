@@ -103,13 +103,16 @@ def test_bad_config_and_out_exit_2(tmp_path: Path, fast_config: Path, capsys) ->
     assert len(err.splitlines()) == 1 and "not a folder" in err
 
 
-def test_closed_loop_refuses_a_bad_sim_section_before_the_campaign(
-        fast_config: Path, tmp_path: Path, capsys) -> None:
+@pytest.mark.parametrize("closed_loop", [True, False])
+def test_a_bad_sim_section_is_refused_before_the_campaign(
+        fast_config: Path, tmp_path: Path, capsys, closed_loop: bool) -> None:
+    # planner-only too: the config is checked whole, whatever the command reads of it
     fast_config.write_text(fast_config.read_text(encoding="utf-8") + "\n[sim]\nbogus = 1\n",
                            encoding="utf-8")
     out = tmp_path / "m"
     code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "1",
-                 "--closed-loop", "--out", str(out), "--no-progress"])
+                 *(["--closed-loop"] if closed_loop else []), "--out", str(out),
+                 "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert len(err.splitlines()) == 1 and str(fast_config) in err and "[sim].bogus" in err

@@ -289,3 +289,14 @@ def test_when_one_output_cannot_be_written_neither_is(tmp_path: Path,
     assert code == 2 and err.count("\n") == 1, err
     assert "--plot /proc/plan.png: cannot write" in err and ".tmp" not in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_bad_sim_section_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                      ) -> None:
+    # the emulator's section, checked whole by every command that reads the config
+    cfg = tmp_path / "scn.toml"
+    cfg.write_text(PAPER.read_text(encoding="utf-8") + "\n[sim]\nspeedupp = 3\n",
+                   encoding="utf-8")
+    assert main(["plan", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(cfg) in err and "[sim].speedupp" in err, err

@@ -114,3 +114,12 @@ def test_a_relative_signing_key_is_read_from_the_current_folder(tmp_path: Path) 
             proc.kill()
     assert proc.returncode == 0, err
     assert "signing key" not in err, err
+
+
+def test_a_bad_sim_section_is_bad_input(tmp_path: Path) -> None:
+    cfg = tmp_path / "scn.toml"
+    cfg.write_text(PAPER.read_text() + '\n[sim]\nmax_entry_speed = "fast"\n')
+    proc = run(str(cfg), "--connect", "udpin:127.0.0.1:14997")
+    assert proc.returncode == 2, proc.stderr
+    err = one_line(proc)
+    assert str(cfg) in err and "[sim].max_entry_speed" in err, err
