@@ -53,14 +53,12 @@ from companion.guidance_checks import (
     zone_crossed,
 )
 from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync
+from companion.guidance_planning import coast_for, join_plan, lead_s, request_plan
 from companion.guidance_reference import (
     adopt,
     axis_line,
-    coast_line,
-    nearest,
     retime,
     sample,
-    start_of,
 )
 from companion.guidance_step import (
     Step,
@@ -84,10 +82,8 @@ from companion.guidance_types import (
     GuidanceInput,
     GuidanceState,
     Memory,
-    PendingPlan,
     PlanDone,
     Reference,
-    RequestPlan,
     StatusSeen,
     Telemetry,
 )
@@ -236,11 +232,11 @@ class Guidance:
                     AGAIN):
                 # the vehicle left the line the plan started on: adopted, the plan would
                 # abort at once and spend a retry; plan once more from where it is
-                coast = self._coast(v)
+                coast = coast_for(self.config, v)
                 st.set(reference=coast)
                 st.event("warning", f"plan ready ({p.trigger}) but the vehicle is {gap:.1f} m "
                                     "from it: planning again from the vehicle")
-                self._request(st, p.trigger + AGAIN, coast)
+                request_plan(self.config, st, p.trigger + AGAIN, coast)
                 return
             st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
             st.go(S.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
@@ -260,78 +256,26 @@ class Guidance:
                              f"{st.m.state.value}: not used")
 
     # ------------------------------------------------------------------ planning
-    def lead_s(self, m: Memory) -> float:
-        """The planning latency to plan ahead for (vehicle seconds)."""
-        guesses = [1.25 * max(m.latencies_s[-3:])] if m.latencies_s else []
-        if m.plan_wall_s and m.clock.rate_known:
-            guesses.append(1.25 * max(m.plan_wall_s[-3:]) * m.clock.rate)
-        if not guesses:
-            return self.config.plan_lead_s
-        learnt = max(guesses) + self.config.setpoint_period_s
-        return min(learnt, self.config.plan_lead_max_s)
-
-    def _request(self, st: Step, trigger: str, ref: Reference, *, preflight: bool = False,
-                 use_config_dock: bool = False) -> None:
-        cfg = self.config
-        t_start = st.now + self.lead_s(st.m)
-        problem = cfg.problem.with_start(start_of(ref, t_start))
-        dock = cfg.problem.dock.position_ned_m
-        if st.m.dock_ned_m is not None and not use_config_dock:
-            dock = st.m.dock_ned_m
-            problem = problem.with_dock_position(dock)
-        rid = st.m.next_request_id
-        moved = math.dist(dock, cfg.problem.dock.position_ned_m
-                          if st.m.plan_dock_ned_m is None else st.m.plan_dock_ned_m)
-        # a plan to another dock is a poor start for the search: plan afresh then
-        warm = ref.plan if ref.kind == "plan" and moved <= cfg.dock_moved_m else None
-        st.actions.append(RequestPlan(rid, problem, warm, trigger, t_start))
-        st.set(next_request_id=rid + 1, last_plan_t_s=st.now, pending=PendingPlan(
-            rid, trigger, st.now, t_start, dock, preflight))
-
-    def _coast(self, v: VehicleState) -> Reference:
-        p = self.config.problem
-        return coast_line(v, p.current_ned_mps, self.config.cruise_speed_mps,
-                          p.limits.surge_max_mps, yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s,
-                          centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
-
-    def _join(self, st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
-              max_gap_m: float, what: str, reason: str) -> bool:
-        """Track ``plan`` from its point nearest the vehicle when the vehicle is on it (within
-        ``max_gap_m``, heading within 30 deg, half of it still ahead): no planning delay."""
-        if plan is None or plan.trajectory is None:
-            return False
-        tr = plan.trajectory
-        i, gap = nearest(tr, v.position_ned_m)
-        heading = abs(math.remainder(float(tr.yaw_rad[i]) - v.yaw_rad, 2.0 * math.pi))
-        if gap > max_gap_m or heading > math.radians(30.0) or (
-                float(tr.t_s[i]) > 0.5 * tr.duration_s):
-            return False
-        t0 = v.position_t_boot_s - float(tr.t_s[i])
-        st.set(reference=Reference("plan", t0, plan=plan), plan_dock_ned_m=dock,
-               last_plan_t_s=st.now)
-        st.go(S.TRACKING, f"{reason}, on the {what} ({gap:.1f} m off, "
-                          f"{float(tr.t_s[i]):.1f} s in): tracking it")
-        return True
-
     def _start_planning(self, st: Step, trigger: str, reason: str) -> None:
         v = st.m.vehicle
         assert v is not None
         m, cfg = st.m, self.config
-        if trigger == "start" and self._join(
+        if trigger == "start" and join_plan(
                 st, v, m.preflight, cfg.problem.dock.position_ned_m,
                 max_gap_m=0.5 * cfg.replan_error_m, what="preflight plan", reason=reason):
             return
         ref = m.reference
-        if trigger != "start" and ref is not None and ref.kind == "plan" and self._join(
+        if trigger != "start" and ref is not None and ref.kind == "plan" and join_plan(
                 st, v, ref.plan, self._dock(m), max_gap_m=cfg.replan_error_m,
                 what="last plan", reason=reason):
             assert st.m.reference is not None
-            self._request(st, trigger, st.m.reference)  # a fresh plan, the old one streams
+            # a fresh plan, the old one streams meanwhile
+            request_plan(self.config, st, trigger, st.m.reference)
             return
-        ref = self._coast(v)
+        ref = coast_for(self.config, v)
         st.set(reference=ref)
         st.go(S.PLANNING, reason if trigger == "start" else f"{reason}: replan")
-        self._request(st, trigger, ref)
+        request_plan(self.config, st, trigger, ref)
 
     # ------------------------------------------------------------------ progress
     def _dock(self, m: Memory) -> tuple[float, float, float]:
@@ -380,14 +324,14 @@ class Guidance:
         trigger = replan_trigger(cfg, m, error, st.now)
         if not trigger:
             return
-        t_start = st.now + self.lead_s(m)
+        t_start = st.now + lead_s(self.config, m)
         if error > cfg.replan_error_m and m.vehicle is not None:
-            ref = self._coast(m.vehicle)  # off the plan: start from where the vehicle is
+            ref = coast_for(self.config, m.vehicle)  # off the plan: start from where the vehicle is
         start = sample(ref, t_start).position_ned_m
         if math.dist(start, self._dock(m)) < cfg.terminal_distance_m + 1.0:
             st.set(last_plan_t_s=st.now)  # too near the dock to plan: the terminal run
             return
-        self._request(st, trigger, ref)
+        request_plan(self.config, st, trigger, ref)
 
     def _abort(self, st: Step, reason: str) -> None:
         cfg, m = self.config, st.m
@@ -446,8 +390,8 @@ class Guidance:
             return
         if not m.preflight_ok:
             if m.pending is None:
-                self._request(st, "preflight", self._coast(v), preflight=True,
-                              use_config_dock=True)
+                request_plan(self.config, st, "preflight", coast_for(self.config, v),
+                             preflight=True, use_config_dock=True)
             return
         if cfg.auto_start:
             auto_start(st, cfg, v)

@@ -1,0 +1,83 @@
+"""The guidance's plan requests: how far ahead to plan, the problem asked for, the coast
+line flown meanwhile, and joining a plan the vehicle is already on. Pure functions over a
+:class:`Step` (see ``companion.guidance``)."""
+
+from __future__ import annotations
+
+import math
+
+from companion.config import Vec3
+from companion.guidance_reference import coast_line, nearest, start_of
+from companion.guidance_step import Step
+from companion.guidance_types import (
+    GuidanceConfig,
+    GuidanceState,
+    Memory,
+    PendingPlan,
+    Reference,
+    RequestPlan,
+)
+from companion.planner import PlanResult
+from companion.telemetry import VehicleState
+
+JOIN_HEADING_MAX_RAD = math.radians(30.0)
+
+
+def lead_s(cfg: GuidanceConfig, m: Memory) -> float:
+    """The planning latency to plan ahead for (vehicle seconds)."""
+    guesses = [1.25 * max(m.latencies_s[-3:])] if m.latencies_s else []
+    if m.plan_wall_s and m.clock.rate_known:
+        guesses.append(1.25 * max(m.plan_wall_s[-3:]) * m.clock.rate)
+    if not guesses:
+        return cfg.plan_lead_s
+    learnt = max(guesses) + cfg.setpoint_period_s
+    return min(learnt, cfg.plan_lead_max_s)
+
+
+def request_plan(cfg: GuidanceConfig, st: Step, trigger: str, ref: Reference, *,
+                 preflight: bool = False, use_config_dock: bool = False) -> None:
+    """Ask for a plan from ``ref`` one planning latency ahead, to the dock estimate (the
+    config's dock with ``use_config_dock``), warm from ``ref``'s plan when the dock has
+    not moved."""
+    t_start = st.now + lead_s(cfg, st.m)
+    problem = cfg.problem.with_start(start_of(ref, t_start))
+    dock = cfg.problem.dock.position_ned_m
+    if st.m.dock_ned_m is not None and not use_config_dock:
+        dock = st.m.dock_ned_m
+        problem = problem.with_dock_position(dock)
+    rid = st.m.next_request_id
+    moved = math.dist(dock, cfg.problem.dock.position_ned_m
+                      if st.m.plan_dock_ned_m is None else st.m.plan_dock_ned_m)
+    # a plan to another dock is a poor start for the search: plan afresh then
+    warm = ref.plan if ref.kind == "plan" and moved <= cfg.dock_moved_m else None
+    st.actions.append(RequestPlan(rid, problem, warm, trigger, t_start))
+    st.set(next_request_id=rid + 1, last_plan_t_s=st.now, pending=PendingPlan(
+        rid, trigger, st.now, t_start, dock, preflight))
+
+
+def coast_for(cfg: GuidanceConfig, v: VehicleState) -> Reference:
+    """The coast line from the vehicle, clear of the no-fly zones (see ``coast_line``)."""
+    p = cfg.problem
+    return coast_line(v, p.current_ned_mps, cfg.cruise_speed_mps, p.limits.surge_max_mps,
+                      yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s,
+                      centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
+
+
+def join_plan(st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
+              max_gap_m: float, what: str, reason: str) -> bool:
+    """Track ``plan`` from its point nearest the vehicle when the vehicle is on it (within
+    ``max_gap_m``, heading within 30 deg, half of it still ahead): no planning delay."""
+    if plan is None or plan.trajectory is None:
+        return False
+    tr = plan.trajectory
+    i, gap = nearest(tr, v.position_ned_m)
+    heading = abs(math.remainder(float(tr.yaw_rad[i]) - v.yaw_rad, 2.0 * math.pi))
+    if gap > max_gap_m or heading > JOIN_HEADING_MAX_RAD or (
+            float(tr.t_s[i]) > 0.5 * tr.duration_s):
+        return False
+    t0 = v.position_t_boot_s - float(tr.t_s[i])
+    st.set(reference=Reference("plan", t0, plan=plan), plan_dock_ned_m=dock,
+           last_plan_t_s=st.now)
+    st.go(GuidanceState.TRACKING, f"{reason}, on the {what} ({gap:.1f} m off, "
+                                  f"{float(tr.t_s[i]):.1f} s in): tracking it")
+    return True
