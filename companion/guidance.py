@@ -39,6 +39,7 @@ hold setpoint first).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable
 
@@ -82,6 +83,7 @@ from companion.guidance_types import (
     GuidanceInput,
     GuidanceState,
     Memory,
+    PendingPlan,
     PlanDone,
     Reference,
     StatusSeen,
@@ -144,6 +146,10 @@ class Guidance:
                                "of vehicle time: stop streaming, the autopilot holds")
         if plan_overdue(self.config, st.m, st.now):
             plan_timed_out(st, self.config)
+        p = st.m.pending
+        if p is not None and p.result is not None and st.now + 1e-9 >= p.t_start_s:
+            st.set(pending=None)
+            self._use_plan(st, p, p.result, p.latency_s)
         self._timed(st)
         return st.m, st.actions
 
@@ -202,6 +208,20 @@ class Guidance:
         r = done.result
         st.set(pending=None, latencies_s=(*st.m.latencies_s[-4:], latency),
                plan_wall_s=(*st.m.plan_wall_s[-4:], r.wall_time_s))
+        early = p.t_start_s - st.now
+        if (not p.preflight and r.feasible and st.m.state in (S.PLANNING, S.TRACKING)
+                and early > self.config.setpoint_period_s):
+            # back before the vehicle reaches its start (a latency learnt long): the plan
+            # begins on the line the vehicle flies, at t_start; until then that line
+            # streams, and the plan is taken up there (judged against the vehicle now, it
+            # would be the whole way to its start off)
+            st.set(pending=dataclasses.replace(p, result=r, latency_s=latency))
+            st.event("info", f"plan ({p.trigger}) back {early:.1f} s before its start: "
+                             "taken up there")
+            return
+        self._use_plan(st, p, r, latency)
+
+    def _use_plan(self, st: Step, p: PendingPlan, r: PlanResult, latency: float) -> None:
         why = r.message or r.status.value
         if p.preflight:
             if not r.feasible:

@@ -109,9 +109,10 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
 
 
 def plan_overdue(cfg: GuidanceConfig, m: Memory, now_s: float) -> bool:
-    """Whether the pending plan has been out longer than ``plan_timeout_s``."""
+    """Whether the pending plan has been out longer than ``plan_timeout_s`` (one back and
+    waiting for its start is not out)."""
     p = m.pending
-    return p is not None and now_s - p.t_request_s > cfg.plan_timeout_s
+    return p is not None and p.result is None and now_s - p.t_request_s > cfg.plan_timeout_s
 
 
 def replan_trigger(cfg: GuidanceConfig, m: Memory, error_m: float, now_s: float) -> str:

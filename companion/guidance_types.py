@@ -234,12 +234,17 @@ class Reference:
 
 @dataclass(frozen=True, slots=True)
 class PendingPlan:
+    """A plan asked for; ``result`` is its answer when that came before the plan's start
+    (``t_start_s``, vehicle time) and waits for it, ``latency_s`` how long it took."""
+
     request_id: int
     trigger: str
     t_request_s: float
     t_start_s: float
     dock_ned_m: Vec3
     preflight: bool
+    result: PlanResult | None = None
+    latency_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -381,7 +381,9 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     acts = rig.step()
     assert changes(acts) == [(S.PLANNING, "at the stand-off point: retry 1 of 1: replan")]
     rig.east = 0.0
+    rig.advance(rig.request().t_start_s - rig.t, move=False)  # the planner takes its time
     rig.answer(straight_plan(rig.north))
+    assert rig.memory.state == S.TRACKING
     rig.east = 20.0
     acts = rig.step()
     got = changes(acts)
@@ -402,6 +404,29 @@ def test_a_plan_ready_far_from_the_vehicle_is_asked_for_once_more() -> None:
     assert setpoints(rig.advance(0.2))  # the coast line from the vehicle streams meanwhile
     acts = rig.answer(straight_plan(rig.north))  # far again: adopted this time
     assert changes(acts)[0][0] == S.TRACKING
+
+
+def test_a_plan_back_before_its_start_is_taken_up_at_its_start() -> None:
+    # the plan starts one planning latency ahead on the coast line; back at once (a
+    # latency learnt long), it waits there while the coast line streams: judged against
+    # the vehicle now it would be the whole lead off
+    rig = make()
+    rig.step()
+    rig.advance(4.0, move=False)  # the preflight plan takes 4 s: the lead learnt is 5.1 s
+    rig.answer(straight_plan(FAR))
+    rig.mode, rig.armed = 4, True
+    rig.step()
+    req = rig.request()
+    assert req.t_start_s - rig.t == pytest.approx(5.1)
+    acts = rig.answer(straight_plan(req.problem.start.position_ned_m[0]))
+    assert not changes(acts) and rig.memory.state == S.PLANNING
+    assert any("before its start: taken up there" in a.message for a in acts
+               if isinstance(a, LogEvent))
+    before = rig.advance(req.t_start_s - rig.t - 0.1)
+    assert setpoints(before) and not changes(before)  # the coast line meanwhile
+    got = changes(rig.advance(0.2))
+    assert got and got[0][0] == S.TRACKING and got[0][1].startswith("plan ready (start)"), got
+    assert rig.request() is req  # asked once: not again from the vehicle
 
 
 def test_an_infeasible_first_plan_fails_holding() -> None:
