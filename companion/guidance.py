@@ -163,7 +163,7 @@ class Guidance:
             clock_went_back(st, "the vehicle's clock restarted (a reboot?)"
                             if v.t_boot_s < last - 1.0 else
                             "telemetry back behind the vehicle time run on through the "
-                            "silence (the vehicle's clock stood still)")
+                            "silence (the vehicle's clock stood still)", was - st.now)
         state = st.m.state
         if state == S.WAITING_LINK:
             st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "

@@ -88,19 +88,24 @@ def send_setpoint(st: Step, cfg: GuidanceConfig) -> None:
     st.set(next_setpoint_t_s=slot + period, setpoints=m.setpoints + 1)
 
 
-def clock_went_back(st: Step, why: str) -> None:
+def clock_went_back(st: Step, why: str, back_s: float) -> None:
     """The vehicle-time estimate came back (a stalled or restarted vehicle clock, see
     :mod:`companion.guidance_clock`; ``why`` says which): every time stamp the memory
     holds from the estimate that ran on is brought back to now, so no setpoint slot,
-    period or timeout waits for the time the estimate had run ahead."""
+    period or timeout waits for the time the estimate had run ahead. A plan back and
+    waiting for its start has that start moved back by ``back_s`` too, the way the clock
+    went (on a restarted clock it would otherwise never come, and no timeout runs for a
+    plan already back)."""
     m, now = st.m, st.now
     p = m.pending
+    if p is not None:
+        p = dataclasses.replace(p, t_request_s=min(p.t_request_s, now),
+                                t_start_s=p.t_start_s - back_s if p.result is not None
+                                else p.t_start_s)
     st.set(next_setpoint_t_s=min(m.next_setpoint_t_s, now),
            last_plan_t_s=min(m.last_plan_t_s, now),
            last_mode_request_t_s=min(m.last_mode_request_t_s, now),
-           last_arm_request_t_s=min(m.last_arm_request_t_s, now),
-           pending=None if p is None else dataclasses.replace(
-               p, t_request_s=min(p.t_request_s, now)))
+           last_arm_request_t_s=min(m.last_arm_request_t_s, now), pending=p)
     st.event("warning", f"{why}: vehicle time taken back to its telemetry")
 
 

@@ -429,6 +429,29 @@ def test_a_plan_back_before_its_start_is_taken_up_at_its_start() -> None:
     assert rig.request() is req  # asked once: not again from the vehicle
 
 
+def test_a_waiting_plan_keeps_its_place_when_the_vehicle_clock_restarts() -> None:
+    # its start was on the old clock, which the restarted one would take ~1000 s to reach,
+    # and a plan already back has no timeout: its start moves back with the clock, and it
+    # is taken up as many seconds on as it had to wait
+    rig = make()
+    rig.step()
+    rig.advance(4.0, move=False)
+    rig.answer(straight_plan(FAR))
+    rig.mode, rig.armed = 4, True
+    rig.step()
+    req = rig.request()
+    rig.answer(straight_plan(req.problem.start.position_ned_m[0]))
+    assert rig.memory.pending is not None and rig.memory.pending.result is not None
+    wait_s = req.t_start_s - rig.t
+    rig.t = 1.0  # the autopilot's clock restarts
+    acts = rig.step()
+    assert any("restarted" in a.message for a in acts if isinstance(a, LogEvent))
+    assert rig.memory.pending is not None
+    assert rig.memory.pending.t_start_s == pytest.approx(1.0 + wait_s, abs=0.1)
+    got = changes(rig.advance(wait_s + 0.2))
+    assert got and got[0][0] == S.TRACKING, got
+
+
 def test_an_infeasible_first_plan_fails_holding() -> None:
     rig = planning_rig()
     assert rig.memory.state == S.PLANNING  # the coast line streams
