@@ -15,13 +15,18 @@ from pathlib import Path
 from typing import BinaryIO
 
 
+def _temp_beside(target: Path) -> Path:
+    """A fresh hidden temporary name in ``target``'s folder (the rename stays in it)."""
+    return target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+
+
 @contextmanager
 def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
     """A binary file that becomes ``path`` when the ``with`` block ends without an error:
     a reader sees the old file or the new one, never a part; nothing is left behind when
     the block fails."""
     target = Path(path)
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    tmp = _temp_beside(target)
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -44,7 +49,7 @@ def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
     try:
         for name, (path, data) in files.items():
             target = Path(path)
-            tmp = target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+            tmp = _temp_beside(target)
             try:
                 fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
                 temps.append((tmp, target))

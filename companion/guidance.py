@@ -54,9 +54,8 @@ from companion.guidance_checks import (
     zone_crossed,
 )
 from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync
-from companion.guidance_planning import coast_for, join_plan, lead_s, request_plan
+from companion.guidance_planning import coast_for, join_plan, lead_s, request_plan, take_up
 from companion.guidance_reference import (
-    adopt,
     axis_line,
     retime,
     sample,
@@ -100,7 +99,6 @@ S = GuidanceState
 # the vehicle-time estimate runs on through a silence at most this far past the link
 # timeout: the link is called lost, and no other timer runs on unseen time
 AHEAD_MARGIN_S = 0.5
-AGAIN = " (again)"  # the trigger of a plan asked once more in planning: asked no more
 
 
 class Guidance:
@@ -235,45 +233,7 @@ class Guidance:
                 if v is not None and st.m.state == S.WAITING_GUIDED and guided(v):
                     self._start_planning(st, "start", "vehicle in GUIDED and armed")
             return
-        if st.m.state == S.PLANNING:
-            if not r.feasible:
-                # the planner is deterministic: the same problem again gives the same answer,
-                # so the retries left are not spent on it; the coast line or the back-off was
-                # streamed: hold
-                code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
-                left = self.config.max_retries - st.m.retries
-                fail_holding(st, f"no feasible plan ({p.trigger}): {why}: holding"
-                                 + (f" ({left} retries left unused)" if st.m.retries and left
-                                    else ""), code)
-                return
-            ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
-            v = st.m.vehicle
-            if gap > self.config.abort_error_m and v is not None and not p.trigger.endswith(
-                    AGAIN):
-                # the vehicle left the line the plan started on: adopted, the plan would
-                # abort at once and spend a retry; plan once more from where it is
-                coast = coast_for(self.config, v)
-                st.set(reference=coast)
-                st.event("warning", f"plan ready ({p.trigger}) but the vehicle is {gap:.1f} m "
-                                    "from it: planning again from the vehicle")
-                request_plan(self.config, st, p.trigger + AGAIN, coast)
-                return
-            st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
-            st.go(S.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
-                              f"mouth, planned in {latency:.1f} s, {gap:.1f} m off it")
-        elif st.m.state == S.TRACKING:
-            ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
-            if r.feasible and gap <= self.config.replan_error_m:
-                st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
-                st.event("info", f"replanned ({p.trigger}) in {latency:.1f} s")
-            elif r.feasible:
-                st.event("warning", f"replan ({p.trigger}) discarded: the vehicle is "
-                                    f"{gap:.1f} m from it")
-            else:
-                st.event("warning", f"replan ({p.trigger}) infeasible, keeping the plan: {why}")
-        else:
-            st.event("info", f"plan ({p.trigger}) came in {latency:.1f} s, in state "
-                             f"{st.m.state.value}: not used")
+        take_up(self.config, st, p, r, latency)
 
     # ------------------------------------------------------------------ planning
     def _start_planning(self, st: Step, trigger: str, reason: str) -> None:

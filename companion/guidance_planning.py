@@ -7,9 +7,11 @@ from __future__ import annotations
 import math
 
 from companion.config import Vec3
-from companion.guidance_reference import coast_line, nearest, start_of
-from companion.guidance_step import Step
+from companion.guidance_reference import adopt, coast_line, nearest, start_of
+from companion.guidance_step import Step, fail_holding
 from companion.guidance_types import (
+    EXIT_GAVE_UP,
+    EXIT_NO_PLAN,
     GuidanceConfig,
     GuidanceState,
     Memory,
@@ -21,6 +23,7 @@ from companion.planner import PlanResult
 from companion.telemetry import VehicleState
 
 JOIN_HEADING_MAX_RAD = math.radians(30.0)
+AGAIN = " (again)"  # the trigger of a plan asked once more in planning: asked no more
 
 
 def lead_s(cfg: GuidanceConfig, m: Memory) -> float:
@@ -81,3 +84,50 @@ def join_plan(st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
     st.go(GuidanceState.TRACKING, f"{reason}, on the {what} ({gap:.1f} m off, "
                                   f"{float(tr.t_s[i]):.1f} s in): tracking it")
     return True
+
+
+def take_up(cfg: GuidanceConfig, st: Step, p: PendingPlan, r: PlanResult, latency: float
+            ) -> None:
+    """A plan's answer at its start, in planning (adopted, asked once more when the vehicle
+    left the line it started on, or failing holding when infeasible) or while tracking
+    (adopted if near the vehicle); in any other state it is not used."""
+    why = r.message or r.status.value
+    if st.m.state == GuidanceState.PLANNING:
+        if not r.feasible:
+            # the planner is deterministic: the same problem again gives the same answer,
+            # so the retries left are not spent on it; the coast line or the back-off was
+            # streamed: hold
+            code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
+            left = cfg.max_retries - st.m.retries
+            fail_holding(st, f"no feasible plan ({p.trigger}): {why}: holding"
+                             + (f" ({left} retries left unused)" if st.m.retries and left
+                                else ""), code)
+            return
+        ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
+        v = st.m.vehicle
+        if gap > cfg.abort_error_m and v is not None and not p.trigger.endswith(
+                AGAIN):
+            # the vehicle left the line the plan started on: adopted, the plan would
+            # abort at once and spend a retry; plan once more from where it is
+            coast = coast_for(cfg, v)
+            st.set(reference=coast)
+            st.event("warning", f"plan ready ({p.trigger}) but the vehicle is {gap:.1f} m "
+                                "from it: planning again from the vehicle")
+            request_plan(cfg, st, p.trigger + AGAIN, coast)
+            return
+        st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
+        st.go(GuidanceState.TRACKING, f"plan ready ({p.trigger}): {r.flight_time_s:.1f} s to the "
+                          f"mouth, planned in {latency:.1f} s, {gap:.1f} m off it")
+    elif st.m.state == GuidanceState.TRACKING:
+        ref, gap = adopt(st.m.vehicle, r, p.t_start_s)
+        if r.feasible and gap <= cfg.replan_error_m:
+            st.set(reference=ref, plan_dock_ned_m=p.dock_ned_m)
+            st.event("info", f"replanned ({p.trigger}) in {latency:.1f} s")
+        elif r.feasible:
+            st.event("warning", f"replan ({p.trigger}) discarded: the vehicle is "
+                                f"{gap:.1f} m from it")
+        else:
+            st.event("warning", f"replan ({p.trigger}) infeasible, keeping the plan: {why}")
+    else:
+        st.event("info", f"plan ({p.trigger}) came in {latency:.1f} s, in state "
+                         f"{st.m.state.value}: not used")

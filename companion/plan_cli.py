@@ -96,7 +96,7 @@ def run(ns: argparse.Namespace) -> int:
 
         outputs["--plot"] = (ns.plot, plan_figure_png(sc, result))
     try:
-        write_all_atomic(outputs)  # both or neither
+        write_all_atomic(outputs)  # renamed into place only once both are written
     except OSError as exc:
         err.write(f"companion plan: {exc.strerror or exc}\n")
         return 2
