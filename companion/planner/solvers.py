@@ -57,6 +57,11 @@ FACTORS = np.array(LM_FACTORS)
 # the paper plan 7 of its 11 Jacobians (19.7 -> 10.6 ms, the same plan). Growing by 1e5
 # instead, past every factor tried, was about 1 ms faster still but took other paths on
 # some hard problems, not always better: a Monte Carlo draw's plan went from 110 to 222 s.
+# Those rounds of growing damping, up to LM_DAMPING_MAX, are evaluated together in one
+# batch, and the first round with a cheaper point is taken: the same points again, in
+# fewer calls. A step just after an accepted one is often far too long (the damping has
+# shrunk): the paper plan grew it 6 rounds in a row, 6 of its 16 batched calls; in one
+# batch, 10 calls and 10.8 -> 9.1 ms, the same plan.
 LM_REJECT_GROWTH = 100.0
 LM_DAMPING_MAX = 1e12
 FRESH_FACTORS = np.array([f for f in LM_FACTORS if f * LM_REJECT_GROWTH > max(LM_FACTORS)])
@@ -162,8 +167,8 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
     The flight time enters through its gradient, the penalty as a least-squares residual
     with its Jacobian: both come from one batched forward-difference evaluation, and each
     iteration tries several damping factors in a second batched evaluation, keeping the
-    best. Two batched calls an iteration, no line search; after a rejection the next
-    iteration keeps the model and evaluates only the steps at the new dampings.
+    best. No line search; after a rejection the later rounds of growing damping, each only
+    the factors new to it, are tried in one more batched evaluation (:func:`_ladder`).
     """
     scale = scale_vector(search.problem, float(theta0[0]))
     x = theta0 / scale
@@ -171,46 +176,100 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
     eye = np.eye(n) * LM_STEP
     damping = LM_DAMPING_START
     small = 0
-    model = None  # the linearisation at x: kept while steps from x are rejected
-    for _ in range(max_iter):
+    done = 0
+    while done < max_iter:
         w = search.weight
-        if model is None:
-            t, r = search.terms(np.vstack([x, x + eye]) * scale)
-            cost = t[0] + w * float(r[0] @ r[0])
-            g_t = (t[1:] - t[0]) / LM_STEP
-            jac = (r[1:] - r[0]).T / LM_STEP  # (M, P)
-            a = w * (jac.T @ jac)
-            b = -(w * (jac.T @ r[0]) + 0.5 * g_t)
-            diag = np.maximum(np.diag(a), 1e-9 * (1.0 + np.abs(b)).max())
-            model = cost, a, b, np.diag(diag)
-            factors = FACTORS
-        else:
-            factors = FRESH_FACTORS
-        cost, a, b, dmat = model
-        # one batched solve for every damping factor, (F, P, P) against (F, P, 1)
-        systems = a + np.multiply.outer(damping * factors, dmat) + 1e-12 * np.eye(n)
-        try:
-            steps = np.linalg.solve(systems, np.broadcast_to(b[:, None], (factors.size, n, 1)))
-        except np.linalg.LinAlgError:
-            break
-        cand = x + steps[..., 0]
-        cand[:, 0] = np.maximum(cand[:, 0], 0.05 / scale[0])
-        tc, rc = search.terms(cand * scale)
-        cc = tc + w * np.einsum("bm,bm->b", rc, rc)
-        k = int(np.argmin(cc))
+        t, r = search.terms(np.vstack([x, x + eye]) * scale)
+        cost = t[0] + w * float(r[0] @ r[0])
+        g_t = (t[1:] - t[0]) / LM_STEP
+        jac = (r[1:] - r[0]).T / LM_STEP  # (M, P)
+        a = w * (jac.T @ jac)
+        b = -(w * (jac.T @ r[0]) + 0.5 * g_t)
+        diag = np.maximum(np.diag(a), 1e-9 * (1.0 + np.abs(b)).max())
+        model = _Model(cost, a, b, np.diag(diag), x, scale)
+        tried = model.try_steps(search, damping * FACTORS)
+        done += 1
         search.iterations += 1
-        if cc[k] < cost:
-            x = cand[k]
-            model = None
-            damping = max(damping * float(factors[k]) * 0.3, 1e-9)
-            small = small + 1 if cost - cc[k] < LM_TOL * max(cost, 1.0) else 0
-            if small >= 2:
+        if tried is None:
+            break
+        if tried[1] >= cost:  # rejected: more damping, the same model
+            count = 1 + int(np.log(LM_DAMPING_MAX / damping) / np.log(LM_REJECT_GROWTH))
+            rounds = damping * LM_REJECT_GROWTH ** np.arange(1, count + 1)
+            rounds = rounds[rounds <= LM_DAMPING_MAX][: max_iter - done]
+            tried, used = _ladder(search, model, rounds)
+            done += used
+            search.iterations += used
+            if tried is None:
                 break
-        else:  # the same model, more damping
-            damping *= LM_REJECT_GROWTH
-            if damping > LM_DAMPING_MAX:
-                break
+            damping = float(rounds[used - 1])
+            factor = float(FRESH_FACTORS[tried[2]])
+        else:
+            factor = float(FACTORS[tried[2]])
+        x, better = tried[0], tried[1]
+        damping = max(damping * factor * 0.3, 1e-9)
+        small = small + 1 if cost - better < LM_TOL * max(cost, 1.0) else 0
+        if small >= 2:
+            break
     return x * scale
+
+
+@dataclass(frozen=True)
+class _Model:
+    """The linearisation of one LM iteration at ``x`` (scaled): its cost, normal matrix
+    ``a``, right-hand side ``b`` and damping matrix."""
+
+    cost: float
+    a: np.ndarray
+    b: np.ndarray
+    dmat: np.ndarray
+    x: np.ndarray
+    scale: np.ndarray  # of the decision vector (P,)
+
+    def steps(self, dampings: np.ndarray) -> np.ndarray | None:
+        """The points (D, P) of the damped steps, one batched solve; None if singular."""
+        n = self.x.size
+        systems = self.a + np.multiply.outer(dampings, self.dmat) + 1e-12 * np.eye(n)
+        try:
+            steps = np.linalg.solve(systems, np.broadcast_to(self.b[:, None],
+                                                             (dampings.size, n, 1)))
+        except np.linalg.LinAlgError:
+            return None
+        cand = self.x + steps[..., 0]
+        cand[:, 0] = np.maximum(cand[:, 0], 0.05 / self.scale[0])
+        return cand
+
+    def costs(self, search: Search, cand: np.ndarray) -> np.ndarray:
+        tc, rc = search.terms(cand * self.scale)
+        return tc + search.weight * np.einsum("bm,bm->b", rc, rc)
+
+    def try_steps(self, search: Search, dampings: np.ndarray
+                  ) -> tuple[np.ndarray, float, int] | None:
+        """The best of the steps at ``dampings``: (point, cost, index), None if singular."""
+        cand = self.steps(dampings)
+        if cand is None:
+            return None
+        cc = self.costs(search, cand)
+        k = int(np.argmin(cc))
+        return cand[k], float(cc[k]), k
+
+
+def _ladder(search: Search, model: _Model, rounds: np.ndarray
+            ) -> tuple[tuple[np.ndarray, float, int] | None, int]:
+    """The rounds of growing damping after a rejection, evaluated in one batch: the best
+    step (point, cost, factor index) of the first round with a step cheaper than the
+    model's point, and how many rounds that took (all of them, with None, when none)."""
+    if rounds.size == 0:
+        return None, 0
+    cand = model.steps(np.outer(rounds, FRESH_FACTORS).ravel())
+    if cand is None:
+        return None, 1
+    cc = model.costs(search, cand).reshape(rounds.size, FRESH_FACTORS.size)
+    better = np.flatnonzero((cc < model.cost).any(axis=1))
+    if better.size == 0:
+        return None, rounds.size
+    j = int(better[0])
+    k = int(np.argmin(cc[j]))
+    return (cand[j * FRESH_FACTORS.size + k], float(cc[j, k]), k), j + 1
 
 
 def cold_candidates(problem: DockingProblem) -> np.ndarray:
