@@ -18,6 +18,11 @@ MAX_DENSE = 100_000  # a 1 km path needs about 25,000: uniform in s is not unifo
 DENSE_RUNG = 1.1  # of the ladder of dense sample counts: at most 10 % more samples
 DENSE_SLACK = 1.05  # the coarse steps bound the dense ones only roughly
 TOLERANCE = 1e-7  # below this a violation is rounding (metres, m/s, rad): counted as met
+# The heading's change between two samples, over their time step, may pass the yaw-rate
+# limit by this factor: the rate between samples is not the rate at them. Over the paper
+# plan and 200 suite plans the worst was 1.0027; a cusp (the path turning back on itself,
+# which the rate at the samples does not see) is thousands of times the limit.
+HEADING_STEP_SLACK = 1.05
 
 
 def _dense_count(needed: float) -> int:
@@ -53,6 +58,19 @@ def _dense(problem: DockingProblem, theta: np.ndarray, profile: ProfileMargins) 
     return kin
 
 
+def heading_step_excess(problem: DockingProblem, kin: Kinematics) -> np.ndarray:
+    """How far the heading's change between consecutive samples, over their time step,
+    passes ``HEADING_STEP_SLACK`` times the yaw-rate limit (rad/s, (B,), 0 when it does
+    not). The yaw rate at the samples misses a cusp: where the path turns back on itself
+    the heading flips by half a turn between two samples while the rate on either side is
+    zero (a start on the dock axis heading away from the dock, in still water, was planned
+    "feasible" that way, reversing at 1.3 m/s)."""
+    step = np.abs(np.remainder(np.diff(kin.yaw, axis=1) + np.pi, 2.0 * np.pi) - np.pi)
+    rate = step / np.maximum(np.diff(kin.t_s, axis=1), 1e-12)
+    limit = HEADING_STEP_SLACK * problem.limits.yaw_rate_max_rad_s
+    return np.maximum(rate.max(axis=1) - limit, 0.0)
+
+
 def dense_check(problem: DockingProblem, theta: np.ndarray, *, profile: ProfileMargins
                 ) -> tuple[dict[str, float], Kinematics]:
     """Worst violation of every constraint on the dense resampling, and the samples, with
@@ -60,4 +78,5 @@ def dense_check(problem: DockingProblem, theta: np.ndarray, *, profile: ProfileM
     ``result.profile``, the search's candidates are timed with ``SEARCH_PROFILE``."""
     kin = _dense(problem, theta, profile)
     w = worst(hinges(problem, kin, EXACT))
+    w["yaw_rate"] = np.maximum(w["yaw_rate"], heading_step_excess(problem, kin))
     return {k: (float(v[0]) if v[0] > TOLERANCE else 0.0) for k, v in w.items()}, kin

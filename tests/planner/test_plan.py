@@ -49,6 +49,9 @@ def assert_trajectory_obeys_the_problem(problem: DockingProblem, result: PlanRes
     assert np.abs(w).max() <= lim.heave_max_mps + tol
     assert np.abs(tr.pitch_rad).max() <= lim.pitch_max_rad + tol
     assert np.abs(tr.yaw_rate_rad_s).max() <= lim.yaw_rate_max_rad_s + tol
+    # the heading turns no faster between samples than at them (a cusp flips it in one step)
+    step = np.abs(np.remainder(np.diff(tr.yaw_rad) + np.pi, 2.0 * np.pi) - np.pi)
+    assert (step / np.diff(tr.t_s)).max() <= 1.05 * lim.yaw_rate_max_rad_s
     z = tr.position_ned_m[:, 2]
     assert z.min() >= lim.depth_min_m - tol and z.max() <= lim.depth_max_m + tol
     for c, r in zip(problem.sphere_centers_ned_m, problem.sphere_radii_m, strict=True):
@@ -240,6 +243,24 @@ def test_a_start_in_the_approach_corridor_is_flown_straight_in(paper: Scenario,
                                                             no_fly=())))
     assert result.feasible, result.message
     assert result.path_length_m < 1.05 * ahead_m
+
+
+@pytest.mark.parametrize("speed_mps", [0.5, 1.0])
+def test_a_retry_from_the_stand_off_point_turns_round_instead_of_reversing(
+        paper: Scenario, speed_mps: float) -> None:
+    # the guidance backs off along the dock axis to the stand-off point (approach_length
+    # out) and plans again from there, heading away from the dock. In still water the plan
+    # was "feasible" with the path turning back on itself: the heading flipped by half a
+    # turn between two samples at 1.3 m/s while the yaw rate at every sample read zero
+    dock = dataclasses.replace(paper.dock, position_ned_m=(0.0, 0.0, 10.0), yaw_rad=0.0)
+    start = dataclasses.replace(paper.start, position_ned_m=(-dock.approach_length_m, 0.0, 10.0),
+                                yaw_rad=math.pi, pitch_rad=0.0, speed_mps=speed_mps)
+    sc = dataclasses.replace(paper, start=start, dock=dock, no_fly=(),
+                             current=Current(speed_mps=0.0, direction_rad=0.0))
+    problem = problem_from_scenario(sc)
+    result = plan(problem)
+    assert result.feasible, result.message
+    assert_trajectory_obeys_the_problem(problem, result)
 
 
 def test_a_long_mission_past_small_spheres_gets_nodes_to_see_them(paper: Scenario) -> None:
