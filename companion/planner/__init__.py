@@ -20,6 +20,7 @@ from companion.planner.constraints import (
     CONSTRAINTS,
     SCALES,
     TIMING_FREE,
+    cone_violation,
     entry_speed_excess,
     final_approach_errors,
 )
@@ -296,6 +297,16 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
             PlanStatus.INFEASIBLE, name, None, violations, float("inf"), 0, 0,
             time.perf_counter() - t0,
             message=f"the {which} is {depth:.2f} m inside a grown no-fly zone: no_fly")
+    cut = float(cone_violation(problem, problem.start_position))
+    if cut > TOLERANCE:
+        violations["approach_cone"] = cut
+        near = float(np.linalg.norm(problem.start_position - problem.end_position))
+        return PlanResult(
+            PlanStatus.INFEASIBLE, name, None, violations, float("inf"), 0, 0,
+            time.perf_counter() - t0,
+            message=(f"the start is {near:.1f} m from the dock mouth and {cut:.2f} m outside "
+                     f"the approach cone, which every path must keep to within "
+                     f"{problem.dock.approach_length_m:g} m of the mouth: approach_cone"))
     checked: dict[bytes, tuple[ProfileMargins, dict[str, float], Kinematics]] = {}
 
     def checked_dense(theta: np.ndarray) -> tuple[ProfileMargins, dict[str, float], Kinematics]:

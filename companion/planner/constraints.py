@@ -88,6 +88,22 @@ def _bounds(problem: DockingProblem, f: float) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def cone_violation(problem: DockingProblem, position_ned_m: np.ndarray,
+                   cone_factor: float = 1.0) -> np.ndarray:
+    """Approach-cone violation (m, >= 0) of positions (..., 3): within ``approach_length``
+    of the mouth every point must lie inside the cone with its apex at the mouth, its axis
+    out of the funnel and its half-angle ``cone_factor`` times half the entrance angle;
+    outside the cone the violation is the distance to its surface, behind the mouth plane
+    the distance to the mouth."""
+    rel = position_ned_m - problem.end_position
+    dist2 = np.einsum("...d,...d->...", rel, rel)
+    along = rel @ -problem.dock.axis_ned
+    perp = np.sqrt(np.maximum(dist2 - along * along, 0.0))
+    tan_half = math.tan(0.5 * problem.dock.entrance_angle_rad * cone_factor)
+    inside = np.where(along >= 0.0, perp - tan_half * along, np.sqrt(dist2))
+    return np.where(dist2 <= problem.dock.approach_length_m ** 2, np.maximum(inside, 0.0), 0.0)
+
+
 def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
            ) -> dict[str, np.ndarray]:
     """Violation of every constraint (>= 0, in its own unit), per node (B, N);
@@ -112,17 +128,8 @@ def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
     out["approach_course"] = np.full((batch, 1), max(d_course - half * f, 0.0))
     out["approach_pitch"] = np.full((batch, 1), max(d_gamma - half * f, 0.0))
     out["entry_speed"] = np.full((batch, 1), max(entry_speed_excess(problem), 0.0))
-    # approach cone (within approach_length of the mouth): apex at the mouth, axis pointing
-    # out of the funnel; behind the mouth plane the violation is the distance to the mouth
     pos = kin.position
-    rel = pos - problem.end_position
-    dist2 = np.einsum("bnd,bnd->bn", rel, rel)
-    along = rel @ -problem.dock.axis_ned
-    perp = np.sqrt(np.maximum(dist2 - along * along, 0.0))
-    tan_half = math.tan(half * margins.cone_factor)
-    inside = np.where(along >= 0.0, perp - tan_half * along, np.sqrt(dist2))
-    out["approach_cone"] = np.where(dist2 <= problem.dock.approach_length_m ** 2,
-                                    np.maximum(inside, 0.0), 0.0)
+    out["approach_cone"] = cone_violation(problem, pos, margins.cone_factor)
     # |p - c|^2 = |p|^2 - 2 p.c + |c|^2, without a (B, N, K, 3) difference, and laid out
     # (K, B N): the deepest cut is then a maximum over rows, not over a short last axis
     centers = problem.sphere_centers_ned_m

@@ -306,6 +306,30 @@ def test_an_end_inside_a_grown_zone_is_infeasible_without_a_search(
     assert result.message == f"the {which} is 0.40 m inside a grown no-fly zone: no_fly"
 
 
+def test_a_start_near_the_mouth_outside_the_approach_cone_is_infeasible_without_a_search(
+        paper: Scenario) -> None:
+    # within approach_length of the mouth every path keeps to the cone (planner.md), the
+    # start too: 10 m abeam of the mouth no plan can pass the dense check (it was searched
+    # for 1-7 s first). 10 m out along the axis, inside the cone, a plan is made (in still
+    # water: the paper's current across the axis makes so short a run in infeasible)
+    dock = paper.dock
+    mouth = np.asarray(dock.position_ned_m)
+    axis = np.array([math.cos(dock.yaw_rad), math.sin(dock.yaw_rad), 0.0])
+    abeam = mouth + 10.0 * np.array([-axis[1], axis[0], 0.0])
+    problem = problem_from_scenario(dataclasses.replace(
+        paper, no_fly=(), current=Current(speed_mps=0.0, direction_rad=0.0)))
+    result = plan(problem.with_start(dataclasses.replace(
+        problem.start, position_ned_m=tuple(abeam), yaw_rad=dock.yaw_rad)))
+    assert result.status is PlanStatus.INFEASIBLE and result.evaluations == 0
+    assert result.violated == ["approach_cone"]
+    assert result.violations["approach_cone"] == pytest.approx(10.0)
+    assert result.message.startswith("the start is 10.0 m from the dock mouth and 10.00 m ")
+    behind = mouth - 10.0 * axis
+    inside = plan(problem.with_start(dataclasses.replace(
+        problem.start, position_ned_m=tuple(behind), yaw_rad=dock.yaw_rad)))
+    assert inside.feasible, inside.message
+
+
 def test_start_on_the_dock_is_a_bad_problem(paper: Scenario) -> None:
     start = dataclasses.replace(paper.start, position_ned_m=paper.dock.position_ned_m)
     result = plan(problem_from_scenario(dataclasses.replace(paper, start=start, no_fly=())))
