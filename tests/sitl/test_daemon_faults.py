@@ -141,11 +141,15 @@ def test_unknown_strong_cross_current_aborts_retries_then_gives_up_holding(
     # not told about. Any ground track down the axis then needs the hull yawed at least
     # asin(1.5 / 2.0) = 49 deg into the current, past the funnel wall's 20 deg: no entry
     # can dock, so whatever the order of events the run must end in the fail-safe.
-    text = with_sections(companion="abort_error_m = 4.0\nmax_retries = 1",
+    # The retry's plan is searched for 2-4 s of wall time before it is found infeasible or
+    # not: a plan timeout of 300 vehicle s gives it 30 s at 10x (60 s, 6 s at 10x, ran out
+    # on a busy machine and the run ended on the timeout instead)
+    text = with_sections(companion="abort_error_m = 4.0\nmax_retries = 1\n"
+                                   "plan_timeout_s = 300.0",
                          sim="[sim.current]\nchange_time_s = 12.0\nchange_speed = 1.5\n"
                              "change_direction_deg = 90.0")
     with loop(tmp_path, text) as lp:
-        lp.start_emulator(speedup=10.0)  # the retry's plan has 6 s of wall time to come back
+        lp.start_emulator(speedup=10.0)
         code = lp.wait_daemon(120.0)
     assert code == 4, lp.output()  # gave up after the retries
     log = lp.session_log()
@@ -156,7 +160,12 @@ def test_unknown_strong_cross_current_aborts_retries_then_gives_up_holding(
     retry = next(m for m in st[first:] if "retry 1 of 1" in m["reason"])
     assert retry["state"] in ("planning", "tracking"), st
     assert st[-1]["state"] == "failed", st
-    assert "gave up after 1 retries: holding" in st[-1]["reason"], st
+    # the retry either flies and is lost again (the retries are spent) or finds no
+    # feasible plan at all: where the vehicle has drifted to by then decides which
+    why = st[-1]["reason"]
+    assert why.endswith("gave up after 1 retries: holding") or (
+        why.startswith("no feasible plan (retry 1): violated: ")
+        and why.endswith(": holding")), st[-1]
     # the retry was planned after backing off: at the stand-off distance (15 m before the
     # mouth at north 75 m; within 3 m of the point, or past it moving away) plus at most a
     # planning latency's travel
