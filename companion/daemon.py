@@ -128,18 +128,30 @@ class Daemon:
             self.listener(kind, data)
 
     # ------------------------------------------------------------------ set-up
-    def _open(self) -> tuple[Link, SessionLog | None]:
-        c = self.scenario.companion
-        # --signing-key is a path as the shell gave it; [companion].signing_key_file is
-        # relative to the config file's folder
+    def _signing_key_path(self) -> str | None:
+        """--signing-key is a path as the shell gave it; [companion].signing_key_file is
+        relative to the config file's folder."""
         key = self.options.signing_key_file
+        c = self.scenario.companion
         if not key and c.signing_key_file:
             key = c.signing_key_file
             if not Path(key).is_absolute():
                 key = str(Path(self.scenario.source_path).parent / key)
-        # bad input is refused before the session log is made: nothing is written for it
+        return key or None
+
+    def check_settings(self) -> None:
+        """What :meth:`run` refuses before it opens or writes anything: the link's URL and
+        system id, the signing key (read). Raises ``LinkSettingError``."""
+        c = self.scenario.companion
         check_link_settings(self.options.url, system_id=c.system_id,
-                            signing_key_path=key or None, signing_required=c.signing_required)
+                            signing_key_path=self._signing_key_path(),
+                            signing_required=c.signing_required)
+
+    def _open(self) -> tuple[Link, SessionLog | None]:
+        c = self.scenario.companion
+        key = self._signing_key_path()
+        # bad input is refused before the session log is made: nothing is written for it
+        self.check_settings()
         slog = None
         if self.options.log_dir is not None:
             slog = SessionLog.open(self.options.log_dir, self.scenario.name, self.scenario.text,
@@ -148,7 +160,7 @@ class Daemon:
                                                  "system": str(c.system_id or "learnt")})
         try:
             link = connect(self.options.url, system_id=c.system_id,
-                           signing_key_path=key or None,
+                           signing_key_path=key,
                            signing_required=c.signing_required,
                            on_frame_in=self._frame_in, on_frame_out=self._frame_out)
         except BaseException as exc:

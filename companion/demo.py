@@ -27,7 +27,8 @@ from typing import Any
 
 from companion.daemon import Daemon, DaemonOptions
 from companion.errors import CompanionError
-from sitl_sim.sim_config import load_whole_scenario
+from sitl_sim.app import check_emulator_files
+from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 
 PROGRESS_PERIOD_S = 5.0
 EMULATOR_STOP_S = 10.0  # wall seconds the emulator gets to write its verdict and exit
@@ -137,14 +138,18 @@ def run(ns: argparse.Namespace) -> int:
             config = Path(path)
     else:
         config = Path(ns.config)
-    try:
-        sc = load_whole_scenario(config)  # [sim] too: refused here rather than in its log
-    except CompanionError as exc:
-        _say(f"companion demo: {exc}", err=True)
-        return 2
     if not (math.isfinite(ns.speedup) and 0.0 < ns.speedup <= 100.0):
         _say(f"companion demo: --speedup must be in (0, 100], got {ns.speedup}",
               err=True)
+        return 2
+    try:
+        # the whole config, [sim] and the files it names too, and the companion's signing
+        # key: refused here, before anything starts or is written, not in the emulator's log
+        sc = load_whole_scenario(config)
+        check_emulator_files(sc, sim_config_of(sc))
+        Daemon(sc, DaemonOptions(url="udpin:127.0.0.1:0")).check_settings()
+    except CompanionError as exc:
+        _say(f"companion demo: {exc}", err=True)
         return 2
     stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
     out_dir = (ns.out or Path(f"companion-demo-{stamp}")).resolve()

@@ -48,7 +48,7 @@ from sitl_sim.physics import TruthState, VehicleSim
 from sitl_sim.sim_config import SimConfig
 from sitl_sim.telemetry_out import BUILDERS, Snapshot, build, statustext
 from sitl_sim.truth_recorder import TruthRecorder
-from sitl_sim.vehicle_params import load_vehicle_params
+from sitl_sim.vehicle_params import VehicleParams, load_vehicle_params
 
 log = logging.getLogger(__name__)
 
@@ -95,12 +95,53 @@ def ocean_params(scenario: Scenario, sim: SimConfig) -> OceanParams:
         raise ConfigError(scenario.source_path, "[sim.current]", str(exc)) from exc
 
 
+def beside_scenario(scenario: Scenario, name: str) -> Path:
+    """A file named in the scenario: relative to the scenario file's folder (as the
+    companion reads ``[companion].signing_key_file``), absolute as it is."""
+    path = Path(name)
+    return path if path.is_absolute() else Path(scenario.source_path).parent / path
+
+
+def vehicle_params_of(scenario: Scenario, sim: SimConfig) -> VehicleParams:
+    """The vehicle of ``[sim].vehicle_file`` (the packaged REMUS 100 without one); raises
+    ``ConfigError`` naming the scenario file and the key when the file cannot be read or
+    parsed, the vehicle file and its key for a bad value in it."""
+    if not sim.vehicle_file:
+        return load_vehicle_params(None)
+    path = beside_scenario(scenario, sim.vehicle_file)
+    try:
+        return load_vehicle_params(path)
+    except ConfigError as exc:
+        if exc.key != "file":  # a bad value inside it: its own file and key say it
+            raise
+        raise ConfigError(scenario.source_path, "[sim].vehicle_file",
+                          f"{path}: {exc.problem}") from exc
+
+
+def signing_key_of(scenario: Scenario, sim: SimConfig) -> bytes | None:
+    """The key of ``[sim].signing_key_file``, or None to sign nothing; raises
+    ``ConfigError`` naming the scenario file and the key."""
+    if not sim.signing_key_file:
+        return None
+    path = beside_scenario(scenario, sim.signing_key_file)
+    try:
+        return load_signing_key(str(path))
+    except ConfigError as exc:
+        raise ConfigError(scenario.source_path, "[sim].signing_key_file",
+                          f"{path}: {exc.problem}") from exc
+
+
+def check_emulator_files(scenario: Scenario, sim: SimConfig) -> None:
+    """Read the files ``[sim]`` names, as the emulator will: what starts an emulator
+    (``companion demo``, a closed-loop campaign) refuses a bad one before anything starts.
+    Raises ``ConfigError``."""
+    vehicle_params_of(scenario, sim)
+    signing_key_of(scenario, sim)
+
+
 def make_vehicle(scenario: Scenario, sim: SimConfig) -> VehicleSim:
     """The physics facade for this scenario (start pose, ocean, vehicle parameters)."""
-    vehicle_file = None
-    if sim.vehicle_file:  # relative to the scenario file
-        vehicle_file = Path(scenario.source_path).parent / sim.vehicle_file
-    params = load_vehicle_params(vehicle_file)
+    params = vehicle_params_of(scenario, sim)
     ocean = Ocean(ocean_params(scenario, sim), seed=sim.seed)
     s = scenario.start
     return VehicleSim(params, ocean, s.position_ned_m, s.yaw_rad, pitch_rad=s.pitch_rad,
@@ -129,7 +170,7 @@ class Emulator:
         max_entry = sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
         self.judge = DockJudge(scenario.dock, sim.dock_truth, scenario.vehicle.radius_m,
                                max_entry)
-        key = load_signing_key(sim.signing_key_file) if sim.signing_key_file else None
+        key = signing_key_of(scenario, sim)
         self.links: list[Link] = []
         try:
             for url in urls:

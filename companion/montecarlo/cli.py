@@ -24,7 +24,8 @@ from companion.montecarlo.draws import EXPERIMENTS
 from companion.montecarlo.output import FIGURE_PNG, write_campaign
 from companion.montecarlo.progress import ProgressBar
 from companion.montecarlo.summary import render_markdown, render_table, summarise
-from sitl_sim.sim_config import load_whole_scenario
+from sitl_sim.app import check_emulator_files
+from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 
 PROG = "companion montecarlo"
 
@@ -100,6 +101,12 @@ def run(ns: argparse.Namespace) -> int:
     if why:
         err.write(f"{PROG}: {why}\n")
         return 2
+    if ns.closed_loop:  # the files [sim] names, before the first run reads them
+        try:
+            check_emulator_files(sc, sim_config_of(sc))
+        except CompanionError as exc:
+            err.write(f"{PROG}: {exc}\n")
+            return 2
     out = Path(ns.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

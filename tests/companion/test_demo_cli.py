@@ -51,3 +51,22 @@ def test_a_sim_section_the_emulator_refuses_is_refused_before_anything_starts(
     assert proc.returncode == 2, err
     assert err.count("\n") == 1 and str(cfg) in err and "[sim.faults].loss_in" in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"], "nothing started"
+
+
+@pytest.mark.parametrize(("section", "key", "value"), [
+    ("sim", "vehicle_file", "nope.toml"),
+    ("sim", "signing_key_file", "nokey.bin"),
+    ("companion", "signing_key_file", "nokey.bin"),
+])
+def test_a_file_the_config_names_that_cannot_be_read_is_refused_before_anything_starts(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], section: str, key: str,
+        value: str) -> None:
+    # the emulator used to be started, its log made, then it exited 2 and the demo 1; a
+    # bad companion key left an empty output folder and was exit 1
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(PAPER.read_text(encoding="utf-8") + f'\n[{section}]\n{key} = "{value}"\n',
+                   encoding="utf-8")
+    assert main(["demo", str(cfg), "--out", str(tmp_path / "demo")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and value in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"], "nothing started"

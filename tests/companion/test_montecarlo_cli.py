@@ -119,6 +119,22 @@ def test_a_bad_sim_section_is_refused_before_the_campaign(
     assert not out.exists(), "no output folder"
 
 
+@pytest.mark.parametrize(("key", "value"), [("vehicle_file", "nope.toml"),
+                                            ("signing_key_file", "nokey.bin")])
+def test_a_closed_loop_campaign_reads_the_files_sim_names_before_the_first_run(
+        fast_config: Path, tmp_path: Path, capsys, key: str, value: str) -> None:
+    # a missing vehicle file was found by each run in turn: exit 0, every run an error row
+    fast_config.write_text(fast_config.read_text(encoding="utf-8")
+                           + f'\n[sim]\n{key} = "{value}"\n', encoding="utf-8")
+    out = tmp_path / "m"
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "1",
+                 "--closed-loop", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and f"[sim].{key}" in err and value in err, err
+    assert not out.exists(), "no output folder"
+
+
 def _rows() -> list[dict]:
     rng = np.random.default_rng(1)
     rows = []

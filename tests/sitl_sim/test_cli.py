@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 
 from companion.review.reader import open_recording
+from sitl_sim.app import signing_key_of
 from sitl_sim.cli import main
+from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 from tests.sitl.emulator_harness import ROOT, free_udp_port, scenario_text
 
 
@@ -56,6 +58,20 @@ def test_signing_key_file_missing(tmp_path: Path, capsys: pytest.CaptureFixture[
     cfg.write_text(scenario_text(sim=f'signing_key_file = "{tmp_path / "k"}"'))
     err = one_line_error(capsys, [str(cfg), "--mavlink", "udpin:127.0.0.1:14550"])
     assert "signing_key_file" in err
+
+
+def test_signing_key_file_is_read_beside_the_config(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # as the companion reads [companion].signing_key_file and the emulator [sim].vehicle_file:
+    # relative to the config's folder, whatever the working folder (it was the working one)
+    (tmp_path / "cfg").mkdir()
+    (tmp_path / "cfg" / "key.bin").write_bytes(bytes(range(32)))
+    cfg = tmp_path / "cfg" / "s.toml"
+    cfg.write_text(scenario_text(sim='signing_key_file = "key.bin"'))
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    sc = load_whole_scenario(cfg)
+    assert signing_key_of(sc, sim_config_of(sc)) == bytes(range(32))
 
 
 @pytest.mark.parametrize("option", ["--result", "--log"])
