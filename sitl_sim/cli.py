@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from companion.arguments import positive_float
-from companion.atomic_write import unusable_output_file
+from companion.atomic_write import same_file, unusable_output_file
 from companion.config import load_scenario
 from companion.errors import CompanionError, ConfigError, LinkError
 from sitl_sim import __version__
@@ -85,6 +85,9 @@ def main(argv: list[str] | None = None) -> int:
             why = "" if path is None else unusable_output_file(path, args.config)
             if why:  # refused before the run: nothing is written
                 raise ConfigError(str(path), option, why)
+        if args.result is not None and args.log is not None and same_file(args.result,
+                                                                          args.log):
+            raise ConfigError(str(args.log), "--log", "is the --result file too: want two files")
         options = RunOptions(speedup=None if args.free_run else args.speedup,
                              max_time_s=args.max_time, exit_on_dock=args.exit_on_dock,
                              result_path=args.result, truth_log_path=args.log)

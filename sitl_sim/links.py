@@ -98,7 +98,8 @@ class Link:
         try:
             self.conn: Any = mavutil.mavlink_connection(
                 url, source_system=system_id, source_component=component_id,
-                robust_parsing=True, autoreconnect=True)
+                robust_parsing=True, autoreconnect=True,
+                retries=0)  # a refused tcp: one try and our one-line error, no "sleeping" noise
         except OSError as exc:
             raise LinkError(f"cannot open {url}: {exc}") from exc
         self.mav: Any = self.conn.mav

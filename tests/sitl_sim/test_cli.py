@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -94,6 +95,32 @@ def test_unusable_output_path_is_refused_before_the_run(
     assert cfg.read_text() == text, "the config is untouched"
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["s.toml", "taken"], \
         "nothing written"
+
+
+def test_result_and_log_in_one_file_is_refused_before_the_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # one output overwrote the other (exit 0)
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    both = tmp_path / "x.json"
+    err = one_line_error(capsys, [str(cfg), "--mavlink", f"udpin:127.0.0.1:{free_udp_port()}",
+                                  "--free-run", "--max-time", "1", "--result", str(both),
+                                  "--log", str(tmp_path / "." / "x.json")])
+    assert "--log" in err and "--result" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"], "nothing written"
+
+
+def test_a_refused_tcp_connection_is_one_line_and_exit_1(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # pymavlink's retries printed "[Errno 111] Connection refused sleeping" twice first
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again: nothing listens there
+    assert main([str(cfg), "--mavlink", f"tcp:127.0.0.1:{port}", "--max-time", "1"]) == 1
+    out = capsys.readouterr()
+    assert out.out == "" and out.err.count("\n") == 1 and "refused" in out.err, out
 
 
 def test_max_time_writes_a_timeout_result_atomically(tmp_path: Path) -> None:
