@@ -1,5 +1,7 @@
-"""How close to time-optimal the IDVD plans are: the flight-time gap to the minimum-time
-reference of :mod:`benchmarks.collocation` (CasADi + IPOPT), and the solve times of both.
+"""How close to time-optimal the IDVD plans are, against a minimum-time reference.
+
+The flight-time gap to the reference of :mod:`benchmarks.collocation` (CasADi + IPOPT), and
+the solve times of both.
 
 For each problem: the IDVD plan (default solver, cold; its time is the median of ``reps``
 calls on the paper scenario, one call on the suite), then the reference solved twice, from
@@ -14,8 +16,10 @@ Run from the repository root: ``python -m benchmarks.bench_optimality [--quick]`
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import statistics
+import sys
 
 import numpy as np
 
@@ -146,6 +150,10 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.suite is not None and a.suite < 0:
         ap.error("--suite must be >= 0")
+    if importlib.util.find_spec("casadi") is None:
+        print("bench_optimality: the reference needs CasADi: pip install '.[bench]'",
+              file=sys.stderr)
+        return 2
     res = run(a.quick, a.suite)
     print(markdown(res))
     worst = max((v for v in res["paper"]["matched"].get("ref_check", {}).values()),

@@ -5,12 +5,13 @@ is installed, must satisfy its own constraints."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 from pathlib import Path
 
 import pytest
 
-from benchmarks import bench_planner, replans, run_all
+from benchmarks import bench_optimality, bench_planner, replans, run_all
 from benchmarks.stats import summary, timed
 from companion.config import load_scenario
 from companion.planner import plan, problem_from_scenario
@@ -222,3 +223,14 @@ def test_replans_benchmark_tiny() -> None:
     assert out["replans"] >= 1 and out["feasible"] <= out["replans"]
     assert out["jump_deg_s_median"] >= 0.0
     assert replans.main(["--count", "1", "--at", "5"]) == 0
+
+
+def test_the_optimality_benchmark_without_casadi_is_one_line_and_exit_2(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    # it stopped with a ModuleNotFoundError traceback (run_all says "not available")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "casadi" else real(name, *a))
+    assert bench_optimality.main([]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install '.[bench]'" in err, err
