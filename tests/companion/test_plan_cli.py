@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "configs" / "paper.toml"
 COLUMNS = ["t", "x", "y", "z", "vn", "ve", "vd", "yaw", "pitch", "yaw_rate", "u", "v", "w"]
 JSON_KEYS = {"status", "flight_time_s", "path_length_m", "plan_time_s", "solver",
-             "evaluations", "violations"}
+             "evaluations", "violations", "form", "profile"}
 CSV_TOL = 1e-6  # the CSV's nine significant digits, on values of order 100
 
 
@@ -73,6 +73,10 @@ def test_paper_plan_exits_0_with_the_json_contract(paper_run: tuple[int, dict, P
     assert set(summary["violations"]) >= {"depth", "surge", "sway", "heave", "pitch",
                                           "yaw_rate", "surge_accel", "no_fly"}
     assert all(v == 0.0 for v in summary["violations"].values()), summary["violations"]
+    # the form it was found in: the config's own, its entry along the axis at 1 m/s
+    assert summary["form"] == {"heading": "zero-sway", "nodes": 64, "harmonics": 4,
+                               "approach_speed_mps": 1.0, "crab_deg": 0.0}
+    assert set(summary["profile"]) == {"speed", "rate", "accel"}
     col = read_csv(out)
     assert summary["flight_time_s"] == pytest.approx(col["t"][-1], abs=1e-5)
     steps = np.diff(np.column_stack([col["x"], col["y"], col["z"]]), axis=0)
