@@ -27,9 +27,14 @@ class TableReader:
             raise ConfigError(path, f"[{section}]", f"must be a table, got {table!r}")
         self._table: Mapping[str, Any] = table
         self._seen: set[str] = set()
+        self._sections: set[str] = set()  # the names read as tables
 
     def key(self, name: str) -> str:
         return f"[{self.section}].{name}" if self.section else name
+
+    def table_name(self, name: str) -> str:
+        """``[section.name]``: the header of the table ``name`` in this one."""
+        return f"[{self.section}.{name}]" if self.section else f"[{name}]"
 
     def error(self, name: str, problem: str) -> ConfigError:
         return ConfigError(self.path, self.key(name), problem)
@@ -114,12 +119,19 @@ class TableReader:
         return out
 
     def get_table(self, name: str) -> Any:
+        self._sections.add(name)
         return self._raw(name, {})
 
     def done(self) -> None:
         extra = sorted(set(self._table) - self._seen)
-        if extra:
-            raise self.error(extra[0], f"unknown key (value {self._table[extra[0]]!r})")
+        if not extra:
+            return
+        name, value = extra[0], self._table[extra[0]]
+        if isinstance(value, Mapping):  # a table: a section, misspelt or not ours
+            near = difflib.get_close_matches(name, sorted(self._sections), n=1)
+            hint = f" ({self.table_name(near[0])} is a section: misspelt?)" if near else ""
+            raise ConfigError(self.path, self.table_name(name), "unknown section" + hint)
+        raise self.error(name, f"unknown key (value {value!r})")
 
 
 REQUIRED = object()

@@ -48,7 +48,8 @@ def test_unknown_key_is_named() -> None:
 def test_unknown_section_is_named() -> None:
     d = paper_data()
     d["vehicel"] = {}
-    refused(d, "vehicel", "unknown key")
+    msg = refused(d, "[vehicel]", "unknown section")
+    assert "([vehicle] is a section: misspelt?)" in msg, msg
 
 
 def test_wrong_type_is_named() -> None:
