@@ -1,6 +1,6 @@
 """The daemon docks despite faults: packet loss, a telemetry blackout, the operator taking
-over, a dock that is not where the config says, junk datagrams, MAVProxy in between, and
-with signing on at both ends."""
+over, a dock that is not where the config says (also one seen only at the mouth, which
+takes a retry), junk datagrams, MAVProxy in between, and with signing on at both ends."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from companion.config import load_scenario
 from tests.sitl.daemon_harness import docking_scenario, loop, read_topics, stop
 from tests.sitl.emulator_harness import Client, free_udp_port
 
@@ -178,6 +179,77 @@ def test_unknown_strong_cross_current_aborts_retries_then_gives_up_holding(
     assert sps[-1]["type_mask"] == HOLD_TYPE_MASK, sps[-1]
     assert all(m["type_mask"] != HOLD_TYPE_MASK for m in sps[:-1])
     assert sps[-1]["t_boot_s"] >= st[-1]["t_boot_s"] - 0.5, (sps[-1], st[-1])
+
+
+def _replaced(text: str, old: str, new: str) -> str:
+    assert old in text, f"want {old!r} in the scenario to replace"
+    return text.replace(old, new)
+
+
+# LONG in still water, with surge_min 0.8, not 0.5: the retry turns round at the yaw-rate
+# limit, and with 0.5 its plans did so at 0.55-0.9 m/s, which the emulated vehicle does
+# not follow (README, emulator: sharp turns at 0.5 m/s are beyond it): 3-5 replans on a
+# 3 m tracking error in four runs of six, and one of the six gave up after both retries.
+STILL = _replaced(_replaced(LONG, "[current]\nspeed = 0.2\ndirection_deg = 45.0",
+                            "[current]\nspeed = 0.0"),
+                  "surge_min = 0.5", "surge_min = 0.8")
+
+
+def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water(
+        tmp_path: Path) -> None:
+    # The dock is really 6 m to the side of where the config says, and its beacon reaches
+    # 7.5 m: the companion learns where it is only on the terminal run, about 4 m before
+    # the mouth, 6 m off the true axis: too late to get onto it, so the approach is lost
+    # there. The guidance aborts, backs off to the stand-off point on the true axis and
+    # plans a retry from there, heading away from the dock (about 140 deg off the axis
+    # here), in still water, where a plan once turned back on itself on the spot. That
+    # cusp needed a start exactly on the axis heading exactly away, which a loop does not
+    # give (tests/planner/test_plan.py has it); here the plan's heading steps are checked.
+    text = STILL + ("\n[companion]\n\n[sim]\n[sim.dock_truth]\noffset_m = [0.0, 6.0, 0.0]\n"
+                    "[sim.beacon]\nmax_range_m = 7.5\n")
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator(speedup=10.0)  # as the other replanning loops: plans in time
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    dock = np.array([75.0, 14.0, 10.0])
+    assert result["true_dock_position_ned_m"] == pytest.approx(dock.tolist())
+    sc = load_scenario(lp.config)
+    assert sc.current.speed_mps == 0.0 and "current" not in sc.sim
+    log = lp.session_log()
+    t = read_topics(log, "/guidance/state", "/plan", "/dock/estimate")
+    st = [m for _lt, m in t["/guidance/state"]]
+    names = [m["state"] for m in st]
+    # the first approach: the dock seen only on the terminal run, then lost near the mouth
+    terminal = st[names.index("terminal")]
+    seen = t["/dock/estimate"][0][1]
+    assert seen["t_boot_s"] > terminal["t_boot_s"], (seen, terminal)
+    first = st[names.index("abort")]
+    assert first["reason"].startswith("approach lost"), st
+    assert first["reason"].endswith("back off to the stand-off point"), st
+    retry = next(m for m in st[names.index("abort"):] if "retry 1 of" in m["reason"])
+    assert retry["state"] in ("planning", "tracking"), st
+    assert st[-1]["state"] == "docked", st
+    # the retry: planned from the stand-off point (15 m before the true mouth, within 3 m
+    # of it or past it moving away, plus a planning latency's travel), heading away from
+    # the dock, to the dock the beacon showed
+    plans = [m for _lt, m in t["/plan"]]
+    again = next(m for m in plans if m["trigger"] == "retry 1")
+    assert again["status"] == "feasible", {k: v for k, v in again.items() if k != "trajectory"}
+    tr = again["trajectory"]
+    pos = np.asarray(tr["position_ned_m"])
+    assert pos[0][0] < dock[0] - 15.0 + 3.0 + 2.0, pos[0]
+    assert np.cos(tr["yaw_rad"][0]) < 0.0, f"want a start heading away, got {tr['yaw_rad'][0]}"
+    assert np.allclose(pos[-1], dock, atol=0.01), pos[-1]
+    # no heading step between samples faster than the yaw-rate limit (a cusp was a half
+    # turn in one step at a zero sampled rate)
+    yaw, ts = np.asarray(tr["yaw_rad"]), np.asarray(tr["t_s"])
+    step = np.abs(np.remainder(np.diff(yaw) + np.pi, 2.0 * np.pi) - np.pi) / np.diff(ts)
+    limit = sc.vehicle.yaw_rate_max_rad_s
+    worst = int(np.argmax(step))
+    assert step[worst] <= 1.05 * limit, (
+        f"want heading steps <= {math.degrees(1.05 * limit):.2f} deg/s, got "
+        f"{math.degrees(step[worst]):.1f} deg/s at t = {ts[worst]:.2f} s")
 
 
 def _throw_junk(port: int, n: int, seed: int) -> None:
