@@ -13,6 +13,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from companion.planner.dubins import shortest_path
 from companion.planner.problem import DockingProblem
 
 RING_POINTS = 8
@@ -129,12 +130,54 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
     nodes = np.vstack([head[-1][None], _waypoints(problem), tail[0][None]])
     path = _shortest(nodes, 0, nodes.shape[0] - 1, centers, grown)
     middle = nodes[path[1:-1]] if path is not None else np.zeros((0, 3))
-    route = np.vstack([np.array(head), middle, np.array(tail)])
     radius = TURN_RADIUS_FACTOR * turn_radius
+    if middle.shape[0] == 0:
+        # turning round in a current, the ground track's circle is the current's speed wider
+        drift = float(np.linalg.norm(problem.current_ned_mps)) / lim.yaw_rate_max_rad_s
+        turn_round = _turn_round(problem, head, tail, radius + TURN_RADIUS_FACTOR * drift)
+        if turn_round is not None:
+            return turn_round
+    route = np.vstack([np.array(head), middle, np.array(tail)])
     route = _turn_in(route, 1, v0, radius)
     # the same at the dock end, seen backwards: leave the corridor against the dock axis
     back = _turn_in(route[::-1], len(tail) - 1, -axis, radius)
     return back[::-1]
+
+
+def _turn_round(problem: DockingProblem, head: list[np.ndarray], tail: list[np.ndarray],
+                radius: float) -> np.ndarray | None:
+    """The route when the start is close to the corridor's outer end but heading away from
+    it (a retry's stand-off point): the shortest turns from the start's pose to the
+    corridor's first point heading along the dock axis (:func:`shortest_path`), then the
+    corridor. None when the turn-ins can do it: the leg between lead-out and corridor is
+    longer than a turn's diameter or turns less than ``MAX_CORNER`` from the start's and the
+    axis' headings; or when the turns cut a grown zone or leave the depth limits.
+
+    There :func:`_turn_in` finds no room for its arc and the route folded onto itself: from
+    the stand-off point heading straight away the plan was 52 s, 0.1 deg off it 268 s, and
+    0.01 m off the axis 291 s, for a dock 15 m away."""
+    v0 = problem.start_velocity
+    axis = problem.dock.axis_ned
+    if np.hypot(v0[0], v0[1]) < 1e-6 or np.hypot(axis[0], axis[1]) < 1e-6:
+        return None
+    leg = (tail[0] - head[-1])[:2]
+    length = float(np.linalg.norm(leg))
+    if length >= 2.0 * radius:
+        return None
+    cos_max = float(np.cos(MAX_CORNER))
+    h0 = v0[:2] / np.linalg.norm(v0[:2])
+    ha = axis[:2] / np.linalg.norm(axis[:2])
+    if length > 1e-6 and leg @ h0 > cos_max * length and leg @ ha > cos_max * length:
+        return None
+    _, turns = shortest_path(problem.start_position, v0[:2], tail[0], axis[:2], radius)
+    route = np.vstack([turns, np.array(tail[1:])])
+    grown = problem.sphere_radii_m + ROUTE_CLEARANCE_M
+    lim = problem.limits
+    if not segment_clear(route[:-1], route[1:], problem.sphere_centers_ned_m, grown).all() or (
+            not lim.depth_min_m <= float(route[:, 2].min())) or (
+            float(route[:, 2].max()) > lim.depth_max_m):
+        return None
+    return route
 
 
 def _in_the_corridor(problem: DockingProblem) -> bool:

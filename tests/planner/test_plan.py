@@ -263,6 +263,27 @@ def test_a_retry_from_the_stand_off_point_turns_round_instead_of_reversing(
     assert_trajectory_obeys_the_problem(problem, result)
 
 
+@pytest.mark.parametrize(("heading_deg", "off_axis_m"), [
+    (180.0, 0.0), (180.0, 0.01), (179.9, 0.0), (180.1, 0.0), (180.1, 0.01), (160.0, 0.0)])
+def test_a_retry_from_the_stand_off_point_turns_round_in_one_loop(
+        paper: Scenario, heading_deg: float, off_axis_m: float) -> None:
+    # the route's turn-ins found no room between the lead-out and the corridor's end, 6 m
+    # apart, and folded the route onto itself: 0.1 deg or 0.01 m off straight away from
+    # the dock gave plans of 60-304 s (one infeasible) for a dock 15 m away; the shortest
+    # turns from the start's pose onto the corridor give one loop, 45 s
+    dock = dataclasses.replace(paper.dock, position_ned_m=(0.0, 0.0, 10.0), yaw_rad=0.0)
+    start = dataclasses.replace(
+        paper.start, position_ned_m=(-dock.approach_length_m, off_axis_m, 10.0),
+        yaw_rad=math.radians(heading_deg), pitch_rad=0.0, speed_mps=1.0)
+    sc = dataclasses.replace(paper, start=start, dock=dock, no_fly=(),
+                             current=Current(speed_mps=0.0, direction_rad=0.0))
+    problem = problem_from_scenario(sc)
+    result = plan(problem)
+    assert result.feasible, result.message
+    assert result.flight_time_s < 50.0, result.flight_time_s
+    assert_trajectory_obeys_the_problem(problem, result)
+
+
 def test_a_long_mission_past_small_spheres_gets_nodes_to_see_them(paper: Scenario) -> None:
     # 990 m to a dock past the paper's spheres (all near the start): on 64 nodes, 16 m
     # apart, the search wound about them and flew 770 s; the nodes now come at least every
