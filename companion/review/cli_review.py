@@ -58,9 +58,22 @@ def _unusable_outputs(ns: argparse.Namespace) -> str:
             return f"{opt} {path}: {why}"
     for opt, path in files:  # the exports name their files in their folders by topic
         for folder_opt, folder, kind in folders:
-            if Path(path).suffix.lower() == kind and same_file(Path(path).parent, folder):
-                return (f"{opt} {path}: is in the {folder_opt} folder, where that export "
-                        f"writes its {kind} files")
+            why = _file_against_folder(path, folder, folder_opt, kind)
+            if why:
+                return f"{opt} {path}: {why}"
+    return ""
+
+
+def _file_against_folder(path: str, folder: str, folder_opt: str, kind: str) -> str:
+    """Why the file output ``path`` clashes with the folder output ``folder`` (whose export
+    writes ``kind`` files), or '': the same path, a folder above it (either would be made a
+    folder before the file is written), or one of that export's files."""
+    if same_file(path, folder):
+        return f"is also the {folder_opt} folder, want a file"
+    if Path(path).resolve() in Path(folder).resolve().parents:
+        return f"is a folder above the {folder_opt} folder {folder}, want a file"
+    if Path(path).suffix.lower() == kind and same_file(Path(path).parent, folder):
+        return f"is in the {folder_opt} folder, where that export writes its {kind} files"
     return ""
 
 

@@ -379,3 +379,18 @@ def test_a_folder_name_too_long_is_refused_before_any_folder_is_made(tmp_path) -
     assert code == 2 and err.count("\n") == 1, err
     assert "--plots" in err and "300 bytes long, over the limit" in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("outputs", [
+    ("--csv", "{dir}/cs4", "--repair", "{dir}/cs4"),
+    ("--tlog", "{dir}/cs5", "--csv", "{dir}/cs5"),
+    ("--plots", "{dir}/pl6", "--tlog", "{dir}/./pl6"),
+    ("--csv", "{dir}/out/csv", "--tlog", "{dir}/out"),  # a folder above the --csv one
+])
+def test_a_file_output_naming_a_folder_output_is_refused_before_anything_is_made(
+        tmp_path, outputs) -> None:
+    # the folder does not exist yet, so no output check alone sees a folder there
+    code, out, err = _run(str(SESSION), *(a.format(dir=tmp_path) for a in outputs))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert outputs[0] in err and outputs[2] in err, err
+    assert list(tmp_path.iterdir()) == [], "made before the refusal"
