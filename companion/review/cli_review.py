@@ -56,6 +56,8 @@ def _unusable_outputs(ns: argparse.Namespace) -> str:
         why = unusable_output_folder(path)
         if why:
             return f"{opt} {path}: {why}"
+    if len(folders) == 2 and same_file(folders[0][1], folders[1][1]):
+        return f"--csv and --plots name the same folder, {ns.csv}"
     for opt, path in files:  # the exports name their files in their folders by topic
         for folder_opt, folder, kind in folders:
             why = _file_against_folder(path, folder, folder_opt, kind)

@@ -394,3 +394,15 @@ def test_a_file_output_naming_a_folder_output_is_refused_before_anything_is_made
     assert code == 2 and out == "" and err.count("\n") == 1, err
     assert outputs[0] in err and outputs[2] in err, err
     assert list(tmp_path.iterdir()) == [], "made before the refusal"
+
+
+@pytest.mark.parametrize("exists", [False, True])
+def test_csv_and_plots_in_one_folder_are_refused_before_anything_is_written(
+        tmp_path, exists) -> None:
+    if exists:
+        (tmp_path / "pl7").mkdir()
+    code, out, err = _run(str(SESSION), "--plots", str(tmp_path / "pl7"), "--csv",
+                          str(tmp_path / "." / "pl7"))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert "--csv and --plots name the same folder" in err, err
+    assert [p.name for p in tmp_path.rglob("*")] == (["pl7"] if exists else [])
