@@ -45,10 +45,22 @@ def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
     name for errors (an option, say) to (path, content); an OSError is re-raised naming
     that name and the target, not a temporary file, and no temporary file is left
     behind."""
+    _write_then_rename([(f"{name} {Path(path)}", Path(path), data)
+                        for name, (path, data) in files.items()])
+
+
+def write_set_atomic(files: dict[Path, bytes]) -> None:
+    """:func:`write_all_atomic` for a set of files with no name of their own (an export's
+    files in its folder): all written or none, and an error names the target."""
+    _write_then_rename([(str(path), path, data) for path, data in files.items()])
+
+
+def _write_then_rename(files: list[tuple[str, Path, bytes]]) -> None:
+    """(name for errors, target, content): every content to a temporary file, then every
+    temporary renamed over its target (see :func:`write_all_atomic`)."""
     temps: list[tuple[Path, Path]] = []
     try:
-        for name, (path, data) in files.items():
-            target = Path(path)
+        for name, target, data in files:
             tmp = _temp_beside(target)
             try:
                 fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
@@ -56,13 +68,13 @@ def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
                 with os.fdopen(fd, "wb") as f:
                     f.write(data)
             except OSError as exc:
-                raise OSError(exc.errno, f"{name} {target}: cannot write "
+                raise OSError(exc.errno, f"{name}: cannot write "
                                          f"({exc.strerror or exc})") from exc
-        for (tmp, target), name in zip(temps, files, strict=True):
+        for (tmp, target), (name, _target, _data) in zip(temps, files, strict=True):
             try:
                 tmp.replace(target)
             except OSError as exc:
-                raise OSError(exc.errno, f"{name} {target}: cannot replace "
+                raise OSError(exc.errno, f"{name}: cannot replace "
                                          f"({exc.strerror or exc})") from exc
     except BaseException:
         for tmp, _target in temps:

@@ -11,15 +11,15 @@ import argparse
 import contextlib
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from companion.atomic_write import same_file, unusable_output_file, unusable_output_folder
 from companion.errors import CompanionError, LogError
 from companion.review.export import export_csv, export_tlog
-from companion.review.reader import open_recording
+from companion.review.reader import Recording, open_recording
 from companion.review.repair import repair
-from companion.review.session_data import SESSION_TOPICS, load_session
+from companion.review.session_data import SESSION_TOPICS, SessionData, load_session
 from companion.review.summary import render, summarize
 
 
@@ -86,9 +86,9 @@ def _is_folder(p: Path) -> bool:
         return False
 
 
-def _make_folders(folders: list[tuple[str, str]]) -> None:
-    """Make the export folders, all before any export is written; on a failure every
-    folder this made is removed again, deepest first (they are empty), and LogError
+def _make_folders(folders: list[tuple[str, str]]) -> list[Path]:
+    """Make the export folders, all before any export is written; returns the folders this
+    made (parents too). On a failure every folder this made is removed again and LogError
     names the option."""
     made: list[Path] = []
     try:
@@ -102,10 +102,48 @@ def _make_folders(folders: list[tuple[str, str]]) -> None:
             finally:
                 made.extend(q for q in new if _is_folder(q))
     except LogError:
-        for q in sorted(set(made), key=lambda q: len(q.parts), reverse=True):
-            with contextlib.suppress(OSError):  # not empty: not ours to empty, left as it is
-                q.rmdir()
+        _remove_empty(made)
         raise
+    return made
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders that are empty, deepest first (one that is not stays)."""
+    for q in sorted(set(folders), key=lambda q: len(q.parts), reverse=True):
+        with contextlib.suppress(OSError):  # not empty: not ours to empty, left as it is
+            q.rmdir()
+
+
+def _export(opt: str, path: str, write: Callable[[], int]) -> int:
+    """Run one export; its failure (a full disk, say) becomes LogError naming ``opt`` and
+    the file, as the checks before do."""
+    try:
+        return write()
+    except LogError as exc:  # the export's message names its file
+        raise LogError(f"{opt} {exc}") from exc
+    except OSError as exc:
+        raise LogError(f"{opt} {exc.filename or path}: cannot write "
+                       f"({exc.strerror or exc})") from exc
+
+
+def _run_exports(ns: argparse.Namespace, rec: Recording, data: SessionData) -> list[str]:
+    """The exports asked for, in order; one note each."""
+    notes = []
+    if ns.csv:
+        n = _export("--csv", ns.csv, lambda: len(export_csv(rec, ns.csv)))
+        notes.append(f"csv: {n} files in {ns.csv}")
+    if ns.tlog:
+        n = _export("--tlog", ns.tlog, lambda: export_tlog(rec, ns.tlog))
+        notes.append(f"tlog: {n} frames to {ns.tlog}")
+    if ns.repair:
+        n = _export("--repair", ns.repair, lambda: repair(rec, ns.repair))
+        notes.append(f"repair: {n} messages to {ns.repair}")
+    if ns.plots:
+        from companion.review.plots import save_plots  # noqa: PLC0415 (matplotlib is slow)
+
+        n = _export("--plots", ns.plots, lambda: len(save_plots(data, ns.plots)))
+        notes.append(f"plots: {n} figures in {ns.plots}")
+    return notes
 
 
 def run_review(ns: argparse.Namespace) -> int:
@@ -129,18 +167,13 @@ def run_review(ns: argparse.Namespace) -> int:
             raise LogError(f"--truth {ns.truth}: not an emulator truth log (no /truth topic)")
         data = load_session(rec, truth)
         summary = summarize(data)
-        _make_folders([(opt, f) for opt, f in (("--csv", ns.csv), ("--plots", ns.plots)) if f])
-        notes = []
-        if ns.csv:
-            notes.append(f"csv: {len(export_csv(rec, ns.csv))} files in {ns.csv}")
-        if ns.tlog:
-            notes.append(f"tlog: {export_tlog(rec, ns.tlog)} frames to {ns.tlog}")
-        if ns.repair:
-            notes.append(f"repair: {repair(rec, ns.repair)} messages to {ns.repair}")
-        if ns.plots:
-            from companion.review.plots import save_plots  # noqa: PLC0415 (matplotlib is slow)
-
-            notes.append(f"plots: {len(save_plots(data, ns.plots))} figures in {ns.plots}")
+        made = _make_folders([(opt, f) for opt, f in (("--csv", ns.csv), ("--plots", ns.plots))
+                              if f])
+        try:
+            notes = _run_exports(ns, rec, data)
+        except LogError:
+            _remove_empty(made)  # a folder made for an export that then failed
+            raise
     except (CompanionError, OSError) as exc:
         err.write(f"companion review: {exc}\n")
         return 2

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.atomic_write import atomic_output
+from companion.atomic_write import atomic_output, write_set_atomic
 from companion.errors import LogError
 from companion.review.reader import Recording
 
@@ -60,7 +60,8 @@ def _file_name(topic: str) -> str:
     return topic.strip("/").replace("/", "_") or "root"
 
 
-def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+def csv_bytes(rows: list[dict[str, Any]]) -> bytes:
+    """Rows as UTF-8 CSV text, the columns in the order they first appear."""
     columns: dict[str, None] = {}
     for r in rows:
         columns.update(dict.fromkeys(r))
@@ -68,40 +69,50 @@ def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
     w = csv.DictWriter(text, fieldnames=list(columns), restval="")
     w.writeheader()
     w.writerows(rows)
-    with atomic_output(path) as f:
-        f.write(text.getvalue().encode("utf-8"))
+    return text.getvalue().encode("utf-8")
 
 
-def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
-    """One CSV per topic with messages; returns the files written."""
-    folder = Path(out_dir)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise LogError(f"{folder}: cannot create ({exc.strerror or exc})") from exc
-    written: list[Path] = []
+def csv_tables(rec: Recording) -> dict[str, bytes]:
+    """File name to CSV content: one per topic with messages, and ``plan_trajectory.csv``
+    with the plans' samples when there are plans."""
+    tables: dict[str, bytes] = {}
     for topic, info in sorted(rec.channels.items()):
         msgs = rec.raw(topic)
         if not len(msgs):
             continue
         times = msgs.log_time_ns.tolist()
-        if info.message_encoding == "json":
+        if topic == "/plan":
+            rows, samples = _plan_rows(times, msgs.data)
+            tables["plan_trajectory.csv"] = csv_bytes(samples)
+        elif info.message_encoding == "json":
             rows = [{"log_time_ns": t, **flatten(json.loads(d))}
                     for t, d in zip(times, msgs.data, strict=True)]
         else:
             rows = [{"log_time_ns": t, **mavlink_header(d), "length": len(d), "hex": d.hex()}
                     for t, d in zip(times, msgs.data, strict=True)]
-        if topic == "/plan":
-            rows = _plan_rows(folder, times, msgs.data, written)
-        path = folder / f"{_file_name(topic)}.csv"
-        _write_rows(path, rows)
-        written.append(path)
-    return written
+        tables[f"{_file_name(topic)}.csv"] = csv_bytes(rows)
+    return tables
 
 
-def _plan_rows(folder: Path, times: list[int], data: list[bytes],
-               written: list[Path]) -> list[dict[str, Any]]:
-    """Scalar plan columns; the samples go to ``plan_trajectory.csv``."""
+def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
+    """One CSV per topic with messages (see :func:`csv_tables`), all written or none;
+    returns the files written. LogError names the folder or the file that failed."""
+    folder = Path(out_dir)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LogError(f"{folder}: cannot create ({exc.strerror or exc})") from exc
+    files = {folder / name: data for name, data in csv_tables(rec).items()}
+    try:
+        write_set_atomic(files)
+    except OSError as exc:  # its message names the file
+        raise LogError(exc.strerror or str(exc)) from exc
+    return list(files)
+
+
+def _plan_rows(times: list[int],
+               data: list[bytes]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Scalar plan columns, one row per plan, and the samples, one row per sample."""
     rows, samples = [], []
     for index, (t, d) in enumerate(zip(times, data, strict=True)):
         plan = json.loads(d)
@@ -109,10 +120,7 @@ def _plan_rows(folder: Path, times: list[int], data: list[bytes],
         rows.append({"log_time_ns": t, "plan": index, **flatten(plan)})
         for k in range(len(traj["t_s"])):
             samples.append({"plan": index, **flatten({key: traj[key][k] for key in traj})})
-    path = folder / "plan_trajectory.csv"
-    _write_rows(path, samples)
-    written.append(path)
-    return rows
+    return rows, samples
 
 
 def export_tlog(rec: Recording, out_file: str | Path,

@@ -7,6 +7,7 @@ Times on the x axes are vehicle time (``t_boot_s``).
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from companion.atomic_write import atomic_output
+from companion.atomic_write import write_set_atomic
 from companion.errors import LogError
 from companion.geometry import ned_to_body
 from companion.review.session_data import SessionData
@@ -190,19 +191,25 @@ FIGURES = {"paths": plot_paths, "speeds": plot_speeds, "heading": plot_heading,
            "tracking": plot_tracking, "timeline": plot_timeline}
 
 
+def figure_png(fig: Figure) -> bytes:
+    """A figure laid out and rendered as PNG."""
+    fig.tight_layout()
+    out = io.BytesIO()
+    fig.savefig(out, format="png", dpi=110)
+    return out.getvalue()
+
+
 def save_plots(data: SessionData, out_dir: str | Path) -> list[Path]:
-    """Write every figure as ``<name>.png``; returns the files."""
+    """Write every figure as ``<name>.png``, all or none; returns the files. LogError names
+    the folder or the file that failed."""
     folder = Path(out_dir)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise LogError(f"{folder}: cannot create ({exc.strerror or exc})") from exc
-    paths = []
-    for name, build in FIGURES.items():
-        fig = build(data)
-        fig.tight_layout()
-        path = folder / f"{name}.png"
-        with atomic_output(path) as f:
-            fig.savefig(f, format="png", dpi=110)
-        paths.append(path)
-    return paths
+    files = {folder / f"{name}.png": figure_png(build(data)) for name, build in FIGURES.items()}
+    try:
+        write_set_atomic(files)
+    except OSError as exc:  # its message names the file
+        raise LogError(exc.strerror or str(exc)) from exc
+    return list(files)

@@ -9,6 +9,7 @@ os.environ["MAVLINK20"] = "1"
 import argparse
 import contextlib
 import csv
+import errno
 import io
 import json
 from pathlib import Path
@@ -19,6 +20,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from companion import atomic_write
 from companion.review.cli_review import add_review_arguments, review_main, run_review
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
@@ -406,3 +408,55 @@ def test_csv_and_plots_in_one_folder_are_refused_before_anything_is_written(
     assert code == 2 and out == "" and err.count("\n") == 1, err
     assert "--csv and --plots name the same folder" in err, err
     assert [p.name for p in tmp_path.rglob("*")] == (["pl7"] if exists else [])
+
+
+class _DiskFullAfter:
+    """``os`` for companion.atomic_write: files opened after the first ``files_ok`` take
+    no byte (their write raises ENOSPC, as a full disk's does)."""
+
+    def __init__(self, files_ok: int) -> None:
+        self.files_ok = files_ok
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(os, name)
+
+    def fdopen(self, fd: int, mode: str) -> Any:
+        f = os.fdopen(fd, mode)
+        self.files_ok -= 1
+        return f if self.files_ok >= 0 else _FullFile(f)
+
+
+class _FullFile:
+    def __init__(self, f: Any) -> None:
+        self.f = f
+
+    def __enter__(self) -> _FullFile:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.f.close()
+
+    def write(self, data: bytes) -> int:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+@pytest.mark.parametrize(("option", "target", "files_ok"), [
+    ("--csv", "csv", 4),
+    ("--csv", "old", 4),  # an earlier export's folder: its files are left as they were
+    ("--plots", "plots", 2),
+    ("--tlog", "x.tlog", 0),
+    ("--repair", "r.mcap", 0),
+])
+def test_a_full_disk_names_the_option_and_file_and_leaves_no_part_of_the_export(
+        tmp_path, monkeypatch, option, target, files_ok) -> None:
+    named = f"{target}/" if option in {"--csv", "--plots"} else target  # a file in it
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "setpoint.csv").write_text("old")
+    monkeypatch.setattr(atomic_write, "os", _DiskFullAfter(files_ok))
+    code, out, err = _run(str(SESSION), option, str(tmp_path / target))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert f"{option} {tmp_path / named}" in err, err
+    assert err.endswith(": cannot write (No space left on device)\n"), err
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
+        "old", "old/setpoint.csv"]
+    assert (tmp_path / "old" / "setpoint.csv").read_text() == "old"
