@@ -285,8 +285,10 @@ def _scan_file(f: Any, scan: _Scan) -> tuple[bool, str, str]:
                 profile = str(Header.read(_stream(body)).profile)
             elif op == _OP_FOOTER:
                 return True, "", profile
+    except _CutError as exc:
+        return False, str(exc), profile
     except Exception as exc:  # the cut of a killed writer: any parse error; keep the rest
-        return False, f"{type(exc).__name__}: {exc}", profile
+        return False, f"a record does not parse: {exc}", profile
 
 
 def open_recording(path: str | Path, topics: set[str] | None = None) -> Recording:

@@ -460,3 +460,12 @@ def test_a_full_disk_names_the_option_and_file_and_leaves_no_part_of_the_export(
     assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
         "old", "old/setpoint.csv"]
     assert (tmp_path / "old" / "setpoint.csv").read_text() == "old"
+
+
+def test_a_file_too_short_for_a_record_says_so_without_internal_names(tmp_path) -> None:
+    tiny = tmp_path / "tiny.mcap"
+    tiny.write_bytes(SESSION.read_bytes()[:20])  # the magic and part of the header record
+    code, out, err = _run(str(tiny))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert "file ends inside record 0x01" in err and "Error" not in err, err
+
