@@ -146,6 +146,18 @@ def _run_exports(ns: argparse.Namespace, rec: Recording, data: SessionData) -> l
     return notes
 
 
+def _open_truth(path: str) -> Recording:
+    """The ``--truth`` log; LogError names the option when it cannot be read or is not an
+    emulator truth log."""
+    try:
+        truth = open_recording(path)
+    except LogError as exc:  # its message names the file
+        raise LogError(f"--truth {exc}") from exc
+    if not any(t.startswith("/truth/") for t in truth.channels):
+        raise LogError(f"--truth {path}: not an emulator truth log (no /truth topic)")
+    return truth
+
+
 def run_review(ns: argparse.Namespace) -> int:
     """Run a parsed review command; returns the exit code."""
     out, err = sys.stdout, sys.stderr
@@ -162,9 +174,7 @@ def run_review(ns: argparse.Namespace) -> int:
                                f"({rec.error}): nothing to review")
             raise LogError(f"{ns.log}: not a companion session log (no session record and "
                            "no session topic; an emulator truth log goes after --truth)")
-        truth = open_recording(ns.truth) if ns.truth else None
-        if truth is not None and not any(t.startswith("/truth/") for t in truth.channels):
-            raise LogError(f"--truth {ns.truth}: not an emulator truth log (no /truth topic)")
+        truth = _open_truth(ns.truth) if ns.truth else None
         data = load_session(rec, truth)
         summary = summarize(data)
         made = _make_folders([(opt, f) for opt, f in (("--csv", ns.csv), ("--plots", ns.plots))

@@ -469,3 +469,12 @@ def test_a_file_too_short_for_a_record_says_so_without_internal_names(tmp_path) 
     assert code == 2 and out == "" and err.count("\n") == 1, err
     assert "file ends inside record 0x01" in err and "Error" not in err, err
 
+
+@pytest.mark.parametrize("content", [None, b"not an mcap file at all"])
+def test_an_unreadable_truth_log_names_truth(tmp_path, content) -> None:
+    truth = tmp_path / "missing.mcap"
+    if content is not None:
+        truth.write_bytes(content)
+    code, out, err = _run(str(SESSION), "--truth", str(truth))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert f"--truth {truth}: " in err, err
