@@ -9,6 +9,7 @@ os.environ["MAVLINK20"] = "1"
 import argparse
 import contextlib
 import csv
+import errno
 import io
 import json
 from pathlib import Path
@@ -19,6 +20,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from companion import atomic_write
 from companion.review.cli_review import add_review_arguments, review_main, run_review
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
@@ -379,3 +381,100 @@ def test_a_folder_name_too_long_is_refused_before_any_folder_is_made(tmp_path) -
     assert code == 2 and err.count("\n") == 1, err
     assert "--plots" in err and "300 bytes long, over the limit" in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("outputs", [
+    ("--csv", "{dir}/cs4", "--repair", "{dir}/cs4"),
+    ("--tlog", "{dir}/cs5", "--csv", "{dir}/cs5"),
+    ("--plots", "{dir}/pl6", "--tlog", "{dir}/./pl6"),
+    ("--csv", "{dir}/out/csv", "--tlog", "{dir}/out"),  # a folder above the --csv one
+])
+def test_a_file_output_naming_a_folder_output_is_refused_before_anything_is_made(
+        tmp_path, outputs) -> None:
+    # the folder does not exist yet, so no output check alone sees a folder there
+    code, out, err = _run(str(SESSION), *(a.format(dir=tmp_path) for a in outputs))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert outputs[0] in err and outputs[2] in err, err
+    assert list(tmp_path.iterdir()) == [], "made before the refusal"
+
+
+@pytest.mark.parametrize("exists", [False, True])
+def test_csv_and_plots_in_one_folder_are_refused_before_anything_is_written(
+        tmp_path, exists) -> None:
+    if exists:
+        (tmp_path / "pl7").mkdir()
+    code, out, err = _run(str(SESSION), "--plots", str(tmp_path / "pl7"), "--csv",
+                          str(tmp_path / "." / "pl7"))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert "--csv and --plots name the same folder" in err, err
+    assert [p.name for p in tmp_path.rglob("*")] == (["pl7"] if exists else [])
+
+
+class _DiskFullAfter:
+    """``os`` for companion.atomic_write: files opened after the first ``files_ok`` take
+    no byte (their write raises ENOSPC, as a full disk's does)."""
+
+    def __init__(self, files_ok: int) -> None:
+        self.files_ok = files_ok
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(os, name)
+
+    def fdopen(self, fd: int, mode: str) -> Any:
+        f = os.fdopen(fd, mode)
+        self.files_ok -= 1
+        return f if self.files_ok >= 0 else _FullFile(f)
+
+
+class _FullFile:
+    def __init__(self, f: Any) -> None:
+        self.f = f
+
+    def __enter__(self) -> _FullFile:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.f.close()
+
+    def write(self, data: bytes) -> int:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+@pytest.mark.parametrize(("option", "target", "files_ok"), [
+    ("--csv", "csv", 4),
+    ("--csv", "old", 4),  # an earlier export's folder: its files are left as they were
+    ("--plots", "plots", 2),
+    ("--tlog", "x.tlog", 0),
+    ("--repair", "r.mcap", 0),
+])
+def test_a_full_disk_names_the_option_and_file_and_leaves_no_part_of_the_export(
+        tmp_path, monkeypatch, option, target, files_ok) -> None:
+    named = f"{target}/" if option in {"--csv", "--plots"} else target  # a file in it
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "setpoint.csv").write_text("old")
+    monkeypatch.setattr(atomic_write, "os", _DiskFullAfter(files_ok))
+    code, out, err = _run(str(SESSION), option, str(tmp_path / target))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert f"{option} {tmp_path / named}" in err, err
+    assert err.endswith(": cannot write (No space left on device)\n"), err
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
+        "old", "old/setpoint.csv"]
+    assert (tmp_path / "old" / "setpoint.csv").read_text() == "old"
+
+
+def test_a_file_too_short_for_a_record_says_so_without_internal_names(tmp_path) -> None:
+    tiny = tmp_path / "tiny.mcap"
+    tiny.write_bytes(SESSION.read_bytes()[:20])  # the magic and part of the header record
+    code, out, err = _run(str(tiny))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert "file ends inside record 0x01" in err and "Error" not in err, err
+
+
+@pytest.mark.parametrize("content", [None, b"not an mcap file at all"])
+def test_an_unreadable_truth_log_names_truth(tmp_path, content) -> None:
+    truth = tmp_path / "missing.mcap"
+    if content is not None:
+        truth.write_bytes(content)
+    code, out, err = _run(str(SESSION), "--truth", str(truth))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert f"--truth {truth}: " in err, err
