@@ -15,7 +15,8 @@ executed by the caller in order: :class:`SendSetpoint`, :class:`RequestPlan` (pl
 anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`SetMode`,
 :class:`Arm`, :class:`StateChanged` (every change, with its reason), :class:`LogEvent`,
 :class:`DockEstimate`. ``memory.exit_code`` is set once a final state is reached
-(``docked`` 0, ``failed``: 3 no feasible plan, 4 gave up after the retries).
+(``docked`` 0, ``failed``: 3 no feasible plan, 4 gave up: the retries spent, a plan not
+back or infeasible at a retry, or ``max_time_s`` of vehicle time reached).
 
 States (``GuidanceState``): waiting_link -> waiting_guided (a preflight plan checks the
 scenario is feasible before anything is streamed; with ``auto_start`` it then asks for
@@ -34,7 +35,8 @@ error past ``abort_error_m`` or the approach lost near the mouth: back off to th
 point on the dock axis, then plan again, at most ``max_retries`` times, then hold and fail;
 a straight line flown outside a plan, the back-off or the run down the axis, is checked
 against the no-fly zones first), failed (the reason said; when anything was streamed, one
-hold setpoint first).
+hold setpoint first). ``max_time_s``, when set, ends the run in failed from any state at
+that vehicle time, holding as any other way into failed (not a vehicle the operator took).
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ from companion.guidance_step import (
     dock_seen,
     fail_holding,
     guided,
+    max_time_reached,
     plan_timed_out,
     send_setpoint,
 )
@@ -139,6 +142,10 @@ class Guidance:
             if st.m.state in FINAL_STATES:
                 return st.m, st.actions
         st.set(clock=clock_at(st.m.clock, wall_s, self.config.link_timeout_s + AHEAD_MARGIN_S))
+        mt = self.config.max_time_s
+        if mt is not None and st.now >= mt:
+            max_time_reached(st, mt)
+            return st.m, st.actions
         if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and self._stale(st.m):
             st.go(S.LINK_LOST, f"no telemetry for {st.now - st.m.clock.last_t_boot_s:.1f} s "
                                "of vehicle time: stop streaming, the autopilot holds")

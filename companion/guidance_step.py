@@ -128,6 +128,18 @@ def fail_holding(st: Step, reason: str, exit_code: int) -> None:
     st.go(GuidanceState.FAILED, reason, exit_code=exit_code)
 
 
+def max_time_reached(st: Step, max_time_s: float) -> None:
+    """The run's time is up: give up (exit 4). One hold setpoint first when anything was
+    streamed and the vehicle was last seen in GUIDED and armed (streaming, or the link lost
+    while it was); none to a vehicle the operator has taken over or was never handed."""
+    why = f"max time {max_time_s:g} s of vehicle time reached"
+    v = st.m.vehicle
+    if st.m.setpoints > 0 and v is not None and guided(v):
+        fail_holding(st, f"{why}: holding", EXIT_GAVE_UP)
+    else:
+        st.go(GuidanceState.FAILED, why, exit_code=EXIT_GAVE_UP)
+
+
 def auto_start(st: Step, cfg: GuidanceConfig, v: VehicleState) -> None:
     """Ask for GUIDED, then for arming, each at most once per ``mode_request_period_s``."""
     m = st.m

@@ -59,6 +59,8 @@ class GuidanceConfig:
     plan is computed (never below the vehicle's ``surge_min``).
     ``plan_timeout_s``: a plan not back this long after its request has failed: the coast
     line is not flown on for ever (hold and fail), a replan while tracking is dropped.
+    ``max_time_s``: at this vehicle time give up (``failed``, exit 4), holding when anything
+    was streamed and the vehicle was last seen in GUIDED and armed; None: no limit.
     """
 
     problem: DockingProblem
@@ -86,9 +88,11 @@ class GuidanceConfig:
     hull_radius_m: float = 0.095
     min_replan_gap_s: float = 5.0
     retime_gain: float = 0.2  # per telemetry sample: how fast the plan's clock follows
+    max_time_s: float | None = None
 
     @classmethod
-    def from_scenario(cls, sc: Scenario, *, auto_start: bool = False) -> GuidanceConfig:
+    def from_scenario(cls, sc: Scenario, *, auto_start: bool = False,
+                      max_time_s: float | None = None) -> GuidanceConfig:
         c, d = sc.companion, sc.dock
         return cls(
             problem=problem_from_scenario(sc),
@@ -103,7 +107,7 @@ class GuidanceConfig:
             cruise_speed_mps=max(d.approach_speed_mps, sc.vehicle.surge_min_mps),
             dock_length_m=d.length_m, mouth_radius_m=d.mouth_radius_m,
             crossing_zone_m=d.crossing_zone_m,
-            hull_radius_m=sc.vehicle.radius_m)
+            hull_radius_m=sc.vehicle.radius_m, max_time_s=max_time_s)
 
 
 # ----------------------------------------------------------------------------- inputs

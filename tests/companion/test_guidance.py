@@ -577,6 +577,59 @@ def test_a_preflight_check_that_never_comes_back_fails_without_streaming() -> No
     assert not setpoints(rig.log)  # nothing was ever streamed
 
 
+def with_max_time(rig: Rig, max_time_s: float) -> Rig:
+    rig.guidance = Guidance(replace(rig.guidance.config, max_time_s=max_time_s))
+    return rig
+
+
+def test_max_time_while_streaming_fails_holding_with_the_reason() -> None:
+    rig = tracking_rig()
+    mt = math.ceil(rig.t) + 1.0
+    with_max_time(rig, mt)
+    assert setpoints(rig.advance(mt - 0.2 - rig.t)) and rig.memory.state == S.TRACKING
+    acts = rig.advance(0.5)
+    got = changes(acts)
+    assert got == [(S.FAILED, f"max time {mt:g} s of vehicle time reached: holding")]
+    assert rig.memory.exit_code == 4 and rig.memory.reason == got[0][1]
+    sps = setpoints(acts)
+    assert sps[-1].hold and sps[-1].setpoint.type_mask == 2552
+    assert rig.memory.vehicle is not None  # where the vehicle was when the time ran out
+    assert sps[-1].setpoint.position_ned_m == rig.memory.vehicle.position_ned_m
+    # the hold goes out before the state change, and nothing after it
+    assert acts.index(sps[-1]) < next(i for i, a in enumerate(acts)
+                                      if isinstance(a, StateChanged))
+    assert not setpoints(rig.advance(1.0)) and rig.memory.state == S.FAILED
+
+
+def test_max_time_with_the_link_lost_after_streaming_fails_holding() -> None:
+    rig = tracking_rig(link_timeout_s=1.0)
+    rig.advance(2.0, telemetry=False)
+    assert rig.memory.state == S.LINK_LOST
+    with_max_time(rig, rig.memory.clock.now_t_boot_s)  # the clock stands still meanwhile
+    acts = rig.step(telemetry=False)
+    got = changes(acts)
+    assert len(got) == 1 and got[0][0] == S.FAILED and got[0][1].endswith(" reached: holding")
+    assert setpoints(acts)[-1].hold and rig.memory.exit_code == 4
+
+
+def test_max_time_sends_no_hold_when_the_operator_has_the_vehicle_or_nothing_streamed(
+        ) -> None:
+    paused = tracking_rig()
+    paused.mode = 2  # ALT_HOLD: the operator took over
+    paused.step()
+    mt = math.ceil(paused.t) + 1.0
+    with_max_time(paused, mt)
+    acts = paused.advance(2.0)
+    assert changes(acts) == [(S.FAILED, f"max time {mt:g} s of vehicle time reached")]
+    assert not setpoints(acts) and paused.memory.exit_code == 4
+    waiting = make(auto_start=False, max_time_s=15.0)
+    waiting.step()
+    waiting.answer(straight_plan(FAR))
+    acts = waiting.advance(6.0)
+    assert changes(acts) == [(S.FAILED, "max time 15 s of vehicle time reached")]
+    assert not setpoints(waiting.log) and waiting.memory.exit_code == 4
+
+
 def test_moderate_tracking_error_replans_from_the_vehicle() -> None:
     rig = tracking_rig(min_replan_gap_s=0.0)
     n_before = len([a for a in rig.log if isinstance(a, RequestPlan)])
