@@ -10,7 +10,10 @@ state change, event, dock estimate and the link counters.
 Signals: SIGINT and SIGTERM set a flag the loop checks; the loop then stops streaming,
 sends one hold setpoint (when the vehicle is in GUIDED and armed), closes the log and the
 link and returns exit code 0. Exit codes: 0 docked or stopped by a signal, 3 no feasible
-plan (nothing was streamed), 4 gave up (retries spent, or ``max_time_s`` reached).
+plan (nothing was streamed), 4 gave up (retries spent, or ``max_time_s`` reached). The max
+time is the guidance's to act on (:attr:`GuidanceConfig.max_time_s`): like any other way
+into ``failed`` it logs the state change and sends one hold setpoint first when anything
+was streamed.
 """
 
 from __future__ import annotations
@@ -33,7 +36,6 @@ from companion.config import Scenario
 from companion.connection import check_link_settings, connect
 from companion.guidance import Guidance
 from companion.guidance_types import (
-    EXIT_GAVE_UP,
     FINAL_STATES,
     STREAMING_STATES,
     Arm,
@@ -75,7 +77,7 @@ class DaemonOptions:
     url: str
     log_dir: Path | None = None
     auto_start: bool = False
-    max_time_s: float | None = None  # vehicle seconds; then give up (exit 4)
+    max_time_s: float | None = None  # vehicle seconds; then the guidance gives up (exit 4)
     signing_key_file: str = ""  # overrides [companion].signing_key_file
     socket_buffer_bytes: int = 4 << 20
 
@@ -100,8 +102,8 @@ class Daemon:
         self.scenario = scenario
         self.options = options
         self.listener = listener
-        self.guidance = Guidance(GuidanceConfig.from_scenario(scenario,
-                                                              auto_start=options.auto_start))
+        self.guidance = Guidance(GuidanceConfig.from_scenario(
+            scenario, auto_start=options.auto_start, max_time_s=options.max_time_s))
         self.counts: Counter[str] = Counter()
         self._stop = threading.Event()
         self._slog: SessionLog | None = None
@@ -221,13 +223,8 @@ class Daemon:
                 if time.monotonic() >= next_stats:
                     next_stats = time.monotonic() + STATS_PERIOD_WALL_S
                     self._stats()
-                if self.memory.state in FINAL_STATES:
+                if self.memory.state in FINAL_STATES:  # the max time too: the guidance's
                     code = self.memory.exit_code or 0
-                    break
-                mt = self.options.max_time_s
-                if mt is not None and self.memory.clock.now_t_boot_s >= mt:
-                    self._event("error", f"max time {mt:g} s of vehicle time reached")
-                    code = EXIT_GAVE_UP
                     break
             else:
                 self._shutdown_hold()

@@ -182,11 +182,31 @@ def test_without_auto_start_it_waits_for_the_operator_and_gives_up_at_max_time(
         code = lp.wait_daemon(60.0)
     assert code == 4, lp.output()  # gave up: max time
     log = lp.session_log()
-    t = read_topics(log, "/guidance/state", "/setpoint", "/log")
-    assert [m["state"] for _lt, m in t["/guidance/state"]][-1] == "waiting_guided"
+    t = read_topics(log, "/guidance/state", "/setpoint")
+    last = t["/guidance/state"][-1][1]
+    assert (last["previous"], last["state"], last["reason"]) == (
+        "waiting_guided", "failed", "max time 20 s of vehicle time reached"), last
     assert t["/setpoint"] == [], "nothing streamed to a vehicle the operator has not handed over"
-    said = [m["message"] for _lt, m in t["/log"]]
-    assert any("max time 20 s of vehicle time reached" in m for m in said), said
+
+
+def test_max_time_while_streaming_fails_holding(tmp_path: Path) -> None:
+    # the max time goes through the guidance's fail-safe: a logged change into failed and
+    # one hold setpoint last (the loop used to stop with a tracking setpoint last)
+    with loop(tmp_path, PAPER, "--max-time", "10") as lp:
+        lp.start_emulator(speedup=10.0)
+        code = lp.wait_daemon(60.0)
+    out = lp.output()
+    assert code == 4, out
+    log = lp.session_log()
+    t = read_topics(log, "/guidance/state", "/setpoint")
+    last = t["/guidance/state"][-1][1]
+    assert (last["state"], last["reason"]) == (
+        "failed", "max time 10 s of vehicle time reached: holding"), last
+    assert last["previous"] in ("planning", "tracking"), last  # it was streaming
+    masks = [m["type_mask"] for _lt, m in t["/setpoint"]]
+    assert masks[-1] == 2552 and masks.count(2552) == 1, masks[-5:]
+    assert "companion run: failed: max time 10 s of vehicle time reached: holding" in out, out
+    assert open_recording(log).clean
 
 
 def test_sigterm_before_guided_sends_no_hold_and_exits_0(tmp_path: Path) -> None:
