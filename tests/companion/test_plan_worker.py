@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Any, cast
@@ -84,17 +85,44 @@ def test_a_worker_that_dies_mid_plan_is_answered_and_replaced(
     assert worker_pids(worker) != [pid]
 
 
+def wait_computing(pid: int) -> None:
+    """Until the worker ``pid`` has run 0.2 s of CPU (a plan under way in it)."""
+    start = cpu_ticks(pid)
+    deadline = time.monotonic() + WAIT_S
+    while cpu_ticks(pid) < start + 20:
+        assert time.monotonic() < deadline, "the worker never started the plan"
+        time.sleep(0.05)
+
+
+def test_sigint_is_the_daemons_the_worker_ignores_it_idle_and_mid_plan(
+        worker: PlanWorker, paper_problem: DockingProblem, capfd: pytest.CaptureFixture[str]
+        ) -> None:
+    # a terminal's Ctrl-C reaches the whole process group: the daemon stops the stream,
+    # holds and ends the worker; the worker itself must neither die of it (a traceback on
+    # the user's terminal) nor hand a KeyboardInterrupt back as a plan's answer
+    (pid,) = worker_pids(worker)
+    os.kill(pid, signal.SIGINT)  # idle, waiting for a request
+    worker.submit(request(paper_problem, 1))
+    ((req, res),) = answer(worker)
+    assert req.request_id == 1 and res.feasible, res.message
+    assert worker_pids(worker) == [pid], "the worker died of SIGINT and was replaced"
+    worker.submit(request(slow(paper_problem), 2))
+    wait_computing(pid)
+    os.kill(pid, signal.SIGINT)  # mid-plan
+    time.sleep(0.5)
+    assert worker.done() == [], "the plan was cut short by SIGINT"
+    assert worker_pids(worker) == [pid] and not _ended(pid)
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
 def test_close_ends_a_plan_in_progress(paper_problem: DockingProblem) -> None:
     w = PlanWorker()
     try:
         w.submit(request(slow(paper_problem), 1))
         (pid,) = worker_pids(w)
         # the plan under way in the worker (a request still queued is cancelled instead)
-        start = cpu_ticks(pid)
-        deadline = time.monotonic() + WAIT_S
-        while cpu_ticks(pid) < start + 20:  # 0.2 s of computing
-            assert time.monotonic() < deadline, "the worker never started the plan"
-            time.sleep(0.05)
+        wait_computing(pid)
     finally:
         w.close()
     # close() terminates the worker without waiting for its plan: within a few seconds

@@ -7,12 +7,15 @@ import os
 import signal
 import subprocess
 import sys
+import time
+from contextlib import suppress
 from pathlib import Path
 
 import pytest
 
 from companion.review.reader import open_recording
 from tests.sitl.daemon_harness import read_topics
+from tests.sitl.emulator_harness import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "configs" / "paper.toml"
@@ -123,3 +126,55 @@ def test_a_bad_sim_section_is_bad_input(tmp_path: Path) -> None:
     assert proc.returncode == 2, proc.stderr
     err = one_line(proc)
     assert str(cfg) in err and "[sim].max_entry_speed" in err, err
+
+
+def _planning_worker_spawned(pid: int) -> bool:
+    """Whether ``pid`` has spawned its planning worker (not just the resource tracker)."""
+    for children in Path(f"/proc/{pid}/task").glob("*/children"):
+        for child in children.read_text().split():
+            try:
+                if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                    return True
+            except OSError:  # gone meanwhile
+                pass
+    return False
+
+
+@pytest.mark.parametrize("when", ["worker starting", "waiting for the vehicle"])
+def test_ctrl_c_to_the_process_group_exits_0_without_a_traceback(tmp_path: Path,
+                                                                   when: str) -> None:
+    # a terminal's Ctrl-C is SIGINT to the whole foreground process group, the planning
+    # worker included. It starts before any telemetry, so no vehicle is needed: caught
+    # while its imports run (before it could install anything), or idle once the daemon
+    # waits for the vehicle. It used to die printing "Process SpawnProcess-1:" and a
+    # partial traceback, or (starting) break the pool and the daemon with it
+    logs = tmp_path / "logs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "companion", "run", str(PAPER), "--connect",
+         f"udpin:127.0.0.1:{free_udp_port()}", "--log-dir", str(logs)], cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        if when == "worker starting":
+            while not _planning_worker_spawned(proc.pid):
+                assert proc.poll() is None and time.monotonic() < deadline, "no worker"
+                time.sleep(0.002)
+        else:
+            while not list(logs.glob("*.mcap")):  # the preflight plan made, the link up
+                assert proc.poll() is None and time.monotonic() < deadline, "not ready"
+                time.sleep(0.02)
+            time.sleep(0.5)
+        os.killpg(proc.pid, signal.SIGINT)
+        _out, err = proc.communicate(timeout=30.0)
+    finally:
+        with suppress(ProcessLookupError):  # the daemon and all it started, even on failure
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10.0)
+    assert proc.returncode == 0, err
+    for said in ("Traceback", "KeyboardInterrupt", "SpawnProcess"):
+        assert said not in err, err
+    assert err.startswith("companion run: waiting_link: started; 0 setpoints sent"), err
+    assert err.count("\n") == 1, err
+    (log,) = logs.glob("*.mcap")
+    assert open_recording(log).clean
