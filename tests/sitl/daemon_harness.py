@@ -10,7 +10,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -109,10 +109,12 @@ class Loop:
 
 @contextmanager
 def loop(tmp: Path, text: str, *daemon_args: str, ready_wall_s: float = 60.0,
-         auto_start: bool = True) -> Iterator[Loop]:
+         auto_start: bool = True, own_group: bool = False) -> Iterator[Loop]:
     """Start the daemon (``--auto-start`` unless told not to, listening on a free port) and
     wait until its session log exists; the test starts the emulator. Both are stopped on
-    exit."""
+    exit. ``own_group``: the daemon leads a process group of its own, as a shell's job does
+    (a terminal's Ctrl-C is SIGINT to the group: ``os.killpg(lp.daemon.pid, ...)``); what
+    is left of the group is killed on exit."""
     cfg = tmp / "scenario.toml"
     cfg.write_text(text)
     port = free_udp_port()
@@ -122,7 +124,8 @@ def loop(tmp: Path, text: str, *daemon_args: str, ready_wall_s: float = 60.0,
             *(["--auto-start"] if auto_start else []), "--max-time", "300", "-v", *daemon_args]
     out = (tmp / "daemon.log").open("wb")
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    daemon = subprocess.Popen(argv, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, env=env)
+    daemon = subprocess.Popen(argv, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, env=env,
+                              start_new_session=own_group)
     out.close()
     lp = Loop(tmp, cfg, daemon, port, log_dir, tmp / "result.json")
     try:
@@ -136,6 +139,9 @@ def loop(tmp: Path, text: str, *daemon_args: str, ready_wall_s: float = 60.0,
         if lp.emulator is not None:
             stop(lp.emulator)
         stop(daemon)
+        if own_group:  # the planning worker too, had the daemon left it behind
+            with suppress(ProcessLookupError):
+                os.killpg(daemon.pid, signal.SIGKILL)
 
 
 def read_topics(path: Path, *topics: str) -> dict[str, list[tuple[int, Any]]]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import signal
 import subprocess
@@ -143,6 +144,27 @@ def test_sigterm_mid_approach_holds_closes_the_log_and_exits_0(tmp_path: Path) -
     frames = read_topics(lp.session_log(), "/mavlink/out")["/mavlink/out"]
     last = frames[-1][1]
     assert last[7:10] == bytes([84, 0, 0]), "want a setpoint as the last message sent"
+    sp = read_topics(lp.session_log(), "/setpoint")["/setpoint"][-1][1]
+    assert sp["type_mask"] == 2552, f"want a hold (2552) last, got {sp}"
+
+
+def test_ctrl_c_to_the_process_group_mid_approach_holds_and_exits_0_quietly(
+        tmp_path: Path) -> None:
+    # a terminal's Ctrl-C reaches the planning worker too: it used to die printing
+    # "Process SpawnProcess-1:" and a partial traceback on the user's terminal
+    with loop(tmp_path, SHORT, own_group=True) as lp:
+        lp.start_emulator(speedup=5.0)
+        _wait_for_state(lp.log_dir, lp.output, "tracking", 60.0)
+        time.sleep(0.5)
+        os.killpg(lp.daemon.pid, signal.SIGINT)
+        code = lp.wait_daemon(10.0)
+    out = lp.output()
+    assert code == 0, out
+    for said in ("Traceback", "KeyboardInterrupt", "SpawnProcess"):
+        assert said not in out, out
+    assert "stop requested: holding position and stopping the stream" in out, out
+    rec = open_recording(lp.session_log())
+    assert rec.clean, rec.banner
     sp = read_topics(lp.session_log(), "/setpoint")["/setpoint"][-1][1]
     assert sp["type_mask"] == 2552, f"want a hold (2552) last, got {sp}"
 
