@@ -44,14 +44,17 @@ def test_demo_without_arguments_docks_and_reviews(tmp_path: Path) -> None:
 
 
 def test_demo_stops_at_once_when_the_emulator_fails(tmp_path: Path) -> None:
-    # a [sim] the parser takes but the emulator cannot use: it exits 2 as it starts
+    # what the demo cannot see coming: a folder left where the emulator writes its verdict
+    # (the emulator refuses it, exit 2, as it starts). A file the config names that cannot
+    # be read (this test's case before) is now refused by the demo before it starts
     cfg = tmp_path / "c.toml"
-    cfg.write_text(SHORT + '[sim]\nvehicle_file = "missing.toml"\n')
+    cfg.write_text(SHORT)
+    (tmp_path / "demo" / "result.json").mkdir(parents=True)
     code, out, err = demo(str(cfg), "--out", str(tmp_path / "demo"), wall_s=60)
     assert code == 1, out + err
     assert "Traceback" not in err, err
     last = err.strip().splitlines()[-1]
-    assert "emulator exited with code 2" in last and "missing.toml" in last, err
+    assert "emulator exited with code 2" in last and "result.json" in last, err
 
 
 def test_demo_of_an_infeasible_scenario_exits_3_like_the_daemon(tmp_path: Path) -> None:
