@@ -210,6 +210,9 @@ class Daemon:
             raise
         self._link, self._slog = link, slog
         self._tell("ready", log_path=str(slog.path) if slog is not None else "")
+        if not self.preflight.feasible:  # the log shows the plan that stopped the run
+            self._log_plan(RequestPlan(0, self.guidance.config.problem, None, "preflight", 0.0),
+                           self.preflight)
         g = self.guidance
         next_stats = time.monotonic()
         code = 0

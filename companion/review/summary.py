@@ -181,7 +181,8 @@ def summarize(data: SessionData) -> dict[str, Any]:
                             "flight_time_s": _r(p["flight_time_s"]),
                             "wall_time_s": _r(p["wall_time_s"], 4)} for p in data.plans]},
         "setpoints": {"count": len(sp_t),
-                      "rate_hz": _r((len(sp_t) - 1) / sp_span if sp_span > 0 else 0.0, 2)},
+                      # a rate needs two setpoints at different times: else unknown (null)
+                      "rate_hz": _r((len(sp_t) - 1) / sp_span, 2) if sp_span > 0 else None},
         "tracking_error_m": {"rms": _r(float(np.sqrt(np.mean(err ** 2)))) if err.size else None,
                              "max": _r(float(err.max())) if err.size else None,
                              "samples": int(err.size)},
@@ -218,11 +219,13 @@ def render(summary: dict[str, Any]) -> str:
                  f"{_txt(s['final_guidance_state'])}")
     p = s["plans"]
     trig = ", ".join(f"{k} x{v}" for k, v in p["triggers"].items()) or "none"
-    lines.append(f"plans: {p['count']} ({p['replans']} replans); triggers: {trig}")
+    bad = sum(x["status"] != "feasible" for x in p["list"])
+    lines.append(f"plans: {p['count']} ({p['replans']} replans"
+                 f"{f', {bad} not feasible' if bad else ''}); triggers: {trig}")
     sp = s["setpoints"]
     te = s["tracking_error_m"]
-    lines.append(f"setpoints: {sp['count']} at {sp['rate_hz']} Hz of vehicle time; tracking "
-                 f"error RMS {_txt(te['rms'], ' m')}, max {_txt(te['max'], ' m')}")
+    lines.append(f"setpoints: {sp['count']} at {_txt(sp['rate_hz'], ' Hz')} of vehicle time; "
+                 f"tracking error RMS {_txt(te['rms'], ' m')}, max {_txt(te['max'], ' m')}")
     for c in s["no_fly_clearance"]:
         lines.append(f"no-fly {c['zone']}: min clearance {c['min_clearance_m']} m "
                      f"(hull {c['min_clearance_hull_m']} m) at t={c['t_boot_s']} s")

@@ -25,7 +25,7 @@ from companion.review.cli_review import add_review_arguments, review_main, run_r
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
 from companion.review.session_data import load_session
-from companion.review.summary import summarize
+from companion.review.summary import render, summarize
 
 GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 SESSION, TRUTH = GOLDEN / "session.mcap", GOLDEN / "session.truth.mcap"
@@ -108,6 +108,25 @@ def test_tracking_error_is_zero_when_the_vehicle_flies_its_setpoints(tmp_path) -
     # the last position comes after the last setpoint: out of the stream
     assert s["tracking_error_m"] == {"rms": 0.0, "max": 0.0, "samples": 49}
     assert s["setpoints"]["rate_hz"] == pytest.approx(10.0)
+
+
+def test_a_session_stopped_by_an_infeasible_preflight_says_so_without_a_setpoint_rate(
+        tmp_path) -> None:
+    # the daemon logs the preflight plan that stopped it; no setpoint was sent, so there is
+    # no rate: null and n/a (it read "0 at 0.0 Hz")
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+    empty = {k: [] for k in ("t_s", "position_ned_m", "velocity_ned_mps", "yaw_rad",
+                             "pitch_rad", "yaw_rate_rad_s", "body_velocity_mps")}
+    log.plan(0.0, "preflight", "infeasible", "route-refine", float("inf"), float("nan"),
+             float("inf"), 0, 0, 0.01, {"approach_course": 0.1}, empty)
+    log.close()
+    s = summarize(load_session(open_recording(log.path)))
+    assert s["setpoints"] == {"count": 0, "rate_hz": None}
+    text = render(s)
+    assert "plans: 1 (0 replans, 1 not feasible); triggers: preflight x1" in text, text
+    assert "setpoints: 0 at n/a of vehicle time" in text, text
 
 
 def test_tracking_error_leaves_out_gaps_and_setpoints_sent_ahead_of_time(tmp_path) -> None:

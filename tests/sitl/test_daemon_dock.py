@@ -111,8 +111,13 @@ def test_infeasible_scenario_sends_no_setpoint_and_exits_3(tmp_path: Path) -> No
         out = lp.output()
     assert code == 3, out
     assert "no feasible plan" in out and "approach_course" in out, out
-    t = read_topics(lp.session_log(), "/setpoint", "/mavlink/out", "/guidance/state")
+    t = read_topics(lp.session_log(), "/setpoint", "/mavlink/out", "/guidance/state",
+                    "/plan")
     assert t["/setpoint"] == []
+    # the plan that stopped the run is in the log (it was not: a review showed no plan)
+    plans = [m for _lt, m in t["/plan"]]
+    assert [(m["trigger"], m["status"]) for m in plans] == [("preflight", "infeasible")]
+    assert plans[0]["violations"]["approach_course"] > 0.0, plans[0]["violations"]
     assert not [f for _lt, f in t["/mavlink/out"] if f[7:10] == bytes([84, 0, 0])], \
         "no SET_POSITION_TARGET_LOCAL_NED (id 84) on the wire"
     reasons = [m["reason"] for _lt, m in t["/guidance/state"] if m["state"] == "failed"]
