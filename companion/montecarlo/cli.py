@@ -21,7 +21,7 @@ from companion.config import SOLVERS
 from companion.errors import CompanionError
 from companion.montecarlo.campaign import CampaignSpec, run_campaign
 from companion.montecarlo.draws import EXPERIMENTS
-from companion.montecarlo.output import FIGURE_PNG, write_campaign
+from companion.montecarlo.output import FIGURE_PNG, CampaignWriteError, write_campaign
 from companion.montecarlo.progress import ProgressBar
 from companion.montecarlo.summary import render_markdown, render_table, summarise
 from sitl_sim.app import check_emulator_files
@@ -136,12 +136,17 @@ def run(ns: argparse.Namespace) -> int:
     try:
         paths = write_campaign(out, rows, spec.columns, summary, meta,
                                markdown=render_markdown(summary))
-        from companion.montecarlo.plots import save_fig6  # noqa: PLC0415 (slow import)
+    except CampaignWriteError as exc:
+        err.write(f"{PROG}: --out {ns.out}: {exc}\n")
+        return 2
+    from companion.montecarlo.plots import save_fig6  # noqa: PLC0415 (slow import)
 
+    try:
         save_fig6(rows, out / FIGURE_PNG, title=f"{sc.name}: {ns.runs} runs per experiment"
                   f"{' (closed loop)' if ns.closed_loop else ''}")
     except OSError as exc:
-        err.write(f"{PROG}: cannot write output: {exc}\n")
+        lost = CampaignWriteError(out / FIGURE_PNG, exc, list(paths.values()))
+        err.write(f"{PROG}: --out {ns.out}: {lost}\n")
         return 2
     sys.stdout.write(render_table(summary) + "\n")
     for exp, s in summary.items():

@@ -51,19 +51,38 @@ def rows_csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
     return buf.getvalue()
 
 
+class CampaignWriteError(OSError):
+    """A campaign file that could not be written: ``path``, the error, and the files
+    written whole before it (``written``, each complete: every file is atomic)."""
+
+    def __init__(self, path: Path, error: OSError, written: Sequence[Path]) -> None:
+        self.path, self.error, self.written = path, error, list(written)
+        done = ", ".join(p.name for p in self.written) or "none"
+        super().__init__(f"cannot write {path} ({error.strerror or error}); "
+                         f"written whole before it: {done}")
+
+
 def write_campaign(out_dir: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str],
                    summary: dict[str, Any], meta: dict[str, Any], *,
                    markdown: str = "") -> dict[str, Path]:
     """Write rows.csv, rows.json, summary.json (and summary.md if ``markdown``) into
-    ``out_dir``; their paths."""
-    paths = {"rows_csv": out_dir / ROWS_CSV, "rows_json": out_dir / ROWS_JSON,
-             "summary_json": out_dir / SUMMARY_JSON}
+    ``out_dir``, the rows first (a campaign's data, hours of runs); their paths. Each file
+    is written atomically; a failure raises :class:`CampaignWriteError` naming the file
+    and those written before it."""
+    files = {"rows_csv": (out_dir / ROWS_CSV, rows_csv(rows, columns)),
+             "rows_json": (out_dir / ROWS_JSON, json.dumps(
+                 jsonable([{c: r.get(c) for c in columns} for r in rows]),
+                 allow_nan=False) + "\n"),
+             "summary_json": (out_dir / SUMMARY_JSON, json.dumps(
+                 jsonable({"meta": meta, "experiments": summary}), indent=2,
+                 allow_nan=False) + "\n")}
     if markdown:
-        paths["summary_md"] = out_dir / SUMMARY_MD
-        write_text_atomic(paths["summary_md"], markdown + "\n")
-    write_text_atomic(paths["rows_csv"], rows_csv(rows, columns))
-    write_text_atomic(paths["rows_json"], json.dumps(
-        jsonable([{c: r.get(c) for c in columns} for r in rows]), allow_nan=False) + "\n")
-    write_text_atomic(paths["summary_json"], json.dumps(
-        jsonable({"meta": meta, "experiments": summary}), indent=2, allow_nan=False) + "\n")
-    return paths
+        files["summary_md"] = (out_dir / SUMMARY_MD, markdown + "\n")
+    written: list[Path] = []
+    for path, text in files.values():
+        try:
+            write_text_atomic(path, text)
+        except OSError as exc:
+            raise CampaignWriteError(path, exc, written) from exc
+        written.append(path)
+    return {name: path for name, (path, _text) in files.items()}

@@ -4,6 +4,7 @@ one line; the figure's data are the rows' values."""
 from __future__ import annotations
 
 import csv
+import errno
 import importlib.util
 import json
 import math
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 
 from companion.cli import main
+from companion.montecarlo import output
 from companion.montecarlo.plots import PANELS, fig6, panel_values
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
@@ -133,6 +135,30 @@ def test_a_closed_loop_campaign_reads_the_files_sim_names_before_the_first_run(
     assert code == 2, err
     assert len(err.splitlines()) == 1 and f"[sim].{key}" in err and value in err, err
     assert not out.exists(), "no output folder"
+
+
+def test_a_full_disk_names_the_file_and_what_was_written_whole_before_it(
+        fast_config: Path, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
+    # it said "cannot write output: [Errno 28] ..." and left 4 of 5 files unnamed
+    real, calls = output.write_text_atomic, []
+
+    def full_on_the_third(path, text) -> None:
+        calls.append(path)
+        if len(calls) == 3:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, text)
+
+    monkeypatch.setattr(output, "write_text_atomic", full_on_the_third)
+    out = tmp_path / "m"
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "2",
+                 "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1, err
+    assert f"cannot write {out / 'summary.json'} (No space left on device)" in err, err
+    assert err.endswith("written whole before it: rows.csv, rows.json"), err
+    assert len((out / "rows.csv").read_text().splitlines()) == 3  # header and both runs
+    assert sorted(p.name for p in out.iterdir()) == ["rows.csv", "rows.json"]
 
 
 def _rows() -> list[dict]:
