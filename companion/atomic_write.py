@@ -51,7 +51,8 @@ def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
 
 def write_set_atomic(files: dict[Path, bytes]) -> None:
     """:func:`write_all_atomic` for a set of files with no name of their own (an export's
-    files in its folder): all written or none, and an error names the target."""
+    files in its folder): a write that fails leaves every target as it was, a rename that
+    fails (rare) the ones renamed before it; an error names the target."""
     _write_then_rename([(str(path), path, data) for path, data in files.items()])
 
 

@@ -32,7 +32,7 @@ from types import FrameType
 from typing import Any
 
 from companion import __version__
-from companion.config import Scenario
+from companion.config import Scenario, beside_config
 from companion.connection import check_link_settings, connect
 from companion.guidance import Guidance
 from companion.guidance_types import (
@@ -133,13 +133,11 @@ class Daemon:
     def _signing_key_path(self) -> str | None:
         """--signing-key is a path as the shell gave it; [companion].signing_key_file is
         relative to the config file's folder."""
-        key = self.options.signing_key_file
+        if self.options.signing_key_file:
+            return self.options.signing_key_file
         c = self.scenario.companion
-        if not key and c.signing_key_file:
-            key = c.signing_key_file
-            if not Path(key).is_absolute():
-                key = str(Path(self.scenario.source_path).parent / key)
-        return key or None
+        return str(beside_config(self.scenario, c.signing_key_file)) if c.signing_key_file \
+            else None
 
     def check_settings(self) -> None:
         """What :meth:`run` refuses before it opens or writes anything: the link's URL and
@@ -210,9 +208,6 @@ class Daemon:
             raise
         self._link, self._slog = link, slog
         self._tell("ready", log_path=str(slog.path) if slog is not None else "")
-        if not self.preflight.feasible:  # the log shows the plan that stopped the run
-            self._log_plan(RequestPlan(0, self.guidance.config.problem, None, "preflight", 0.0),
-                           self.preflight)
         g = self.guidance
         next_stats = time.monotonic()
         code = 0
@@ -220,6 +215,9 @@ class Daemon:
         switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
+            if not self.preflight.feasible:  # the log shows the plan that stopped the run
+                self._log_plan(RequestPlan(0, g.config.problem, None, "preflight", 0.0),
+                               self.preflight)
             while not self._stop.is_set():
                 wait = self._wait_s()
                 events = link.poll(max_messages=POLL_MAX_MESSAGES, timeout_s=wait)

@@ -52,8 +52,10 @@ def zone_crossed(cfg: GuidanceConfig, legs: list[tuple[Vec3, Vec3]]) -> int | No
 def at_standoff(cfg: GuidanceConfig, dock: Vec3, v: VehicleState, point_ned_m: Vec3) -> bool:
     """Whether an aborting vehicle has backed off far enough to plan again: near the
     stand-off point, or farther than it back along the dock axis, however far to the side,
-    and still moving away. Any such start is outside the approach corridor's length from
-    the mouth, where the planner needs no particular place to plan from."""
+    and still moving away. With the default stand-off (the approach length) any such start
+    but one near the point is outside the corridor's length from the mouth, where the
+    planner needs no particular place to plan from; a shorter ``standoff_m`` can accept a
+    start the planner refuses at once (near the mouth, outside the cone)."""
     along, _ = dock_frame(cfg.problem, dock, v.position_ned_m)
     away = float(np.asarray(v.velocity_ned_mps) @ cfg.problem.dock.axis_ned) < 0.0
     return math.dist(v.position_ned_m, point_ned_m) < ARRIVED_M or (

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import Scenario
+from companion.config import Scenario, beside_config
 from companion.errors import ConfigError
 from sitl_sim import __version__
 from sitl_sim.autopilot import (
@@ -95,20 +95,13 @@ def ocean_params(scenario: Scenario, sim: SimConfig) -> OceanParams:
         raise ConfigError(scenario.source_path, "[sim.current]", str(exc)) from exc
 
 
-def beside_scenario(scenario: Scenario, name: str) -> Path:
-    """A file named in the scenario: relative to the scenario file's folder (as the
-    companion reads ``[companion].signing_key_file``), absolute as it is."""
-    path = Path(name)
-    return path if path.is_absolute() else Path(scenario.source_path).parent / path
-
-
 def vehicle_params_of(scenario: Scenario, sim: SimConfig) -> VehicleParams:
     """The vehicle of ``[sim].vehicle_file`` (the packaged REMUS 100 without one); raises
     ``ConfigError`` naming the scenario file and the key when the file cannot be read or
     parsed, the vehicle file and its key for a bad value in it."""
     if not sim.vehicle_file:
         return load_vehicle_params(None)
-    path = beside_scenario(scenario, sim.vehicle_file)
+    path = beside_config(scenario, sim.vehicle_file)
     try:
         return load_vehicle_params(path)
     except ConfigError as exc:
@@ -123,7 +116,7 @@ def signing_key_of(scenario: Scenario, sim: SimConfig) -> bytes | None:
     ``ConfigError`` naming the scenario file and the key."""
     if not sim.signing_key_file:
         return None
-    path = beside_scenario(scenario, sim.signing_key_file)
+    path = beside_config(scenario, sim.signing_key_file)
     try:
         return load_signing_key(str(path))
     except ConfigError as exc:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import Scenario
+from companion.config import Scenario, with_absolute_files
 from companion.errors import CompanionError
 from companion.montecarlo.closed_loop import default_max_time_s, path_distances
 from companion.montecarlo.scenario_toml import scenario_toml
@@ -110,7 +110,8 @@ def fly_udp(scenario: Scenario, *, solver: str | None = None,
     with tempfile.TemporaryDirectory(prefix="mc-udp-") as tmp_name:
         tmp = Path(tmp_name)
         cfg = tmp / "scenario.toml"
-        cfg.write_text(scenario_toml(scenario), encoding="utf-8")
+        # a copy in another folder: the files the scenario names must be found from there
+        cfg.write_text(scenario_toml(with_absolute_files(scenario)), encoding="utf-8")
         port = free_udp_port()
         logs, result = tmp / "logs", tmp / "result.json"
         with (tmp / "daemon.log").open("wb") as out:

@@ -21,6 +21,7 @@ import numpy as np
 
 ARC_STEP_RAD = math.radians(30.0)
 TAU = 2.0 * math.pi
+SAME_POINT_M = 1e-6  # closer points are one in the polyline (a straight of no length)
 
 
 def _left(u: np.ndarray) -> np.ndarray:
@@ -34,8 +35,10 @@ def _angle(v: np.ndarray) -> float:
 
 def _sweep(side: int, start: float, end: float) -> float:
     """The turn (rad, in [0, 2 pi)) from the angle ``start`` to ``end`` about a centre, in
-    the sense ``side``."""
-    return (side * (end - start)) % TAU
+    the sense ``side``. A turn within rounding of a whole one is none: ``-1e-16 % 2 pi``
+    is 2 pi, a spurious full circle where a path leaves or arrives along a tangent."""
+    turn = (side * (end - start)) % TAU
+    return 0.0 if turn > TAU - 1e-9 else turn
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,7 @@ class _Arc:
 def _arc_points(arc: _Arc, radius: float) -> np.ndarray:
     """Points along ``arc`` at most ``ARC_STEP_RAD`` apart, its first excluded, its last
     included: shape (K, 2), K >= 0."""
-    if arc.sweep <= 1e-9:
+    if arc.sweep * radius <= SAME_POINT_M:
         return np.zeros((0, 2))
     count = max(1, math.ceil(arc.sweep / ARC_STEP_RAD))
     a = arc.start + arc.side * arc.sweep * np.arange(1, count + 1) / count
@@ -119,13 +122,13 @@ def shortest_path(p0: np.ndarray, h0: np.ndarray, p1: np.ndarray, h1: np.ndarray
     last = a
     for arc in arcs:
         start = arc.centre + radius * np.array([math.cos(arc.start), math.sin(arc.start)])
-        if float(np.linalg.norm(start - last)) > 1e-9:  # the end of a straight
+        if float(np.linalg.norm(start - last)) > SAME_POINT_M:  # the end of a straight
             flat.append(start[None])
         points = _arc_points(arc, radius)
         flat.append(points)
         last = points[-1] if points.size else start
     xy = np.vstack(flat)
-    if float(np.linalg.norm(xy[-1] - b)) > 1e-6:  # a path ending in a straight
+    if float(np.linalg.norm(xy[-1] - b)) > SAME_POINT_M:  # a path ending in a straight
         xy = np.vstack([xy, b])
     xy[-1] = b
     arc_m = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])

@@ -61,7 +61,9 @@ FACTORS = np.array(LM_FACTORS)
 # batch, and the first round with a cheaper point is taken: the same points again, in
 # fewer calls. A step just after an accepted one is often far too long (the damping has
 # shrunk): the paper plan grew it 6 rounds in a row, 6 of its 16 batched calls; in one
-# batch, 10 calls and 10.8 -> 9.1 ms, the same plan.
+# batch, 10 calls and 10.8 -> 9.1 ms, the same plan. The evaluation count (which the
+# budget of max_evaluations sees) includes the rounds evaluated past the one taken: 1-6 %
+# more on the plans compared, so a search that ends on its budget can end sooner.
 LM_REJECT_GROWTH = 100.0
 LM_DAMPING_MAX = 1e12
 FRESH_FACTORS = np.array([f for f in LM_FACTORS if f * LM_REJECT_GROWTH > max(LM_FACTORS)])
@@ -194,7 +196,8 @@ def refine_lm(search: Search, theta0: np.ndarray, max_iter: int) -> np.ndarray:
             break
         if tried[1] >= cost:  # rejected: more damping, the same model
             count = 1 + int(np.log(LM_DAMPING_MAX / damping) / np.log(LM_REJECT_GROWTH))
-            rounds = damping * LM_REJECT_GROWTH ** np.arange(1, count + 1)
+            # grown by repeated products, as round by round (a power differs in the last bit)
+            rounds = np.multiply.accumulate(np.r_[damping, np.full(count, LM_REJECT_GROWTH)])[1:]
             rounds = rounds[rounds <= LM_DAMPING_MAX][: max_iter - done]
             tried, used = _ladder(search, model, rounds)
             done += used
@@ -257,7 +260,8 @@ def _ladder(search: Search, model: _Model, rounds: np.ndarray
             ) -> tuple[tuple[np.ndarray, float, int] | None, int]:
     """The rounds of growing damping after a rejection, evaluated in one batch: the best
     step (point, cost, factor index) of the first round with a step cheaper than the
-    model's point, and how many rounds that took (all of them, with None, when none)."""
+    model's point, and how many rounds that took (all of them, with None, when none;
+    (None, 1) when a system is singular, which ends the search as a singular step does)."""
     if rounds.size == 0:
         return None, 0
     cand = model.steps(np.outer(rounds, FRESH_FACTORS).ravel())

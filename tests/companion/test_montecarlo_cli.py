@@ -137,6 +137,21 @@ def test_a_closed_loop_campaign_reads_the_files_sim_names_before_the_first_run(
     assert not out.exists(), "no output folder"
 
 
+def test_a_two_process_campaign_reads_the_companions_key_before_the_first_run(
+        fast_config: Path, tmp_path: Path, capsys) -> None:
+    # each run's daemon failed on it instead (an error row each)
+    fast_config.write_text(fast_config.read_text(encoding="utf-8")
+                           + '\n[companion]\nsigning_key_file = "nokey.bin"\n',
+                           encoding="utf-8")
+    out = tmp_path / "m"
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "1",
+                 "--closed-loop", "--udp", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and "nokey.bin" in err, err
+    assert not out.exists(), "no output folder"
+
+
 def test_a_full_disk_names_the_file_and_what_was_written_whole_before_it(
         fast_config: Path, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
     # it said "cannot write output: [Errno 28] ..." and left 4 of 5 files unnamed

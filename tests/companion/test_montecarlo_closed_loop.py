@@ -12,7 +12,9 @@ from pathlib import Path
 import pytest
 
 from companion.cli import main
-from companion.config import load_scenario, parse_scenario
+from companion.config import load_scenario, parse_scenario, with_absolute_files
+from companion.daemon import Daemon, DaemonOptions
+from companion.errors import ConfigError
 from companion.montecarlo import CampaignSpec, draw, run_campaign
 from companion.montecarlo.campaign import (
     CLOSED_LOOP_COLUMNS,
@@ -23,6 +25,8 @@ from companion.montecarlo.closed_loop import LockstepRun
 from companion.montecarlo.plots import CLOSED_LOOP_PANELS, fig6
 from companion.montecarlo.scenario_toml import scenario_toml
 from companion.montecarlo.udp_loop import fly_udp
+from sitl_sim.app import check_emulator_files
+from sitl_sim.sim_config import sim_config_of
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
 OUTCOMES = {"docked", "missed", "collision", "timeout", "no_plan", "gave_up"}
@@ -112,6 +116,36 @@ def test_a_perturbed_scenario_round_trips_through_toml(fast) -> None:
             assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
         else:
             assert a == b
+
+
+def test_a_copy_written_elsewhere_finds_the_files_the_scenario_names(tmp_path) -> None:
+    # the two-process loop writes each run's scenario into a temporary folder: relative
+    # vehicle and key files were looked for beside that copy, and every run was an error
+    here = tmp_path / "cfg"
+    here.mkdir()
+    (here / "veh.toml").write_text(
+        (Path(__file__).resolve().parents[2] / "sitl_sim" / "data" / "remus100.toml")
+        .read_text(encoding="utf-8"), encoding="utf-8")
+    (here / "key.bin").write_bytes(bytes(range(32)))
+    cfg = here / "s.toml"
+    cfg.write_text(PAPER.read_text(encoding="utf-8")
+                   + '\n[companion]\nsigning_key_file = "key.bin"\n'
+                   + '\n[sim]\nvehicle_file = "veh.toml"\nsigning_key_file = "key.bin"\n',
+                   encoding="utf-8")
+    sc = load_scenario(cfg)
+    elsewhere = tmp_path / "run" / "scenario.toml"
+    elsewhere.parent.mkdir()
+    elsewhere.write_text(scenario_toml(with_absolute_files(sc)), encoding="utf-8")
+    copy = load_scenario(elsewhere)
+    check_emulator_files(copy, sim_config_of(copy))
+    Daemon(copy, DaemonOptions(url="udpin:127.0.0.1:0")).check_settings()
+    assert copy.sim["vehicle_file"] == str(here / "veh.toml")
+    assert copy.companion.signing_key_file == str(here / "key.bin")
+    # and as written, relative, the copy would not find them
+    bare = tmp_path / "run" / "bare.toml"
+    bare.write_text(scenario_toml(sc), encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"\[sim\]\.vehicle_file"):
+        check_emulator_files(load_scenario(bare), sim_config_of(load_scenario(bare)))
 
 
 @pytest.mark.sitl

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -53,11 +54,28 @@ def test_the_path_joins_the_poses_and_turns_no_tighter_than_its_radius(
     assert np.all(np.diff(pts[:, 2]) >= -1e-12)
 
 
-def test_a_straight_ahead_pose_is_the_straight_line() -> None:
-    length, pts = shortest_path(np.array([0.0, 0.0, 5.0]), _unit(0.0),
-                                np.array([40.0, 0.0, 5.0]), _unit(0.0), RADIUS)
-    assert math.isclose(length, 40.0, abs_tol=1e-9)
-    np.testing.assert_allclose(pts[:, 1], 0.0, atol=1e-9)
+@pytest.mark.parametrize("heading_deg", [0.0, 52.0, 137.0, -101.0])
+def test_a_straight_ahead_pose_is_the_straight_line(heading_deg: float) -> None:
+    # off the axes, an arc that should be none came out as a whole circle by rounding
+    # (52 deg, 20 m ahead: 22.28 m and 9 points)
+    h = _unit(math.radians(heading_deg))
+    p0 = np.array([3.0, -4.0, 5.0])
+    p1 = p0 + np.r_[20.0 * h, 0.0]
+    length, pts = shortest_path(p0, h, p1, h, RADIUS)
+    assert math.isclose(length, 20.0, abs_tol=1e-9)
+    assert pts.shape == (2, 3)
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 52.0, 137.0, -101.0])
+@pytest.mark.parametrize("side", [1, -1])
+def test_a_quarter_turn_is_the_quarter_circle(heading_deg: float, side: int) -> None:
+    a = math.radians(heading_deg)
+    h0, h1 = _unit(a), _unit(a + side * math.pi / 2.0)
+    p0 = np.array([1.0, 2.0, 5.0])
+    centre = p0[:2] + side * RADIUS * np.array([-h0[1], h0[0]])
+    p1 = np.r_[centre - side * RADIUS * np.array([-h1[1], h1[0]]), 5.0]
+    length, _pts = shortest_path(p0, h0, p1, h1, RADIUS)
+    assert math.isclose(length, 0.5 * math.pi * RADIUS, rel_tol=1e-9)
 
 
 def test_turning_round_to_a_point_just_ahead_is_a_loop_of_three_turns() -> None:

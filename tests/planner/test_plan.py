@@ -345,9 +345,9 @@ def test_a_start_near_the_mouth_outside_the_approach_cone_is_infeasible_without_
     assert result.violated == ["approach_cone"]
     assert result.violations["approach_cone"] == pytest.approx(10.0)
     assert result.message.startswith("the start is 10.0 m from the dock mouth and 10.00 m ")
-    behind = mouth - 10.0 * axis
+    out_on_the_axis = mouth - 10.0 * axis  # on the approach, 10 m before the mouth
     inside = plan(problem.with_start(dataclasses.replace(
-        problem.start, position_ned_m=tuple(behind), yaw_rad=dock.yaw_rad)))
+        problem.start, position_ned_m=tuple(out_on_the_axis), yaw_rad=dock.yaw_rad)))
     assert inside.feasible, inside.message
 
 
