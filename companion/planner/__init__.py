@@ -77,6 +77,9 @@ NODE_PATH_FACTOR = 1.2
 MAX_AUTO_NODES = 400
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 REPLAN_SLACK = 1.2
+POOR_FACTOR = 2.0  # a cold plan flying longer than this over the straight distance at
+# surge_max tries the finer forms too: 8 of the 400 plans of the two robustness suites,
+# 5 of them shorter (349 -> 231 s; 67.2 -> 62.6, 54.6 -> 50.5, 104.7 -> 100.2 s; 0.6 s)
 REPLAN_SLACK_S = 2.0
 
 
@@ -245,6 +248,9 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
         problem = _dense_enough(problem)
     name = solver or problem.options.solver
     result = _plan_once(problem, warm_start, name)
+    if name == "route-refine" and warm_start is None and result.feasible and _poor(
+            problem, result):
+        return _finer_if_shorter(problem, result, name, t0)
     if name != "route-refine" or result.status is not PlanStatus.INFEASIBLE or (
             result.trajectory is None):
         return result
@@ -257,6 +263,34 @@ def plan(problem: DockingProblem, warm_start: PlanResult | None = None,
         if again.feasible:
             result = again
             break
+    return dataclasses.replace(result, evaluations=evaluations, iterations=iterations,
+                               wall_time_s=time.perf_counter() - t0)
+
+
+def _poor(problem: DockingProblem, result: PlanResult) -> bool:
+    """Whether a feasible plan flies more than ``POOR_FACTOR`` times the straight distance
+    at the surge limit: a search that found a feasible plan only far from the route (a
+    271 m mission turning round at its start flew 668 m, 349 s, on a 308 m route)."""
+    bound_s = problem.straight_distance_m / problem.limits.surge_max_mps
+    return result.flight_time_s > POOR_FACTOR * bound_s
+
+
+def _finer_if_shorter(problem: DockingProblem, result: PlanResult, name: str,
+                      t0: float) -> PlanResult:
+    """``result`` or the shortest feasible plan of the finer forms (1.5 x the nodes, two
+    more harmonics), each solved cold on a ``RETRY_SHARE`` of the budget."""
+    o = problem.options
+    budget = max(1, int(o.max_evaluations * RETRY_SHARE))
+    evaluations, iterations = result.evaluations, result.iterations
+    for opts in (dataclasses.replace(o, nodes=min(int(o.nodes * 1.5), MAX_NODES)),
+                 dataclasses.replace(o, harmonics=min(o.harmonics + 2, MAX_HARMONICS))):
+        if opts == o:
+            continue
+        again = _plan_once(problem.with_options(opts), None, name, budget)
+        evaluations += again.evaluations
+        iterations += again.iterations
+        if again.feasible and again.flight_time_s < result.flight_time_s:
+            result = again
     return dataclasses.replace(result, evaluations=evaluations, iterations=iterations,
                                wall_time_s=time.perf_counter() - t0)
 
