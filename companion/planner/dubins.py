@@ -116,8 +116,8 @@ def shortest_path(p0: np.ndarray, h0: np.ndarray, p1: np.ndarray, h1: np.ndarray
     found += [_ccc(a, u0, b, u1, radius, s=s, flip=flip) for s in (1, -1) for flip in (1, -1)]
     paths = [f for f in found if f is not None]
     length, arcs = min(paths, key=lambda f: f[0]) if paths else (0.0, [])
-    if length < 1e-9:  # the same pose seen from above: nothing to fly but the depth
-        return 0.0, np.vstack([p0, p1])
+    if length < SAME_POINT_M:  # the same pose seen from above: nothing to fly but the depth
+        return length, np.vstack([p0, p1])
     flat = [a[None]]
     last = a
     for arc in arcs:
@@ -128,8 +128,8 @@ def shortest_path(p0: np.ndarray, h0: np.ndarray, p1: np.ndarray, h1: np.ndarray
         flat.append(points)
         last = points[-1] if points.size else start
     xy = np.vstack(flat)
-    if float(np.linalg.norm(xy[-1] - b)) > SAME_POINT_M:  # a path ending in a straight
-        xy = np.vstack([xy, b])
+    if xy.shape[0] == 1 or float(np.linalg.norm(xy[-1] - b)) > SAME_POINT_M:
+        xy = np.vstack([xy, b])  # a path ending in a straight
     xy[-1] = b
     arc_m = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
     share = arc_m / arc_m[-1] if arc_m[-1] > 0.0 else np.linspace(0.0, 1.0, arc_m.size)

@@ -32,7 +32,7 @@ def test_the_path_joins_the_poses_and_turns_no_tighter_than_its_radius(
     length, pts = shortest_path(p0, _unit(a0), p1, _unit(a1), RADIUS)
     np.testing.assert_allclose(pts[0], p0, atol=1e-9)
     np.testing.assert_allclose(pts[-1], p1, atol=1e-9)
-    if length == 0.0:  # one pose seen from above: the two ends only
+    if length < 1e-6:  # one pose seen from above: the two ends only
         assert pts.shape == (2, 3)
         return
     seg = np.diff(pts[:, :2], axis=0)
