@@ -12,7 +12,6 @@ plain table.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
@@ -184,27 +183,6 @@ class Scenario:
     sim: Mapping[str, Any] = field(default_factory=dict)
     source_path: str = "<memory>"
     text: str = ""
-
-
-def beside_config(scenario: Scenario, name: str) -> Path:
-    """A file a scenario names (``vehicle_file``, a ``signing_key_file``): relative to the
-    scenario file's folder, absolute as it is."""
-    path = Path(name)
-    return path if path.is_absolute() else Path(scenario.source_path).parent / path
-
-
-def with_absolute_files(scenario: Scenario) -> Scenario:
-    """``scenario`` with the files it names made absolute, for a copy of it written
-    elsewhere (a campaign's run in a temporary folder) to find them."""
-    sim = dict(scenario.sim)
-    for key in ("vehicle_file", "signing_key_file"):
-        if isinstance(sim.get(key), str) and sim[key]:
-            sim[key] = str(beside_config(scenario, sim[key]).absolute())
-    comp = scenario.companion
-    if comp.signing_key_file:
-        comp = dataclasses.replace(comp, signing_key_file=str(
-            beside_config(scenario, comp.signing_key_file).absolute()))
-    return dataclasses.replace(scenario, sim=sim, companion=comp)
 
 
 # --------------------------------------------------------------------------- parsing

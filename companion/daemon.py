@@ -32,7 +32,7 @@ from types import FrameType
 from typing import Any
 
 from companion import __version__
-from companion.config import Scenario, beside_config
+from companion.config import Scenario
 from companion.connection import check_link_settings, connect
 from companion.guidance import Guidance
 from companion.guidance_types import (
@@ -57,6 +57,7 @@ from companion.guidance_types import (
 from companion.link import Link
 from companion.plan_worker import PlanWorker
 from companion.planner import PlanResult
+from companion.scenario_files import beside_config
 from companion.session_log import SessionLog
 from companion.setpoint import Setpoint
 from companion.telemetry import LandingTarget, StatusText, VehicleState

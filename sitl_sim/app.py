@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import Scenario, beside_config
+from companion.config import Scenario
 from companion.errors import ConfigError
+from companion.scenario_files import beside_config
 from sitl_sim import __version__
 from sitl_sim.autopilot import (
     MAV_CMD_REQUEST_MESSAGE,

@@ -23,10 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import Scenario, with_absolute_files
+from companion.config import Scenario
 from companion.errors import CompanionError
 from companion.montecarlo.closed_loop import default_max_time_s, path_distances
 from companion.montecarlo.scenario_toml import scenario_toml
+from companion.scenario_files import with_absolute_files
 
 SPEEDUP = 20.0
 READY_WALL_S = 60.0

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from companion.cli import main
-from companion.config import load_scenario, parse_scenario, with_absolute_files
+from companion.config import load_scenario, parse_scenario
 from companion.daemon import Daemon, DaemonOptions
 from companion.errors import ConfigError
 from companion.montecarlo import CampaignSpec, draw, run_campaign
@@ -25,6 +25,7 @@ from companion.montecarlo.closed_loop import LockstepRun
 from companion.montecarlo.plots import CLOSED_LOOP_PANELS, fig6
 from companion.montecarlo.scenario_toml import scenario_toml
 from companion.montecarlo.udp_loop import fly_udp
+from companion.scenario_files import with_absolute_files
 from sitl_sim.app import check_emulator_files
 from sitl_sim.sim_config import sim_config_of
 
