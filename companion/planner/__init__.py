@@ -77,10 +77,10 @@ NODE_PATH_FACTOR = 1.2
 MAX_AUTO_NODES = 400
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 REPLAN_SLACK = 1.2
+REPLAN_SLACK_S = 2.0
 POOR_FACTOR = 2.0  # a cold plan flying longer than this over the straight distance at
 # surge_max tries the finer forms too: 8 of the 400 plans of the two robustness suites,
 # 5 of them shorter (349 -> 231 s; 67.2 -> 62.6, 54.6 -> 50.5, 104.7 -> 100.2 s; 0.6 s)
-REPLAN_SLACK_S = 2.0
 
 
 def _trajectory(kin: Kinematics) -> Trajectory:
