@@ -163,7 +163,7 @@ class Emulator:
             gcs_system_id=sim.gcs_system_id))
         max_entry = sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
         self.judge = DockJudge(scenario.dock, sim.dock_truth, scenario.vehicle.radius_m,
-                               max_entry)
+                               max_entry, again_after_miss=True)
         key = signing_key_of(scenario, sim)
         self.links: list[Link] = []
         try:
@@ -218,6 +218,8 @@ class Emulator:
                 if n == 0:
                     time.sleep(min(clock.wall_until_next_s(), IDLE_SLEEP_MAX_S))
         finally:
+            if self.result is None and self.judge.misses:  # stopped after a miss: the verdict
+                self._decide(self.judge.timeout(clock.now_s), clock.now_s)
             for link in self.links:
                 link.flush(math.inf)
             self.close()
@@ -251,7 +253,6 @@ class Emulator:
     def _decide(self, verdict: DockResult, now: float) -> None:
         if self.result is not None:
             return
-        self.result = verdict
         severity = 6 if verdict.outcome == Outcome.DOCKED else 4
         text = (f"Dock: {verdict.outcome} off {verdict.mouth_offset_m:.2f}m "
                 f"ang {verdict.approach_angle_deg:.1f}deg v {verdict.speed_mps:.2f}")
@@ -259,6 +260,9 @@ class Emulator:
         if self.links:
             for _ in range(OUTCOME_REPORTS):
                 self._broadcast(statustext(self.links[0].mav, severity, text), now)
+        if self.judge.result is not verdict:  # a miss, not yet the verdict: the run goes on
+            return
+        self.result = verdict
         if self.options.result_path is not None:
             write_json_atomic(self.options.result_path, self.result_dict())
         if self.truth is not None:
@@ -272,6 +276,8 @@ class Emulator:
         pose = self.judge.pose(self.clock.now_s)
         st = self.autopilot.status(self.clock.now_s)
         out: dict[str, Any] = self.result.to_dict() if self.result is not None else {}
+        out["misses_before"] = [m.to_dict() for m in self.judge.misses
+                                if m is not self.result]
         out.update({
             "scenario": self.scenario.name,
             "emulator_version": __version__,

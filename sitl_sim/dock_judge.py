@@ -13,6 +13,12 @@ crossing point and velocity are interpolated between two physics steps. There:
 - otherwise ``docked``.
 
 Without a crossing, :meth:`DockJudge.timeout` gives ``timeout`` with the closest approach.
+
+With ``again_after_miss`` (the emulator's judge) a ``missed`` is not the end: the vehicle
+passed clear of the rim and may come round for another attempt, as at a real dock. The
+miss is returned and kept in ``misses``; the verdict (``result``) is the first ``docked``
+or ``collision`` after it, or, when time runs out, the last miss. Without it (the Monte
+Carlo loop, which measures one approach) the first crossing judged is the verdict.
 The true dock is the scenario's ``[dock]`` moved by ``[sim.dock_truth]`` (offset, yaw
 offset, constant drift), so it can differ from what the companion was told.
 """
@@ -86,7 +92,7 @@ class DockJudge:
     """Feed it every physics step with :meth:`update`; it returns a result once."""
 
     def __init__(self, dock: Dock, truth: DockTruthConfig, hull_radius_m: float,
-                 max_entry_speed_mps: float) -> None:
+                 max_entry_speed_mps: float, *, again_after_miss: bool = False) -> None:
         self.dock = dock
         self.truth = truth
         self.hull_radius_m = hull_radius_m
@@ -95,6 +101,8 @@ class DockJudge:
         self._prev: tuple[float, np.ndarray, np.ndarray, float] | None = None
         self._closest_m = math.inf
         self.result: DockResult | None = None
+        self.again_after_miss = again_after_miss
+        self.misses: list[DockResult] = []
         # a dock that does not drift has one pose: compute it once
         still = not any(truth.drift_mps)
         self._static = true_dock_pose(dock, truth, 0.0) if still else None
@@ -131,8 +139,12 @@ class DockJudge:
         radial = rel_x - float(rel_x @ pose.axis_ned) * pose.axis_ned
         if float(np.linalg.norm(radial)) > self.judge_radius_m:
             return None
-        self.result = self._verdict(t_x, rel_x, v_x, pose, yaw_rad)
-        return self.result
+        verdict = self._verdict(t_x, rel_x, v_x, pose, yaw_rad)
+        if verdict.outcome == Outcome.MISSED and self.again_after_miss:
+            self.misses.append(verdict)  # clear of the rim: it may come round again
+        else:
+            self.result = verdict
+        return verdict
 
     def _verdict(self, t_s: float, rel: np.ndarray, v: np.ndarray, pose: DockPose,
                  yaw_rad: float | None) -> DockResult:
@@ -175,6 +187,9 @@ class DockJudge:
         (mouth offset, approach angle, speed) are unknown, null in the result JSON;
         ``closest_approach_m`` says how near the mouth the vehicle came."""
         if self.result is not None:
+            return self.result
+        if self.misses:  # the last attempt missed and none came after it
+            self.result = self.misses[-1]
             return self.result
         self.result = self._result(Outcome.TIMEOUT, t_s, math.nan, math.nan, speed=math.nan,
                                    reason="no crossing of the mouth plane in time",

@@ -252,6 +252,29 @@ def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water
         f"{math.degrees(step[worst]):.1f} deg/s at t = {ts[worst]:.2f} s")
 
 
+def test_a_pass_clear_of_the_rim_is_not_the_end_the_retry_docks(tmp_path: Path) -> None:
+    # The same dock seen only at the mouth, 3 m to the side: the first approach passes the
+    # mouth plane clear of the rim (a miss), the guidance backs off and retries. The
+    # emulator's first verdict used to end the run there, "missed", with --exit-on-dock;
+    # now a miss is kept and the next crossing judged: the retry docks
+    text = STILL + ("\n[companion]\n\n[sim]\n[sim.dock_truth]\noffset_m = [0.0, 3.0, 0.0]\n"
+                    "[sim.beacon]\nmax_range_m = 7.5\n")
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator(speedup=10.0)
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    misses = result["misses_before"]
+    assert [m["outcome"] for m in misses] == ["missed"], misses
+    assert misses[0]["mouth_offset_m"] > 0.6 + HULL_RADIUS and (
+        misses[0]["sim_time_s"] < result["sim_time_s"]), misses
+    log = lp.session_log()
+    t = read_topics(log, "/guidance/state", "/plan")
+    names = [m["state"] for _lt, m in t["/guidance/state"]]
+    assert "abort" in names and names[-1] == "docked", names
+    assert any(m["trigger"] == "retry 1" for _lt, m in t["/plan"])
+
+
 def _throw_junk(port: int, n: int, seed: int) -> None:
     rng = np.random.default_rng(seed)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:

@@ -155,3 +155,41 @@ def test_crossing_the_mouth_plane_far_from_the_dock_is_not_judged() -> None:
     assert far is None
     near = along_axis(offset_lateral=2.0)  # within a few mouth radii: a missed attempt
     assert near is not None and near.outcome == Outcome.MISSED
+
+
+def test_the_emulators_judge_lets_a_vehicle_come_round_after_a_miss() -> None:
+    # a pass clear of the rim is no verdict for the emulator: it is kept as a miss, and the
+    # next crossing is judged (the first verdict ended the run, so a retry was never flown)
+    judge = DockJudge(DOCK, DockTruthConfig(), HULL, max_entry_speed_mps=1.5,
+                      again_after_miss=True)
+    axis = DOCK.axis_ned
+    lateral = np.array([-axis[1], axis[0], 0.0])
+    mouth = np.asarray(DOCK.position_ned_m)
+    miss = fly(judge, mouth + 2.0 * lateral - 10.0 * axis, axis, 30.0)
+    assert miss is not None and miss.outcome == Outcome.MISSED
+    assert judge.result is None and judge.misses == [miss]
+    # back out behind the mouth plane, then in down the axis
+    for k in range(40):
+        judge.update(30.0 + 0.5 * k, tuple(mouth - (1.0 + k) * axis), tuple(-axis))
+    docked = None
+    for k in range(400):
+        t = 60.0 + 0.05 * k
+        docked = judge.update(t, tuple(mouth - (10.0 - 0.05 * k) * axis), tuple(axis))
+        if docked is not None:
+            break
+    assert docked is not None and docked.outcome == Outcome.DOCKED
+    assert judge.result is docked and judge.misses == [miss]
+
+
+def test_time_running_out_after_a_miss_gives_the_miss_and_without_it_the_miss_is_final(
+        ) -> None:
+    again = DockJudge(DOCK, DockTruthConfig(), HULL, max_entry_speed_mps=1.5,
+                      again_after_miss=True)
+    axis = DOCK.axis_ned
+    lateral = np.array([-axis[1], axis[0], 0.0])
+    start = np.asarray(DOCK.position_ned_m) + 2.0 * lateral - 10.0 * axis
+    miss = fly(again, start, axis, 30.0)
+    assert again.timeout(40.0) is miss and again.result is miss
+    once = DockJudge(DOCK, DockTruthConfig(), HULL, max_entry_speed_mps=1.5)
+    first = fly(once, start, axis, 30.0)
+    assert first is not None and first.outcome == Outcome.MISSED and once.result is first
