@@ -195,6 +195,23 @@ STILL = _replaced(_replaced(LONG, "[current]\nspeed = 0.2\ndirection_deg = 45.0"
                   "surge_min = 0.5", "surge_min = 0.8")
 
 
+def _seen_at_the_mouth(offset_m: float) -> str:
+    """STILL with the dock really ``offset_m`` to the side and a beacon of 7.5 m range."""
+    return STILL + ("\n[companion]\n\n[sim]\n[sim.dock_truth]\n"
+                    f"offset_m = [0.0, {offset_m}, 0.0]\n[sim.beacon]\nmax_range_m = 7.5\n")
+
+
+def _docked_loop(tmp_path: Path, text: str) -> tuple[dict[str, Any], Any]:
+    """Fly ``text`` at 10x (as the other replanning loops: plans in time); the emulator's
+    result and the loop, which has docked and whose daemon exited 0."""
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator(speedup=10.0)
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    return result, lp
+
+
 def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water(
         tmp_path: Path) -> None:
     # The dock is really 6 m to the side of where the config says, and its beacon reaches
@@ -205,13 +222,7 @@ def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water
     # here), in still water, where a plan once turned back on itself on the spot. That
     # cusp needed a start exactly on the axis heading exactly away, which a loop does not
     # give (tests/planner/test_plan.py has it); here the plan's heading steps are checked.
-    text = STILL + ("\n[companion]\n\n[sim]\n[sim.dock_truth]\noffset_m = [0.0, 6.0, 0.0]\n"
-                    "[sim.beacon]\nmax_range_m = 7.5\n")
-    with loop(tmp_path, text) as lp:
-        lp.start_emulator(speedup=10.0)  # as the other replanning loops: plans in time
-        result = lp.wait_result(90.0)
-        assert lp.wait_daemon(20.0) == 0, lp.output()
-    assert_docked(result, lp.output())
+    result, lp = _docked_loop(tmp_path, _seen_at_the_mouth(6.0))
     dock = np.array([75.0, 14.0, 10.0])
     assert result["true_dock_position_ned_m"] == pytest.approx(dock.tolist())
     sc = load_scenario(lp.config)
@@ -257,13 +268,7 @@ def test_a_pass_clear_of_the_rim_is_not_the_end_the_retry_docks(tmp_path: Path) 
     # mouth plane clear of the rim (a miss), the guidance backs off and retries. The
     # emulator's first verdict used to end the run there, "missed", with --exit-on-dock;
     # now a miss is kept and the next crossing judged: the retry docks
-    text = STILL + ("\n[companion]\n\n[sim]\n[sim.dock_truth]\noffset_m = [0.0, 3.0, 0.0]\n"
-                    "[sim.beacon]\nmax_range_m = 7.5\n")
-    with loop(tmp_path, text) as lp:
-        lp.start_emulator(speedup=10.0)
-        result = lp.wait_result(90.0)
-        assert lp.wait_daemon(20.0) == 0, lp.output()
-    assert_docked(result, lp.output())
+    result, lp = _docked_loop(tmp_path, _seen_at_the_mouth(3.0))
     misses = result["misses_before"]
     assert [m["outcome"] for m in misses] == ["missed"], misses
     assert misses[0]["mouth_offset_m"] > 0.6 + HULL_RADIUS and (
