@@ -95,6 +95,13 @@ class DaemonResult:
     bad_data: int
 
 
+def check_companion_files(scenario: Scenario) -> None:
+    """What the daemon refuses before it opens anything, for a command that starts one
+    later (the demo, a two-process campaign): the companion's signing key, read. Raises
+    ``LinkSettingError``."""
+    Daemon(scenario, DaemonOptions(url="udpin:127.0.0.1:0")).check_settings()
+
+
 class Daemon:
     """Connects, runs the guidance until a final state, a signal or ``max_time_s``."""
 

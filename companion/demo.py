@@ -25,7 +25,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from companion.daemon import Daemon, DaemonOptions
+from companion.daemon import Daemon, DaemonOptions, check_companion_files
 from companion.errors import CompanionError
 from sitl_sim.app import check_emulator_files
 from sitl_sim.sim_config import load_whole_scenario, sim_config_of
@@ -147,7 +147,7 @@ def run(ns: argparse.Namespace) -> int:
         # key: refused here, before anything starts or is written, not in the emulator's log
         sc = load_whole_scenario(config)
         check_emulator_files(sc, sim_config_of(sc))
-        Daemon(sc, DaemonOptions(url="udpin:127.0.0.1:0")).check_settings()
+        check_companion_files(sc)
     except CompanionError as exc:
         _say(f"companion demo: {exc}", err=True)
         return 2

@@ -19,6 +19,7 @@ passed clear of the rim and may come round for another attempt, as at a real doc
 miss is returned and kept in ``misses``; the verdict (``result``) is the first ``docked``
 or ``collision`` after it, or, when time runs out, the last miss. Without it (the Monte
 Carlo loop, which measures one approach) the first crossing judged is the verdict.
+
 The true dock is the scenario's ``[dock]`` moved by ``[sim.dock_truth]`` (offset, yaw
 offset, constant drift), so it can differ from what the companion was told.
 """
@@ -89,7 +90,8 @@ def true_dock_pose(dock: Dock, truth: DockTruthConfig, t_s: float) -> DockPose:
 
 
 class DockJudge:
-    """Feed it every physics step with :meth:`update`; it returns a result once."""
+    """Feed it every physics step with :meth:`update`; it returns each judged crossing (a
+    miss, with ``again_after_miss``, is not the verdict: see the module docstring)."""
 
     def __init__(self, dock: Dock, truth: DockTruthConfig, hull_radius_m: float,
                  max_entry_speed_mps: float, *, again_after_miss: bool = False) -> None:

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from companion.config import SOLVERS
-from companion.daemon import Daemon, DaemonOptions
+from companion.daemon import check_companion_files
 from companion.errors import CompanionError
 from companion.montecarlo.campaign import CampaignSpec, run_campaign
 from companion.montecarlo.draws import EXPERIMENTS
@@ -106,7 +106,7 @@ def run(ns: argparse.Namespace) -> int:
         try:
             check_emulator_files(sc, sim_config_of(sc))
             if ns.udp:  # each run starts the daemon too, which reads the companion's key
-                Daemon(sc, DaemonOptions(url="udpin:127.0.0.1:0")).check_settings()
+                check_companion_files(sc)
         except CompanionError as exc:
             err.write(f"{PROG}: {exc}\n")
             return 2

@@ -13,7 +13,7 @@ import pytest
 
 from companion.cli import main
 from companion.config import load_scenario, parse_scenario
-from companion.daemon import Daemon, DaemonOptions
+from companion.daemon import check_companion_files
 from companion.errors import ConfigError
 from companion.montecarlo import CampaignSpec, draw, run_campaign
 from companion.montecarlo.campaign import (
@@ -139,7 +139,7 @@ def test_a_copy_written_elsewhere_finds_the_files_the_scenario_names(tmp_path) -
     elsewhere.write_text(scenario_toml(with_absolute_files(sc)), encoding="utf-8")
     copy = load_scenario(elsewhere)
     check_emulator_files(copy, sim_config_of(copy))
-    Daemon(copy, DaemonOptions(url="udpin:127.0.0.1:0")).check_settings()
+    check_companion_files(copy)
     assert copy.sim["vehicle_file"] == str(here / "veh.toml")
     assert copy.companion.signing_key_file == str(here / "key.bin")
     # and as written, relative, the copy would not find them
