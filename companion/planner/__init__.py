@@ -67,9 +67,8 @@ __all__ = [
 ]
 
 NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near feasible
-SINGULAR_YAW_RATE_FACTOR = 1.0  # the excess over the limit, in limits: 10 missed a 1 m/s
-# current against the start (an excess of 5.3 limits), and so did 3 once the route could
-# enter the approach cone off its axis (the same case ended 1.57 limits over)
+SINGULAR_YAW_RATE_FACTOR = 3.0  # the excess over the limit, in limits: 10 missed a 1 m/s
+# current against the start (an excess of 5.3 limits)
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
 NODE_TRIGGER_SHARE = 2.0
@@ -80,8 +79,8 @@ RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 REPLAN_SLACK = 1.2
 REPLAN_SLACK_S = 2.0
 POOR_FACTOR = 2.0  # a cold plan flying longer than this over the straight distance at
-# surge_max tries the finer forms too: 9 of the 400 plans of the two robustness suites,
-# 5 of them shorter (386 -> 114 s; 104.7 -> 90.8, 69.5 -> 60.9, 67.2 -> 62.6 s)
+# surge_max tries the finer forms too: 8 of the 400 plans of the two robustness suites,
+# 5 of them shorter (349 -> 231 s; 67.2 -> 62.6, 54.6 -> 50.5, 104.7 -> 100.2 s; 0.6 s)
 
 
 def _trajectory(kin: Kinematics) -> Trajectory:

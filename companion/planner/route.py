@@ -2,12 +2,9 @@
 
 A small visibility graph: the start, a lead-out point ahead of the vehicle, points around
 every no-fly sphere (a horizontal ring, and above and below where the depth limits allow),
-and the two ways into the dock's approach cone: down its axis (a point ``approach_length``
-out and one a turning radius further), or straight to the mouth from one of the entry points
-``approach_length`` out at ``ENTRY_SHARE`` of the cone's half-angle off the axis. Dijkstra
-over the segments that clear every grown sphere (and, into an entry point, keep to the cone
-and turn little onto the straight to the mouth) gives the shortest polyline; the planner
-fits the reference functions to it.
+and the dock's approach corridor (a point ``approach_length`` out along the dock axis and
+one a turning radius further). Dijkstra over the segments that clear every grown sphere
+gives the shortest polyline; the planner fits the reference functions to it.
 """
 
 from __future__ import annotations
@@ -16,7 +13,6 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from companion.planner.constraints import OPTIMISE, cone_violation
 from companion.planner.dubins import shortest_path
 from companion.planner.problem import DockingProblem
 
@@ -27,22 +23,6 @@ DEPTH_ROOM_M = 0.3
 TURN_RADIUS_FACTOR = 1.3
 MAX_CORNER = np.radians(60.0)
 STEP = np.radians(50.0)  # segments of the route clear every grown sphere by this much
-# The entry points into the approach cone lie this share of its half-angle off the axis, in
-# ENTRY_DIRECTIONS directions round it. The minimum-time path enters the cone at its edge
-# and flies straight to the mouth (the paper scenario's idvd-kinematics optimum, at 15.6 of
-# the 20 deg); a route held to the axis until approach_length out cut no corner there.
-# Measured against the axis alone (shares 0.3, 0.5 and 0.7 tried; with ENTRY_CORNER_MAX):
-# the paper plan 48.07 -> 47.76 s; the robustness suites, seeds 7 / 11, flight over the
-# straight-line bound p90 1.565 -> 1.538 / 1.562 -> 1.538, paired mean -0.15 / -0.46 %,
-# 22 / 23 plans shorter by more than 1 % and 15 / 19 longer.
-ENTRY_SHARE = 0.7
-ENTRY_DIRECTIONS = 8
-# A leg into an entry point turns at most this much onto the straight into the mouth: a
-# route that turns more there needs the axis' room to line up (a dock turned round from the
-# start, entered at a 54 deg corner 15 m out, flew 142 s instead of 97 s). 20 and 30 deg
-# tried: over the two suites, 30 gave the shorter plans.
-ENTRY_CORNER_MAX = np.radians(30.0)
-ENTRY_SAMPLES = 12  # points along a segment into an entry point checked against the cone
 
 
 def segment_clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray
@@ -105,6 +85,23 @@ def _pairs_clear(nodes: np.ndarray, ii: np.ndarray, jj: np.ndarray, centers: np.
     return np.all(dist2 > (radii * radii)[None, :], axis=1)
 
 
+def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
+              radii: np.ndarray) -> list[int] | None:
+    """Indices of the shortest clear polyline from ``src`` to ``dst`` over ``nodes``."""
+    n = nodes.shape[0]
+    ii, jj = np.triu_indices(n, 1)
+    clear = _pairs_clear(nodes, ii, jj, centers, radii)
+    length = np.linalg.norm(nodes[ii[clear]] - nodes[jj[clear]], axis=1)
+    graph = csr_matrix((length, (ii[clear], jj[clear])), shape=(n, n))
+    dist, prev = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
+    if not np.isfinite(dist[dst]):
+        return None
+    path = [dst]
+    while path[-1] != src:
+        path.append(int(prev[path[-1]]))
+    return path[::-1]
+
+
 def initial_route(problem: DockingProblem) -> np.ndarray:
     """The polyline the planner starts from, shape (M, 3), start first, dock mouth last.
 
@@ -130,10 +127,9 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
     if segment_clear(pre_approach[None], approach[None], centers, grown)[0] and (
             lim.depth_min_m <= pre_approach[2] <= lim.depth_max_m):
         tail.insert(0, pre_approach)
-    entries = _entry_points(problem)
     nodes = np.vstack([head[-1][None], _waypoints(problem), tail[0][None]])
-    via_axis, via_entry = _shortest(nodes, entries, centers, grown, problem)
-    middle = nodes[via_axis[1:-1]] if via_axis is not None else np.zeros((0, 3))
+    path = _shortest(nodes, 0, nodes.shape[0] - 1, centers, grown)
+    middle = nodes[path[1:-1]] if path is not None else np.zeros((0, 3))
     radius = TURN_RADIUS_FACTOR * turn_radius
     if middle.shape[0] == 0:
         # turning round in a current, the ground track's circle is the current's speed wider
@@ -142,95 +138,10 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
         if turn_round is not None:
             return turn_round
     route = np.vstack([np.array(head), middle, np.array(tail)])
-    if via_entry is not None:
-        k, path = via_entry
-        entry_route = np.vstack([np.array(head), nodes[path[1:]], entries[k][None], pf[None]])
-        if via_axis is None or _length(entry_route) < _length(route):
-            route, tail = entry_route, [entries[k], pf]
     route = _turn_in(route, 1, v0, radius)
-    # the same at the dock end, seen backwards: leave the cone against the last leg
-    last = tail[-1] - tail[-2]
-    back = _turn_in(route[::-1], len(tail) - 1, -last / np.linalg.norm(last), radius)
+    # the same at the dock end, seen backwards: leave the corridor against the dock axis
+    back = _turn_in(route[::-1], len(tail) - 1, -axis, radius)
     return back[::-1]
-
-
-def _length(route: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
-
-
-def _entry_points(problem: DockingProblem) -> np.ndarray:
-    """The entry points into the approach cone, shape (E, 3): ``approach_length`` from the
-    mouth, ``ENTRY_SHARE`` of the half-angle off the axis, within the depth limits and with
-    a clear straight leg to the mouth."""
-    d, lim = problem.dock, problem.limits
-    axis = d.axis_ned
-    helper = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(axis, helper)
-    u /= np.linalg.norm(u)
-    w = np.cross(axis, u)
-    beta = ENTRY_SHARE * 0.5 * d.entrance_angle_rad
-    phi = np.linspace(0.0, 2.0 * np.pi, ENTRY_DIRECTIONS, endpoint=False)
-    out = np.cos(beta) * axis[None] + np.sin(beta) * (
-        np.cos(phi)[:, None] * u[None] + np.sin(phi)[:, None] * w[None])
-    pts = problem.end_position - d.approach_length_m * out
-    ok = (pts[:, 2] >= lim.depth_min_m + DEPTH_ROOM_M) & (
-        pts[:, 2] <= lim.depth_max_m - DEPTH_ROOM_M)
-    pf = np.broadcast_to(problem.end_position, pts.shape)
-    ok &= segment_clear(pts, pf, problem.sphere_centers_ned_m,
-                        problem.sphere_radii_m + ROUTE_CLEARANCE_M)
-    return pts[ok]
-
-
-def _into_the_cone(problem: DockingProblem, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Whether each segment a[i]-b[i] (shapes (M, 3)) keeps to the optimiser's approach
-    cone where it passes within ``approach_length`` of the mouth, at ``ENTRY_SAMPLES``
-    points, shape (M,)."""
-    f = np.linspace(0.0, 1.0, ENTRY_SAMPLES)[:, None, None]
-    pts = a[None] * (1.0 - f) + b[None] * f
-    cut = cone_violation(problem, pts, OPTIMISE.cone_factor)
-    return np.asarray(cut.max(axis=0) <= 0.0)
-
-
-def _shortest(nodes: np.ndarray, entries: np.ndarray, centers: np.ndarray,
-              radii: np.ndarray, problem: DockingProblem
-              ) -> tuple[list[int] | None, tuple[int, list[int]] | None]:
-    """The shortest clear polylines from ``nodes[0]``: to the last node (indices), and to
-    the mouth through an entry point (the entry's index and the path's node indices). An
-    entry point ends a path: no path passes through one, and a leg into one turns at most
-    ``ENTRY_CORNER_MAX`` onto the straight to the mouth and keeps to the cone."""
-    n, m = nodes.shape[0], entries.shape[0]
-    ii, jj = np.triu_indices(n, 1)
-    clear = _pairs_clear(nodes, ii, jj, centers, radii)
-    rows, cols = [ii[clear], jj[clear]], [jj[clear], ii[clear]]
-    if m:
-        src = np.repeat(np.arange(n), m)
-        dst = np.tile(np.arange(m), n)
-        into = entries[dst] - nodes[src]
-        last = problem.end_position - entries[dst]
-        ok = np.einsum("md,md->m", into, last) >= np.cos(ENTRY_CORNER_MAX) * (
-            np.linalg.norm(into, axis=1) * np.linalg.norm(last, axis=1))
-        ok[ok] = segment_clear(nodes[src[ok]], entries[dst[ok]], centers, radii)
-        ok[ok] = _into_the_cone(problem, nodes[src[ok]], entries[dst[ok]])
-        rows.append(src[ok])
-        cols.append(dst[ok] + n)
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    allp = np.vstack([nodes, entries])
-    graph = csr_matrix((np.linalg.norm(allp[r] - allp[c], axis=1), (r, c)),
-                       shape=(n + m, n + m))
-    dist, prev = dijkstra(graph, directed=True, indices=0, return_predecessors=True)
-
-    def back(to: int) -> list[int]:
-        path = [to]
-        while path[-1] != 0:
-            path.append(int(prev[path[-1]]))
-        return path[::-1]
-
-    via_axis = back(n - 1) if np.isfinite(dist[n - 1]) else None
-    via_entry = None
-    if m and np.isfinite(dist[n:]).any():
-        k = int(np.argmin(dist[n:]))
-        via_entry = (k, back(n + k)[:-1])
-    return via_axis, via_entry
 
 
 def _turn_round(problem: DockingProblem, head: list[np.ndarray], tail: list[np.ndarray],

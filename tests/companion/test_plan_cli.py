@@ -146,15 +146,10 @@ def test_paper_csv_keeps_every_limit_and_clears_every_grown_sphere(
     assert np.abs(surge_accel).max() <= veh["accel_max"] + 1e-4
     assert col["z"].min() >= veh["depth_min"] - tol
     assert col["z"].max() <= veh["depth_max"] + tol
-    # the heading rate column is the heading's derivative. Where the speed profile switches
-    # from coasting to braking its acceleration steps, and in a current so does the heading's
-    # rate (the water-relative velocity turns as the ground speed drops): the rate at the
-    # switching sample is the mean of its two one-sided values, and the trapezoid of the
-    # interval after it is off by up to half the step (0.75 deg/s on the paper plan)
-    rate = col["yaw_rate"]
+    # the heading rate column is the heading's derivative
     mid_rate = np.diff(np.unwrap(col["yaw"])) / np.diff(col["t"])
-    trapezoid = 0.5 * (rate[1:] + rate[:-1])
-    assert np.all(np.abs(mid_rate - trapezoid) <= 2e-3 + 0.5 * np.abs(np.diff(rate)))
+    np.testing.assert_allclose(mid_rate, 0.5 * (col["yaw_rate"][1:] + col["yaw_rate"][:-1]),
+                               atol=2e-3)
     pos = np.column_stack([col["x"], col["y"], col["z"]])
     grow = 0.5 * veh["diameter"] + cfg["planner"]["safety_margin"]
     assert cfg["no_fly"], "the paper scenario has spheres to clear"

@@ -285,16 +285,14 @@ def test_a_retry_from_the_stand_off_point_turns_round_in_one_loop(
 
 
 def test_a_plan_far_longer_than_its_route_tries_the_finer_forms(paper: Scenario) -> None:
-    # the robustness suite's seed 11, scenario 192: a dock 183 m away past two spheres; the
-    # first plan flies 386 s (more than twice the straight distance at surge_max), with two
-    # more harmonics 114 s
-    sc = suite(paper, 200, 11)[192]
+    # the robustness suite's seed 7, scenario 84: 271 m, a turn round at the start; the
+    # search found a feasible plan only after three infeasible ones, flying 668 m in 349 s
+    # on a 308 m route. With 1.5 x the nodes the turn is drawn: 231 s
+    sc = suite(paper, 85, 7)[84]
     result = plan(problem_from_scenario(sc))
     assert result.feasible, result.message
-    assert result.flight_time_s < 130.0, result.flight_time_s
-    assert result.options is not None
-    assert (result.options.nodes, result.options.harmonics) != (sc.planner.nodes,
-                                                                 sc.planner.harmonics)
+    assert result.flight_time_s < 260.0, result.flight_time_s
+    assert result.options is not None and result.options.nodes > sc.planner.nodes
 
 
 def test_a_long_mission_past_small_spheres_gets_nodes_to_see_them(paper: Scenario) -> None:

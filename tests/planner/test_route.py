@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-import pytest
 
 from companion.config import Scenario
 from companion.planner import problem_from_scenario
-from companion.planner import route as route_module
-from companion.planner.constraints import OPTIMISE, cone_violation
-from companion.planner.route import _pairs_clear, initial_route, resample_polyline, segment_clear
-from companion.scenarios import suite
+from companion.planner.route import _pairs_clear, initial_route, segment_clear
 
 CENTER = np.array([[10.0, 0.0, 0.0]])
 RADIUS = np.array([2.0])
@@ -52,11 +46,9 @@ def test_the_paper_route_runs_from_the_start_round_every_sphere_into_the_corrido
     route = initial_route(problem)
     np.testing.assert_allclose(route[0], problem.start_position)
     np.testing.assert_allclose(route[-1], problem.end_position)
-    # the last leg runs straight into the mouth from approach_length out, inside the cone
-    last = problem.end_position - route[-2]
-    assert np.linalg.norm(last) == pytest.approx(problem.dock.approach_length_m)
-    off_axis = math.acos(float(last @ problem.dock.axis_ned) / np.linalg.norm(last))
-    assert off_axis <= 0.5 * problem.dock.entrance_angle_rad * OPTIMISE.cone_factor
+    # the last leg runs down the dock axis from approach_length out
+    np.testing.assert_allclose(
+        route[-2], problem.end_position - problem.dock.axis_ned * problem.dock.approach_length_m)
     assert segment_clear(route[:-1], route[1:], problem.sphere_centers_ned_m,
                          problem.sphere_radii_m).all()
     # and it detours: longer than the straight line, which cuts a sphere
@@ -64,31 +56,3 @@ def test_the_paper_route_runs_from_the_start_round_every_sphere_into_the_corrido
                              problem.sphere_radii_m)[0]
     assert not straight
     assert np.linalg.norm(np.diff(route, axis=0), axis=1).sum() > problem.straight_distance_m
-
-
-def test_the_paper_route_cuts_the_corner_into_the_cone(
-        paper: Scenario, monkeypatch: pytest.MonkeyPatch) -> None:
-    # the minimum-time path enters the approach cone near its edge: a route held to the axis
-    # until approach_length out is longer, and the plan from it was 48.07 s, not 47.76 s
-    problem = problem_from_scenario(paper)
-    route = initial_route(problem)
-    monkeypatch.setattr(route_module, "ENTRY_DIRECTIONS", 0)
-    on_axis = initial_route(problem)
-    np.testing.assert_allclose(
-        on_axis[-2], problem.end_position - problem.dock.axis_ned * problem.dock.approach_length_m)
-
-    def length(r: np.ndarray) -> float:
-        return float(np.linalg.norm(np.diff(r, axis=0), axis=1).sum())
-
-    assert length(route) < length(on_axis) - 0.3
-
-
-def test_every_route_keeps_to_the_cone_near_the_mouth(paper: Scenario) -> None:
-    # within approach_length of the mouth a path must lie inside the cone: the route's legs
-    # into an entry point are checked against it, the leg from one to the mouth is inside
-    for sc in [paper, *suite(paper, 30, 3)]:
-        problem = problem_from_scenario(sc)
-        route = initial_route(problem)
-        dense, _ = resample_polyline(route, 2000)
-        cut = cone_violation(problem, dense, OPTIMISE.cone_factor)
-        assert float(cut.max()) <= 1e-9, sc.name
