@@ -1,5 +1,5 @@
 import sys
 
-from companion.cli import main
+from companion.launch import companion
 
-sys.exit(main())
+sys.exit(companion())

@@ -2,6 +2,6 @@
 
 import sys
 
-from sitl_sim.cli import main
+from companion.launch import sitl_sim
 
-sys.exit(main())
+sys.exit(sitl_sim())
