@@ -9,7 +9,8 @@
    threads, so the writer thread too) over wall time, as % of one core.
 2. Review: write a synthetic session of ``--hours`` at 50 Hz telemetry and 10 Hz setpoints
    (the golden generator), then time open + decode + summary (what ``companion review LOG``
-   does without exports). Target: <= 10 s for one hour.
+   does without exports). Target: <= 10 s for one hour. Then ``companion review LOG --csv
+   DIR`` in a process of its own: its wall time and peak resident memory.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ os.environ["MAVLINK20"] = "1"
 import argparse
 import contextlib
 import io
+import subprocess
 import sys
 import tempfile
 import time
@@ -137,10 +139,32 @@ def measure_review(hours: float) -> dict:
         with contextlib.redirect_stdout(io.StringIO()):
             code = review_main([str(w.session)])
         t_cli = time.monotonic() - t0
+        csv_s, csv_mb, csv_exit = _csv_export(w.session, Path(d) / "csv")
     return {"hours": hours, "messages": total, "size_mb": size / 1e6, "write_s": t_write,
             "cli_s": t_cli, "cli_exit": code, "total_s": t_all, "open_s": t_open,
             "decode_s": t_decode, "summary_s": t_all - t_open - t_decode,
-            "outcome": summary["outcome"]["outcome"]}
+            "outcome": summary["outcome"]["outcome"], "csv_s": csv_s,
+            "csv_peak_mb": csv_mb, "csv_exit": csv_exit}
+
+
+_CSV_CHILD = """
+import resource, sys
+from companion.cli import main
+code = main(sys.argv[1:])
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)
+sys.exit(code)
+"""
+
+
+def _csv_export(session: Path, out: Path) -> tuple[float, float, int]:
+    """``companion review SESSION --csv OUT`` in a child process: wall s, its peak resident
+    memory (MB, as the child reads its own), exit code."""
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", _CSV_CHILD, "review", str(session), "--csv",
+                           str(out)], capture_output=True, text=True, check=False, cwd=ROOT)
+    wall = time.monotonic() - t0
+    peak_kb = float(done.stderr.split()[-1])  # ru_maxrss: kB on Linux
+    return wall, peak_kb / 1e3, done.returncode
 
 
 def bench_review(hours: float) -> None:
@@ -151,6 +175,8 @@ def bench_review(hours: float) -> None:
           f"{r['size_mb']:.1f} MB; written in {r['write_s']:.1f} s): {r['total_s']:.2f} s "
           f"total (read {r['open_s']:.2f} s, decode {r['decode_s']:.2f} s, summary "
           f"{r['summary_s']:.2f} s); outcome {r['outcome']}")
+    print(f"companion review LOG --csv DIR (exit {r['csv_exit']}): {r['csv_s']:.2f} s, peak "
+          f"memory {r['csv_peak_mb']:.0f} MB")
 
 
 def run(quick: bool = False) -> dict:

@@ -213,7 +213,10 @@ def log_figures(r: dict) -> list[Figure]:
                    f"({c['us_per_message']:.1f} us/message)", "1", c["logging_pct"]),
             Figure("log", f"review of a {60 * v['hours']:.0f} min session",
                    f"{v['total_s']:.2f} s ({v['messages']} messages, {v['size_mb']:.1f} MB)",
-                   "1", v["total_s"])]
+                   "1", v["total_s"]),
+            Figure("log", f"review --csv of the {60 * v['hours']:.0f} min session",
+                   f"{v['csv_s']:.2f} s, peak memory {v['csv_peak_mb']:.0f} MB (exit "
+                   f"{v['csv_exit']})", "1", v["csv_s"])]
 
 
 def _generic_figures(name: str, r: dict) -> list[Figure]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import secrets
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
@@ -49,14 +49,19 @@ def write_all_atomic(files: dict[str, tuple[str | Path, bytes]]) -> None:
                         for name, (path, data) in files.items()])
 
 
-def write_set_atomic(files: dict[Path, bytes]) -> None:
+Content = bytes | Callable[[BinaryIO], None]  # the bytes, or what writes them to a file
+
+
+def write_set_atomic(files: Mapping[Path, Content]) -> None:
     """:func:`write_all_atomic` for a set of files with no name of their own (an export's
     files in its folder): a write that fails leaves every target as it was, a rename that
-    fails (rare) the ones renamed before it; an error names the target."""
+    fails (rare) the ones renamed before it; an error names the target. A content may be a
+    function that writes the file (given it open, binary): one file's content is made while
+    it is written, not all of them before the first."""
     _write_then_rename([(str(path), path, data) for path, data in files.items()])
 
 
-def _write_then_rename(files: list[tuple[str, Path, bytes]]) -> None:
+def _write_then_rename(files: list[tuple[str, Path, Content]]) -> None:
     """(name for errors, target, content): every content to a temporary file, then every
     temporary renamed over its target (see :func:`write_all_atomic`)."""
     temps: list[tuple[Path, Path]] = []
@@ -67,7 +72,10 @@ def _write_then_rename(files: list[tuple[str, Path, bytes]]) -> None:
                 fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
                 temps.append((tmp, target))
                 with os.fdopen(fd, "wb") as f:
-                    f.write(data)
+                    if isinstance(data, bytes):
+                        f.write(data)
+                    else:
+                        data(f)
             except OSError as exc:
                 raise OSError(exc.errno, f"{name}: cannot write "
                                          f"({exc.strerror or exc})") from exc

@@ -15,16 +15,19 @@ import csv
 import io
 import json
 import struct
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
-from companion.atomic_write import atomic_output, write_set_atomic
+from companion.atomic_write import Content, atomic_output, write_set_atomic
 from companion.errors import LogError
-from companion.review.reader import Recording
+from companion.review.reader import Recording, TopicMessages
 
 _SHORT_LIST = 4
+_CSV_CHUNK = 10_000
 
 
 def flatten(message: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -60,38 +63,56 @@ def _file_name(topic: str) -> str:
     return topic.strip("/").replace("/", "_") or "root"
 
 
-def csv_bytes(rows: list[dict[str, Any]]) -> bytes:
-    """Rows as UTF-8 CSV text, the columns in the order they first appear."""
+def write_csv(rows: list[dict[str, Any]], f: BinaryIO) -> None:
+    """Rows as UTF-8 CSV text to the binary file ``f``, the columns in the order they first
+    appear; the text is made and written ``_CSV_CHUNK`` rows at a time."""
     columns: dict[str, None] = {}
     for r in rows:
         columns.update(dict.fromkeys(r))
     text = io.StringIO(newline="")
     w = csv.DictWriter(text, fieldnames=list(columns), restval="")
     w.writeheader()
-    w.writerows(rows)
-    return text.getvalue().encode("utf-8")
+    for i in range(0, max(len(rows), 1), _CSV_CHUNK):
+        w.writerows(rows[i:i + _CSV_CHUNK])
+        f.write(text.getvalue().encode("utf-8"))
+        text.seek(0)
+        text.truncate()
 
 
-def csv_tables(rec: Recording) -> dict[str, bytes]:
-    """File name to CSV content: one per topic with messages, and ``plan_trajectory.csv``
-    with the plans' samples when there are plans."""
-    tables: dict[str, bytes] = {}
+def csv_tables(rec: Recording) -> dict[str, Callable[[BinaryIO], None]]:
+    """File name to the writer of its CSV: one per topic with messages, and
+    ``plan_trajectory.csv`` with the plans' samples when there are plans. Each table's rows
+    are made when it is written, so only one table is held at a time (an hour's session
+    exported with every table made first took 1.2 GB)."""
+    tables: dict[str, Callable[[BinaryIO], None]] = {}
     for topic, info in sorted(rec.channels.items()):
         msgs = rec.raw(topic)
         if not len(msgs):
             continue
-        times = msgs.log_time_ns.tolist()
         if topic == "/plan":
-            rows, samples = _plan_rows(times, msgs.data)
-            tables["plan_trajectory.csv"] = csv_bytes(samples)
+            tables["plan_trajectory.csv"] = partial(_write_rows, _plan_samples, msgs)
+            rows: Callable[[TopicMessages], list[dict[str, Any]]] = _plan_table
         elif info.message_encoding == "json":
-            rows = [{"log_time_ns": t, **flatten(json.loads(d))}
-                    for t, d in zip(times, msgs.data, strict=True)]
+            rows = _json_rows
         else:
-            rows = [{"log_time_ns": t, **mavlink_header(d), "length": len(d), "hex": d.hex()}
-                    for t, d in zip(times, msgs.data, strict=True)]
-        tables[f"{_file_name(topic)}.csv"] = csv_bytes(rows)
+            rows = _raw_rows
+        tables[f"{_file_name(topic)}.csv"] = partial(_write_rows, rows, msgs)
     return tables
+
+
+def _write_rows(rows: Callable[[TopicMessages], list[dict[str, Any]]], msgs: TopicMessages,
+                f: BinaryIO) -> None:
+    write_csv(rows(msgs), f)
+
+
+def _json_rows(msgs: TopicMessages) -> list[dict[str, Any]]:
+    return [{"log_time_ns": t, **flatten(json.loads(d))}
+            for t, d in zip(msgs.log_time_ns.tolist(), msgs.data, strict=True)]
+
+
+def _raw_rows(msgs: TopicMessages) -> list[dict[str, Any]]:
+    return [{"log_time_ns": t, **mavlink_header(d), "length": len(d), "hex": d.hex()}
+            for t, d in zip(msgs.log_time_ns.tolist(), msgs.data, strict=True)]
 
 
 def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
@@ -102,7 +123,7 @@ def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise LogError(f"{folder}: cannot create ({exc.strerror or exc})") from exc
-    files = {folder / name: data for name, data in csv_tables(rec).items()}
+    files: dict[Path, Content] = {folder / name: w for name, w in csv_tables(rec).items()}
     try:
         write_set_atomic(files)
     except OSError as exc:  # its message names the file
@@ -110,17 +131,24 @@ def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
     return list(files)
 
 
-def _plan_rows(times: list[int],
-               data: list[bytes]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Scalar plan columns, one row per plan, and the samples, one row per sample."""
-    rows, samples = [], []
-    for index, (t, d) in enumerate(zip(times, data, strict=True)):
+def _plan_table(msgs: TopicMessages) -> list[dict[str, Any]]:
+    """The scalar plan columns, one row per plan."""
+    rows = []
+    for index, (t, d) in enumerate(zip(msgs.log_time_ns.tolist(), msgs.data, strict=True)):
         plan = json.loads(d)
-        traj = plan.pop("trajectory")
+        plan.pop("trajectory")
         rows.append({"log_time_ns": t, "plan": index, **flatten(plan)})
+    return rows
+
+
+def _plan_samples(msgs: TopicMessages) -> list[dict[str, Any]]:
+    """The plans' trajectory samples, one row per sample."""
+    samples = []
+    for index, d in enumerate(msgs.data):
+        traj = json.loads(d)["trajectory"]
         for k in range(len(traj["t_s"])):
             samples.append({"plan": index, **flatten({key: traj[key][k] for key in traj})})
-    return rows, samples
+    return samples
 
 
 def export_tlog(rec: Recording, out_file: str | Path,

@@ -121,6 +121,7 @@ def test_link_and_log_benchmarks_tiny() -> None:
     assert link["frames_per_s"] > 0.0
     review = bench_log.measure_review(0.002)
     assert review["cli_exit"] == 0 and review["messages"] > 0
+    assert review["csv_exit"] == 0 and review["csv_peak_mb"] > 0.0
 
 
 def test_collocation_satisfies_its_own_constraints(paper_problem, paper_plan) -> None:

@@ -446,8 +446,13 @@ class _DiskFullAfter:
 
 
 class _FullFile:
+    """The file, but every write raises ENOSPC (the rest, for a text wrapper, is the file's)."""
+
     def __init__(self, f: Any) -> None:
         self.f = f
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.f, name)
 
     def __enter__(self) -> _FullFile:
         return self
