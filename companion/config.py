@@ -29,6 +29,7 @@ Vec3 = tuple[float, float, float]
 
 SOLVERS = ("route-refine", "nelder-mead")
 HEADING_MODES = ("zero-sway", "quintic")
+ROUTES = ("graph", "turns")
 APPROACH_SPEED_MODES = ("adapt", "fixed")
 # assumed: a funnel takes a vehicle at up to 1.5 times the approach speed over ground
 ENTRY_SPEED_FACTOR = 1.5
@@ -133,6 +134,7 @@ class PlannerConfig:
 
     solver: str = "route-refine"
     heading: str = "zero-sway"
+    route: str = "graph"  # the initial route: the visibility graph, or the bounded turns
     nodes: int = 64
     harmonics: int = 4
     safety_margin_m: float = 0.5
@@ -270,6 +272,7 @@ def _planner(r: TableReader) -> PlannerConfig:
     p = PlannerConfig(
         solver=r.get_str("solver", d.solver, choices=SOLVERS),
         heading=r.get_str("heading", d.heading, choices=HEADING_MODES),
+        route=r.get_str("route", d.route, choices=ROUTES),
         nodes=r.get_int("nodes", d.nodes, low=16, high=2000),
         harmonics=r.get_int("harmonics", d.harmonics, low=0, high=12),
         safety_margin_m=r.get_float("safety_margin", d.safety_margin_m, non_negative=True),

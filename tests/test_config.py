@@ -155,6 +155,15 @@ def test_bad_enum_is_named() -> None:
     refused(d, "[planner].solver", "'magic'")
 
 
+def test_the_route_is_the_graph_unless_the_turns_are_asked_for() -> None:
+    d = paper_data()
+    assert parse_scenario(d, "scn.toml").planner.route == "graph"
+    d["planner"]["route"] = "turns"
+    assert parse_scenario(d, "scn.toml").planner.route == "turns"
+    d["planner"]["route"] = "dubins"
+    refused(d, "[planner].route", "must be one of graph, turns, got 'dubins'")
+
+
 def test_unreadable_file_is_a_config_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot be read"):
         load_scenario(tmp_path / "missing.toml")

@@ -41,6 +41,7 @@ from companion.planner.problem import (
     start_from_surge,
 )
 from companion.planner.result import CSV_COLUMNS, PlanResult, PlanStatus, Trajectory
+from companion.planner.route import bounded_turn_route, initial_route
 from companion.planner.solvers import (
     FIT_POINTS,
     TAU_GRID,
@@ -193,10 +194,12 @@ def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]
     """Other forms of the problem worth a second solve after an infeasible plan: a start
     without its known turn (a replan from a plan at its turn limit can leave the speed
     profile no room at the first nodes), the entry without its crab (a crabbed entry at a
-    low surge is a hard end to reach), the quintic heading when the zero-sway heading
-    turned singular (the water-relative velocity near zero in a strong current: a yaw rate
-    many times its limit), and a finer path (more harmonics, then more nodes) when every
-    violation was small, on the scale the optimiser weighs it by."""
+    low surge is a hard end to reach), the route of bounded turns from the start's pose
+    onto the corridor instead of the graph's (a dock 20-35 m away to turn to leaves no
+    room for the graph route's lead-out and turn-ins), the quintic heading when the
+    zero-sway heading turned singular (the water-relative velocity near zero in a strong
+    current: a yaw rate many times its limit), and a finer path (more harmonics, then more
+    nodes) when every violation was small, on the scale the optimiser weighs it by."""
     o, d = problem.options, problem.dock
     v = result.violations
     out = []
@@ -206,6 +209,8 @@ def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]
     if d.crab_rad != 0.0 and np.isfinite(d.uncrabbed_speed_mps):
         out.append(problem.with_dock(dataclasses.replace(
             d, approach_speed_mps=d.uncrabbed_speed_mps, crab_rad=0.0)))
+    if o.route == "graph" and _turns_differ(problem):
+        out.append(problem.with_options(dataclasses.replace(o, route="turns")))
     if o.heading == "zero-sway" and v["yaw_rate"] > (
             SINGULAR_YAW_RATE_FACTOR * problem.limits.yaw_rate_max_rad_s):
         out.append(problem.with_options(dataclasses.replace(o, heading="quintic")))
@@ -214,6 +219,16 @@ def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]
                  dataclasses.replace(o, nodes=min(int(o.nodes * 1.5), MAX_NODES))]
         out += [problem.with_options(x) for x in finer if x != o]
     return out
+
+
+def _turns_differ(problem: DockingProblem) -> bool:
+    """Whether the bounded turns from the start's pose onto the corridor can be flown and
+    are not the graph's route already (near the stand-off point they are)."""
+    turns = bounded_turn_route(problem)
+    if turns is None:
+        return False
+    graph = initial_route(problem)
+    return not (turns.shape == graph.shape and np.allclose(turns, graph))
 
 
 def solved_problem(problem: DockingProblem, result: PlanResult) -> DockingProblem:

@@ -32,7 +32,7 @@ from companion.planner.fit import fit_to_points
 from companion.planner.kinematics import evaluate, n_params
 from companion.planner.problem import DockingProblem
 from companion.planner.reference import ReferenceBasis, uniform_basis
-from companion.planner.route import initial_route, resample_polyline
+from companion.planner.route import bounded_turn_route, initial_route, resample_polyline
 
 TAU_GRID = np.array([0.45, 0.6, 0.75, 0.9, 1.05, 1.25, 1.5])
 # A cold solve refines first the least-cost fit among the shorter tau_f of the grid. The
@@ -277,8 +277,12 @@ def _ladder(search: Search, model: _Model, rounds: np.ndarray
 
 
 def cold_candidates(problem: DockingProblem) -> np.ndarray:
-    """Fits of the reference functions to the initial route over a grid of tau_f, (T, P)."""
-    route = initial_route(problem)
+    """Fits of the reference functions to the initial route over a grid of tau_f, (T, P):
+    the graph's route, or with ``[planner].route = "turns"`` the bounded turns from the
+    start's pose onto the corridor (the graph's when there are none to fly: a start in the
+    corridor already, or a vertical heading)."""
+    turns = bounded_turn_route(problem) if problem.options.route == "turns" else None
+    route = turns if turns is not None else initial_route(problem)
     pts, _ = resample_polyline(route, FIT_POINTS)
     length = float(np.sum(np.linalg.norm(np.diff(route, axis=0), axis=1)))
     taus = TAU_GRID * nominal_tau(problem, length)

@@ -263,6 +263,29 @@ def test_a_retry_from_the_stand_off_point_turns_round_instead_of_reversing(
     assert_trajectory_obeys_the_problem(problem, result)
 
 
+def test_a_near_dock_to_turn_to_is_planned_on_the_bounded_turns(paper: Scenario) -> None:
+    # a dock 22 m away off the start's beam, to be entered heading 53 deg, 8.6 m deeper, no
+    # zone near (a draw of the suite's generator at 20-35 m): the graph route's lead-out
+    # and turn-ins leave no room and its plan was infeasible (depth, yaw_rate,
+    # approach_cone); the retry on the turns from the start's pose onto the corridor flies
+    # it, as the collocation reference does (59.7 s with zero sway, more room to turn)
+    start = dataclasses.replace(paper.start, position_ned_m=(0.0, 0.0, 9.3), yaw_rad=0.0,
+                                pitch_rad=0.0)
+    dock = dataclasses.replace(paper.dock, position_ned_m=(-2.5, 20.4, 17.9),
+                               yaw_rad=math.radians(53.0))
+    sc = dataclasses.replace(paper, start=start, dock=dock, no_fly=(),
+                             current=Current(0.1, math.radians(144.0)))
+    problem = problem_from_scenario(sc)
+    result = plan(problem)
+    assert result.feasible, result.message
+    # a retry's form: the plan on the graph's route ended infeasible
+    assert result.options is not None and result.options.route == "turns"
+    assert result.flight_time_s < 60.0, result.flight_time_s
+    assert_trajectory_obeys_the_problem(problem, result)
+    turns = problem.with_options(dataclasses.replace(problem.options, route="turns"))
+    assert plan(turns).feasible  # asked for in the config, the turns are the first route
+
+
 @pytest.mark.parametrize(("heading_deg", "off_axis_m"), [
     (180.0, 0.0), (180.0, 0.01), (179.9, 0.0), (180.1, 0.0), (180.1, 0.01), (160.0, 0.0)])
 def test_a_retry_from_the_stand_off_point_turns_round_in_one_loop(
