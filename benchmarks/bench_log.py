@@ -22,6 +22,7 @@ os.environ["MAVLINK20"] = "1"
 import argparse
 import contextlib
 import io
+import math
 import subprocess
 import sys
 import tempfile
@@ -151,7 +152,7 @@ _CSV_CHILD = """
 import resource, sys
 from companion.cli import main
 code = main(sys.argv[1:])
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)
+print("peak_rss_kb", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)
 sys.exit(code)
 """
 
@@ -163,7 +164,10 @@ def _csv_export(session: Path, out: Path) -> tuple[float, float, int]:
     done = subprocess.run([sys.executable, "-c", _CSV_CHILD, "review", str(session), "--csv",
                            str(out)], capture_output=True, text=True, check=False, cwd=ROOT)
     wall = time.monotonic() - t0
-    peak_kb = float(done.stderr.split()[-1])  # ru_maxrss: kB on Linux
+    # ru_maxrss: kB on Linux; none when the child died before printing it
+    peaks = [line.split()[1] for line in done.stderr.splitlines()
+             if line.startswith("peak_rss_kb ")]
+    peak_kb = float(peaks[-1]) if peaks else math.nan
     return wall, peak_kb / 1e3, done.returncode
 
 

@@ -196,7 +196,8 @@ def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]
     profile no room at the first nodes), the entry without its crab (a crabbed entry at a
     low surge is a hard end to reach), the route of bounded turns from the start's pose
     onto the corridor instead of the graph's (a dock 20-35 m away to turn to leaves no
-    room for the graph route's lead-out and turn-ins), the quintic heading when the
+    room for the graph route's lead-out and turn-ins; after a plan on the turns, the
+    graph's route), the quintic heading when the
     zero-sway heading turned singular (the water-relative velocity near zero in a strong
     current: a yaw rate many times its limit), and a finer path (more harmonics, then more
     nodes) when every violation was small, on the scale the optimiser weighs it by."""
@@ -209,8 +210,9 @@ def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]
     if d.crab_rad != 0.0 and np.isfinite(d.uncrabbed_speed_mps):
         out.append(problem.with_dock(dataclasses.replace(
             d, approach_speed_mps=d.uncrabbed_speed_mps, crab_rad=0.0)))
-    if o.route == "graph" and _turns_differ(problem):
-        out.append(problem.with_options(dataclasses.replace(o, route="turns")))
+    if _turns_differ(problem):  # the other route: the turns, or the graph's after them
+        other = "turns" if o.route == "graph" else "graph"
+        out.append(problem.with_options(dataclasses.replace(o, route=other)))
     if o.heading == "zero-sway" and v["yaw_rate"] > (
             SINGULAR_YAW_RATE_FACTOR * problem.limits.yaw_rate_max_rad_s):
         out.append(problem.with_options(dataclasses.replace(o, heading="quintic")))
@@ -229,6 +231,15 @@ def _turns_differ(problem: DockingProblem) -> bool:
         return False
     graph = initial_route(problem)
     return not (turns.shape == graph.shape and np.allclose(turns, graph))
+
+
+def _route_flown(problem: DockingProblem) -> DockingProblem:
+    """``problem`` with the route its cold solve flies: ``route = "turns"`` is the graph's
+    route when there are no turns to fly (:func:`bounded_turn_route`), and the result's
+    options say so."""
+    if problem.options.route == "turns" and bounded_turn_route(problem) is None:
+        return problem.with_options(dataclasses.replace(problem.options, route="graph"))
+    return problem
 
 
 def solved_problem(problem: DockingProblem, result: PlanResult) -> DockingProblem:
@@ -313,6 +324,7 @@ def _finer_if_shorter(problem: DockingProblem, result: PlanResult, name: str,
 def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str,
                max_evaluations: int | None = None) -> PlanResult:
     t0 = time.perf_counter()
+    problem = _route_flown(problem)
     violations = dict.fromkeys(CONSTRAINTS, 0.0)
     why = _bad_problem(problem)
     if why:

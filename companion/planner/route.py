@@ -102,6 +102,11 @@ def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
     return path[::-1]
 
 
+def _grown_m(problem: DockingProblem) -> np.ndarray:
+    """The no-fly spheres' radii grown by ``ROUTE_CLEARANCE_M``, shape (K,)."""
+    return problem.sphere_radii_m + ROUTE_CLEARANCE_M
+
+
 def _ends(problem: DockingProblem) -> tuple[list[np.ndarray], list[np.ndarray], float]:
     """The route's fixed ends: the head (the start, and the lead-out point ahead of it when
     that leg is clear), the tail (the corridor: a point a turning radius before the approach
@@ -111,12 +116,11 @@ def _ends(problem: DockingProblem) -> tuple[list[np.ndarray], list[np.ndarray], 
     v0 = problem.start_velocity
     axis = problem.dock.axis_ned
     lim = problem.limits
-    turn_radius = max(float(np.linalg.norm(v0)), lim.surge_min_mps) / lim.yaw_rate_max_rad_s
-    lead_out = p0 + v0 / max(np.linalg.norm(v0), 1e-6) * turn_radius
+    turn_radius_m = max(float(np.linalg.norm(v0)), lim.surge_min_mps) / lim.yaw_rate_max_rad_s
+    lead_out = p0 + v0 / max(np.linalg.norm(v0), 1e-6) * turn_radius_m
     approach = pf - axis * problem.dock.approach_length_m
-    pre_approach = approach - axis * turn_radius
-    centers = problem.sphere_centers_ned_m
-    grown = problem.sphere_radii_m + ROUTE_CLEARANCE_M
+    pre_approach = approach - axis * turn_radius_m
+    centers, grown = problem.sphere_centers_ned_m, _grown_m(problem)
     head = [p0]
     if segment_clear(p0[None], lead_out[None], centers, grown)[0]:
         head.append(lead_out)
@@ -124,15 +128,17 @@ def _ends(problem: DockingProblem) -> tuple[list[np.ndarray], list[np.ndarray], 
     if segment_clear(pre_approach[None], approach[None], centers, grown)[0] and (
             lim.depth_min_m <= pre_approach[2] <= lim.depth_max_m):
         tail.insert(0, pre_approach)
-    return head, tail, turn_radius
+    return head, tail, turn_radius_m
 
 
-def _turns_radius(problem: DockingProblem, turn_radius: float) -> float:
-    """The radius of the bounded turns: ``TURN_RADIUS_FACTOR`` times the turning radius
-    widened by the current's drift (turning round in a current, the ground track's circle
-    is the current's speed wider)."""
-    drift = float(np.linalg.norm(problem.current_ned_mps)) / problem.limits.yaw_rate_max_rad_s
-    return TURN_RADIUS_FACTOR * (turn_radius + drift)
+def _bounded_turn_radius_m(problem: DockingProblem, turn_radius_m: float) -> float:
+    """The radius of the bounded turns: ``TURN_RADIUS_FACTOR`` times the turning radius,
+    plus as much again of the current's drift (turning round in a current, the ground
+    track's circle is the current's speed wider). Summed in this order, as the stand-off
+    point's turns always were: regrouped, a last-bit difference changed 23 of 713 plans
+    (one feasible stand-off start became infeasible)."""
+    drift_m = float(np.linalg.norm(problem.current_ned_mps)) / problem.limits.yaw_rate_max_rad_s
+    return TURN_RADIUS_FACTOR * turn_radius_m + TURN_RADIUS_FACTOR * drift_m
 
 
 def initial_route(problem: DockingProblem) -> np.ndarray:
@@ -143,51 +149,57 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
     """
     if _in_the_corridor(problem):  # already on the way in: straight to the mouth
         return np.vstack([problem.start_position, problem.end_position])
-    head, tail, turn_radius = _ends(problem)
-    centers = problem.sphere_centers_ned_m
-    grown = problem.sphere_radii_m + ROUTE_CLEARANCE_M
+    head, tail, turn_radius_m = _ends(problem)
     nodes = np.vstack([head[-1][None], _waypoints(problem), tail[0][None]])
-    path = _shortest(nodes, 0, nodes.shape[0] - 1, centers, grown)
+    path = _shortest(nodes, 0, nodes.shape[0] - 1, problem.sphere_centers_ned_m,
+                     _grown_m(problem))
     middle = nodes[path[1:-1]] if path is not None else np.zeros((0, 3))
-    radius = TURN_RADIUS_FACTOR * turn_radius
     if middle.shape[0] == 0:
-        turn_round = _turn_round(problem, head, tail, _turns_radius(problem, turn_radius))
+        turn_round = _turn_round(problem, head, tail,
+                                 _bounded_turn_radius_m(problem, turn_radius_m))
         if turn_round is not None:
             return turn_round
+    radius_m = TURN_RADIUS_FACTOR * turn_radius_m
     route = np.vstack([np.array(head), middle, np.array(tail)])
-    route = _turn_in(route, 1, problem.start_velocity, radius)
+    route = _turn_in(route, 1, problem.start_velocity, radius_m)
     # the same at the dock end, seen backwards: leave the corridor against the dock axis
-    back = _turn_in(route[::-1], len(tail) - 1, -problem.dock.axis_ned, radius)
+    back = _turn_in(route[::-1], len(tail) - 1, -problem.dock.axis_ned, radius_m)
     return back[::-1]
 
 
 def bounded_turn_route(problem: DockingProblem) -> np.ndarray | None:
     """The shortest bounded turns from the start's pose onto the corridor heading along the
-    dock axis (:func:`shortest_path`), then the corridor: shape (M, 3). None when the start
-    is in the corridor already, or when the turns cut a grown zone or leave the depth
-    limits. The solver's second look when the graph's route led to no feasible plan: a dock
-    20-35 m away that the vehicle must turn to (one 22 m off its beam, no zone near) has no
-    room for the graph route's lead-out and turn-ins, and was infeasible."""
+    dock axis (:func:`shortest_path`), then the corridor: shape (M, 3). None when there are
+    none to fly (:func:`_turns_onto`, or a start in the corridor already). The planner's
+    retry when the graph's route led to no feasible plan: a dock 20-35 m away that the
+    vehicle must turn to (one 22 m off its beam, no zone near) has no room for the graph
+    route's lead-out and turn-ins, and was infeasible."""
     if _in_the_corridor(problem):
         return None
-    _, tail, turn_radius = _ends(problem)
-    return _turns_onto(problem, tail, _turns_radius(problem, turn_radius))
+    _, tail, turn_radius_m = _ends(problem)
+    return _turns_onto(problem, tail, _bounded_turn_radius_m(problem, turn_radius_m))
 
 
-def _turns_onto(problem: DockingProblem, tail: list[np.ndarray], radius: float
+def _level_enough(problem: DockingProblem) -> bool:
+    """Whether the start's velocity and the dock axis have a horizontal direction (the
+    bounded turns are drawn in the horizontal plane)."""
+    v0, axis = problem.start_velocity, problem.dock.axis_ned
+    return bool(np.hypot(v0[0], v0[1]) >= 1e-6 and np.hypot(axis[0], axis[1]) >= 1e-6)
+
+
+def _turns_onto(problem: DockingProblem, tail: list[np.ndarray], radius_m: float
                 ) -> np.ndarray | None:
     """The turns from the start's pose onto ``tail[0]`` heading along the dock axis, then
-    the rest of ``tail``; None when the headings are vertical or the route cuts a grown
-    zone or leaves the depth limits."""
-    v0 = problem.start_velocity
-    axis = problem.dock.axis_ned
-    if np.hypot(v0[0], v0[1]) < 1e-6 or np.hypot(axis[0], axis[1]) < 1e-6:
+    the rest of ``tail``. None when there are none to fly: a vertical start velocity or
+    dock axis, or turns that cut a grown zone or leave the depth limits."""
+    if not _level_enough(problem):
         return None
-    _, turns = shortest_path(problem.start_position, v0[:2], tail[0], axis[:2], radius)
+    _, turns = shortest_path(problem.start_position, problem.start_velocity[:2], tail[0],
+                             problem.dock.axis_ned[:2], radius_m)
     route = np.vstack([turns, np.array(tail[1:])])
-    grown = problem.sphere_radii_m + ROUTE_CLEARANCE_M
     lim = problem.limits
-    if not segment_clear(route[:-1], route[1:], problem.sphere_centers_ned_m, grown).all() or (
+    if not segment_clear(route[:-1], route[1:], problem.sphere_centers_ned_m,
+                         _grown_m(problem)).all() or (
             not lim.depth_min_m <= float(route[:, 2].min())) or (
             float(route[:, 2].max()) > lim.depth_max_m):
         return None
@@ -195,30 +207,30 @@ def _turns_onto(problem: DockingProblem, tail: list[np.ndarray], radius: float
 
 
 def _turn_round(problem: DockingProblem, head: list[np.ndarray], tail: list[np.ndarray],
-                radius: float) -> np.ndarray | None:
+                radius_m: float) -> np.ndarray | None:
     """The route when the start is close to the corridor's outer end but heading away from
     it (a retry's stand-off point): :func:`_turns_onto` the corridor. None when the
     turn-ins can do it: the leg between lead-out and corridor is longer than a turn's
     diameter or turns less than ``MAX_CORNER`` from the start's and the axis' headings; or
-    when the turns cannot be flown (:func:`_turns_onto`).
+    when there are no turns to fly (:func:`_turns_onto`).
 
     There :func:`_turn_in` finds no room for its arc and the route folded onto itself: from
     the stand-off point heading straight away the plan was 52 s, 0.1 deg off it 268 s, and
     0.01 m off the axis 291 s, for a dock 15 m away."""
+    if not _level_enough(problem):
+        return None
     v0 = problem.start_velocity
     axis = problem.dock.axis_ned
-    if np.hypot(v0[0], v0[1]) < 1e-6 or np.hypot(axis[0], axis[1]) < 1e-6:
-        return None
     leg = (tail[0] - head[-1])[:2]
     length = float(np.linalg.norm(leg))
-    if length >= 2.0 * radius:
+    if length >= 2.0 * radius_m:
         return None
     cos_max = float(np.cos(MAX_CORNER))
     h0 = v0[:2] / np.linalg.norm(v0[:2])
     ha = axis[:2] / np.linalg.norm(axis[:2])
     if length > 1e-6 and leg @ h0 > cos_max * length and leg @ ha > cos_max * length:
         return None
-    return _turns_onto(problem, tail, radius)
+    return _turns_onto(problem, tail, radius_m)
 
 
 def _in_the_corridor(problem: DockingProblem) -> bool:

@@ -279,8 +279,8 @@ def _ladder(search: Search, model: _Model, rounds: np.ndarray
 def cold_candidates(problem: DockingProblem) -> np.ndarray:
     """Fits of the reference functions to the initial route over a grid of tau_f, (T, P):
     the graph's route, or with ``[planner].route = "turns"`` the bounded turns from the
-    start's pose onto the corridor (the graph's when there are none to fly: a start in the
-    corridor already, or a vertical heading)."""
+    start's pose onto the corridor (:func:`bounded_turn_route`; the planner sets the route
+    to the graph's when there are none to fly, so the result says which was flown)."""
     turns = bounded_turn_route(problem) if problem.options.route == "turns" else None
     route = turns if turns is not None else initial_route(problem)
     pts, _ = resample_polyline(route, FIT_POINTS)

@@ -65,18 +65,19 @@ def _file_name(topic: str) -> str:
 
 def write_csv(rows: list[dict[str, Any]], f: BinaryIO) -> None:
     """Rows as UTF-8 CSV text to the binary file ``f``, the columns in the order they first
-    appear; the text is made and written ``_CSV_CHUNK`` rows at a time."""
+    appear; the header, then ``_CSV_CHUNK`` rows at a time."""
     columns: dict[str, None] = {}
     for r in rows:
         columns.update(dict.fromkeys(r))
     text = io.StringIO(newline="")
     w = csv.DictWriter(text, fieldnames=list(columns), restval="")
     w.writeheader()
-    for i in range(0, max(len(rows), 1), _CSV_CHUNK):
-        w.writerows(rows[i:i + _CSV_CHUNK])
-        f.write(text.getvalue().encode("utf-8"))
+    f.write(text.getvalue().encode("utf-8"))
+    for i in range(0, len(rows), _CSV_CHUNK):
         text.seek(0)
         text.truncate()
+        w.writerows(rows[i:i + _CSV_CHUNK])
+        f.write(text.getvalue().encode("utf-8"))
 
 
 def csv_tables(rec: Recording) -> dict[str, Callable[[BinaryIO], None]]:
@@ -105,14 +106,18 @@ def _write_rows(rows: Callable[[TopicMessages], list[dict[str, Any]]], msgs: Top
     write_csv(rows(msgs), f)
 
 
+def _timed(msgs: TopicMessages) -> zip[tuple[int, bytes]]:
+    """(log time ns, message bytes) of each message."""
+    return zip(msgs.log_time_ns.tolist(), msgs.data, strict=True)
+
+
 def _json_rows(msgs: TopicMessages) -> list[dict[str, Any]]:
-    return [{"log_time_ns": t, **flatten(json.loads(d))}
-            for t, d in zip(msgs.log_time_ns.tolist(), msgs.data, strict=True)]
+    return [{"log_time_ns": t, **flatten(json.loads(d))} for t, d in _timed(msgs)]
 
 
 def _raw_rows(msgs: TopicMessages) -> list[dict[str, Any]]:
     return [{"log_time_ns": t, **mavlink_header(d), "length": len(d), "hex": d.hex()}
-            for t, d in zip(msgs.log_time_ns.tolist(), msgs.data, strict=True)]
+            for t, d in _timed(msgs)]
 
 
 def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
@@ -134,7 +139,7 @@ def export_csv(rec: Recording, out_dir: str | Path) -> list[Path]:
 def _plan_table(msgs: TopicMessages) -> list[dict[str, Any]]:
     """The scalar plan columns, one row per plan."""
     rows = []
-    for index, (t, d) in enumerate(zip(msgs.log_time_ns.tolist(), msgs.data, strict=True)):
+    for index, (t, d) in enumerate(_timed(msgs)):
         plan = json.loads(d)
         plan.pop("trajectory")
         rows.append({"log_time_ns": t, "plan": index, **flatten(plan)})

@@ -21,6 +21,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion import atomic_write
+from companion.review import export
 from companion.review.cli_review import add_review_arguments, review_main, run_review
 from companion.review.export import export_csv, export_tlog
 from companion.review.reader import open_recording
@@ -235,6 +236,16 @@ def test_csv_has_one_file_per_topic_with_flat_columns(rec, tmp_path) -> None:
     with files["mavlink_out.csv"].open(encoding="utf-8") as f:
         out_rows = list(csv.DictReader(f))
     assert {r["msgid"] for r in out_rows} == {"0", "84"}  # HEARTBEAT, SET_POSITION_TARGET
+
+
+def test_csv_written_in_chunks_is_the_same_file(rec, tmp_path, monkeypatch) -> None:
+    # a table is written a chunk of rows at a time (an hour's session has 180,000 rows in
+    # one); chunks of 7 rows, a last one short, give the same bytes as one chunk
+    whole = {p.name: p.read_bytes() for p in export_csv(rec, tmp_path / "whole")}
+    monkeypatch.setattr(export, "_CSV_CHUNK", 7)
+    chunked = {p.name: p.read_bytes() for p in export_csv(rec, tmp_path / "chunked")}
+    assert chunked == whole
+    assert max(rec.count(t) for t in rec.channels) > 7 * 3
 
 
 def _run(*args: str) -> tuple[int, str, str]:

@@ -28,6 +28,7 @@ from companion.planner.constraints import TIMING_FREE
 from companion.planner.dense import DENSE_RUNG, MAX_DENSE, MIN_DENSE, _dense_count
 from companion.planner.kinematics import LIMIT_PROFILE, SEARCH_PROFILE
 from companion.planner.problem import DockingProblem
+from companion.planner.route import bounded_turn_route
 from companion.scenarios import random_scenario, suite
 
 
@@ -263,27 +264,63 @@ def test_a_retry_from_the_stand_off_point_turns_round_instead_of_reversing(
     assert_trajectory_obeys_the_problem(problem, result)
 
 
-def test_a_near_dock_to_turn_to_is_planned_on_the_bounded_turns(paper: Scenario) -> None:
-    # a dock 22 m away off the start's beam, to be entered heading 53 deg, 8.6 m deeper, no
-    # zone near (a draw of the suite's generator at 20-35 m): the graph route's lead-out
-    # and turn-ins leave no room and its plan was infeasible (depth, yaw_rate,
-    # approach_cone); the retry on the turns from the start's pose onto the corridor flies
-    # it, as the collocation reference does (59.7 s with zero sway, more room to turn)
+def _near_dock_to_turn_to(paper: Scenario) -> DockingProblem:
+    """A dock 22 m away off the start's beam, to be entered heading 53 deg, 8.6 m deeper,
+    no zone near (a draw of the suite's generator at 20-35 m)."""
     start = dataclasses.replace(paper.start, position_ned_m=(0.0, 0.0, 9.3), yaw_rad=0.0,
                                 pitch_rad=0.0)
     dock = dataclasses.replace(paper.dock, position_ned_m=(-2.5, 20.4, 17.9),
                                yaw_rad=math.radians(53.0))
-    sc = dataclasses.replace(paper, start=start, dock=dock, no_fly=(),
-                             current=Current(0.1, math.radians(144.0)))
-    problem = problem_from_scenario(sc)
+    return problem_from_scenario(dataclasses.replace(
+        paper, start=start, dock=dock, no_fly=(), current=Current(0.1, math.radians(144.0))))
+
+
+def _with_route(problem: DockingProblem, route: str) -> DockingProblem:
+    return problem.with_options(dataclasses.replace(problem.options, route=route))
+
+
+def test_a_near_dock_to_turn_to_is_planned_on_the_bounded_turns(paper: Scenario) -> None:
+    # the graph route's lead-out and turn-ins leave no room: its plan was infeasible
+    # (depth, yaw_rate, approach_cone), where a minimum-time solution exists (the
+    # collocation reference finds one); the retry on the turns from the start's pose onto
+    # the corridor flies it in 45 s
+    problem = _near_dock_to_turn_to(paper)
     result = plan(problem)
     assert result.feasible, result.message
     # a retry's form: the plan on the graph's route ended infeasible
     assert result.options is not None and result.options.route == "turns"
-    assert result.flight_time_s < 60.0, result.flight_time_s
+    assert result.flight_time_s < 50.0, result.flight_time_s
     assert_trajectory_obeys_the_problem(problem, result)
-    turns = problem.with_options(dataclasses.replace(problem.options, route="turns"))
-    assert plan(turns).feasible  # asked for in the config, the turns are the first route
+    assert plan(_with_route(problem, "turns")).feasible  # asked for, the turns come first
+
+
+def test_a_plan_on_one_route_is_retried_on_the_other(paper: Scenario) -> None:
+    problem = _near_dock_to_turn_to(paper)
+    result = plan(problem)
+    for first, other in (("graph", "turns"), ("turns", "graph")):
+        forms = retries(_with_route(problem, first), result)
+        assert [f.options.route for f in forms].count(other) == 1, first
+
+
+def test_turns_asked_for_where_there_are_none_to_fly_plan_and_say_the_graph_route(
+        paper: Scenario, paper_plan: PlanResult) -> None:
+    # from the paper's start the turns onto the corridor cut a grown zone
+    problem = problem_from_scenario(paper)
+    assert bounded_turn_route(problem) is None
+    result = plan(_with_route(problem, "turns"))
+    assert result.options is not None and result.options.route == "graph"
+    assert result.flight_time_s == paper_plan.flight_time_s
+
+
+def test_no_bounded_turns_from_the_corridor_or_a_vertical_start(paper: Scenario) -> None:
+    problem = _near_dock_to_turn_to(paper)
+    assert bounded_turn_route(problem) is not None
+    d = problem.dock
+    inside = tuple(float(x) for x in problem.end_position - d.axis_ned * 10.0)
+    into = tuple(float(x) for x in d.axis_ned)
+    for start in (VehicleStart(inside, into, d.yaw_rad, 0.0),
+                  VehicleStart((0.0, 0.0, 9.3), (0.0, 0.0, 1.0), 0.0, 0.0)):
+        assert bounded_turn_route(problem.with_start(start)) is None
 
 
 @pytest.mark.parametrize(("heading_deg", "off_axis_m"), [
