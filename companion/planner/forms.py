@@ -27,10 +27,10 @@ def retries(problem: DockingProblem, result: PlanResult) -> list[DockingProblem]
     low surge is a hard end to reach), the route of bounded turns from the start's pose
     onto the corridor instead of the graph's (a dock 20-35 m away to turn to leaves no
     room for the graph route's lead-out and turn-ins; after a plan on the turns, the
-    graph's route), the quintic heading when the
-    zero-sway heading turned singular (the water-relative velocity near zero in a strong
-    current: a yaw rate many times its limit), and a finer path (more harmonics, then more
-    nodes) when every violation was small, on the scale the optimiser weighs it by."""
+    graph's route), the quintic heading when the zero-sway heading turned singular (the
+    water-relative velocity near zero in a strong current: a yaw rate many times its
+    limit), and a finer path (more harmonics, then more nodes) when every violation was
+    small, on the scale the optimiser weighs it by."""
     o, d = problem.options, problem.dock
     v = result.violations
     out = []
