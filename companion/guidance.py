@@ -26,13 +26,15 @@ back within ``plan_timeout_s`` fails, holding) -> tracking
 (the plan sampled at vehicle time; replans on tracking error, dock moved, period) ->
 terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan, which ends in
 the mouth on an admissible course, then on along its final velocity through the funnel; down
-the dock axis instead when the dock has moved since the plan was made) -> docked (the dock's
+the dock axis instead when the dock has moved since the plan was made, here by more than
+half the mouth's clearance) -> docked (the dock's
 report ``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock
 latch -- or the vehicle past the throat inside the funnel radius). Side states: paused (left
 GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
 stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
-error past ``abort_error_m`` or the approach lost near the mouth: back off to the stand-off
-point on the dock axis, then plan again, at most ``max_retries`` times, then hold and fail;
+error past ``abort_error_m``, the approach lost near the mouth, or a dock seen too late to
+line up on: back off to the stand-off point on the dock axis, from near the dock turning
+away from the axis first, then plan again, at most ``max_retries`` times, then hold and fail;
 a straight line flown outside a plan, the back-off or the run down the axis, is checked
 against the no-fly zones first), failed (the reason said; when anything was streamed, one
 hold setpoint first). ``max_time_s``, when set, ends the run in failed from any state at
@@ -45,11 +47,11 @@ import dataclasses
 import math
 from collections.abc import Iterable
 
-import numpy as np
-
 from companion.config import Vec3
+from companion.guidance_backoff import backoff_way, passed_escape
 from companion.guidance_checks import (
     at_standoff,
+    axis_run_refused,
     mouth_verdict,
     plan_overdue,
     replan_trigger,
@@ -274,6 +276,11 @@ class Guidance:
         if ref is None:
             return
         if m.state == S.ABORT:
+            if ref.then_ned_m is not None:
+                if passed_escape(cfg, v, ref.origin_ned_m):
+                    st.set(reference=Reference("point", st.now, origin_ned_m=ref.then_ned_m))
+                    st.event("info", "turned away from the dock: on to the stand-off point")
+                return
             if at_standoff(cfg, self._dock(m), v, ref.origin_ned_m):
                 self._start_planning(st, f"retry {m.retries}",
                                      f"at the stand-off point: retry {m.retries} of "
@@ -326,18 +333,23 @@ class Guidance:
             fail_holding(st, f"{reason}; gave up after {m.retries} retries: holding",
                          EXIT_GAVE_UP)
             return
-        n, e, d = np.asarray(self._dock(m)) - cfg.standoff_m * cfg.problem.dock.axis_ned
-        standoff = (float(n), float(e), float(d))
-        zone = None if m.vehicle is None else zone_crossed(
+        way, warning = backoff_way(cfg, self._dock(m), m.vehicle)
+        if warning:
+            st.event("warning", warning)
+        standoff, escape = way.standoff_ned_m, way.escape_ned_m
+        zone = None if m.vehicle is None or escape is not None else zone_crossed(
             cfg, [(m.vehicle.position_ned_m, standoff)])
         if zone is not None:
             fail_holding(st, f"{reason}; the straight way back to the stand-off point "
                              f"{[round(x, 2) for x in standoff]} crosses no-fly zone "
                              f"{zone}: holding", EXIT_GAVE_UP)
             return
-        point = Reference("point", st.now, origin_ned_m=standoff)
-        st.go(S.ABORT, f"{reason}: back off to the stand-off point", reference=point,
-              retries=m.retries + 1, pending=None)
+        point = Reference("point", st.now, origin_ned_m=escape or standoff,
+                          then_ned_m=None if escape is None else standoff)
+        why = f"{reason}: back off to the stand-off point" + (
+            "" if escape is None else
+            f", turning away from the dock by {[round(x, 2) for x in escape]}")
+        st.go(S.ABORT, why, reference=point, retries=m.retries + 1, pending=None)
 
     # ------------------------------------------------------------------ timers
     def _timed(self, st: Step) -> None:
@@ -349,20 +361,20 @@ class Guidance:
             return
         if m.state == S.TERMINAL:
             dock = self._dock(m)
-            if m.dock_ned_m is not None and math.dist(m.dock_ned_m, dock) > cfg.dock_moved_m:
+            # this near, a dock estimate off the plan's dock by more than half the mouth's
+            # clearance is one the plan would miss, though under dock_moved_m
+            moved = min(cfg.dock_moved_m, 0.5 * (cfg.mouth_radius_m - cfg.hull_radius_m))
+            if m.dock_ned_m is not None and math.dist(m.dock_ned_m, dock) > moved:
                 dock = m.dock_ned_m
             # the plan already ends in the mouth on an admissible course: fly it in; only a
             # plan to a dock that has since moved gives way to the run down the axis
             plan_fits = (m.reference.kind == "plan" and m.plan_dock_ned_m is not None
-                         and math.dist(m.plan_dock_ned_m, dock) <= cfg.dock_moved_m)
+                         and math.dist(m.plan_dock_ned_m, dock) <= moved)
             if not plan_fits and (m.reference.kind != "axis" or dock != self._dock(m)):
-                axis_start = tuple(np.asarray(dock) - cfg.problem.dock.approach_length_m
-                                   * cfg.problem.dock.axis_ned)
-                here = m.vehicle.position_ned_m if m.vehicle is not None else axis_start
-                zone = zone_crossed(cfg, [(here, dock), (axis_start, dock)])
-                if zone is not None:
-                    self._abort(st, f"the run down the dock axis to "
-                                    f"{[round(x, 2) for x in dock]} crosses no-fly zone {zone}")
+                refused = axis_run_refused(cfg, dock, m.vehicle)
+                if refused is not None:  # backing off from the dock the vehicle now knows
+                    st.set(plan_dock_ned_m=dock)
+                    self._abort(st, refused)
                     return
                 st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock)
                 st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")

@@ -51,15 +51,19 @@ def zone_crossed(cfg: GuidanceConfig, legs: list[tuple[Vec3, Vec3]]) -> int | No
 
 def at_standoff(cfg: GuidanceConfig, dock: Vec3, v: VehicleState, point_ned_m: Vec3) -> bool:
     """Whether an aborting vehicle has backed off far enough to plan again: near the
-    stand-off point, or farther than it back along the dock axis, however far to the side,
-    and still moving away. With the default stand-off (the approach length) any such start
-    but one near the point is outside the corridor's length from the mouth, where the
-    planner needs no particular place to plan from; a shorter ``standoff_m`` can accept a
-    start the planner refuses at once (near the mouth, outside the cone)."""
-    along, _ = dock_frame(cfg.problem, dock, v.position_ned_m)
+    stand-off point, or farther than it back along the dock axis and still moving away,
+    within 45 deg of the axis seen from the mouth (no farther to the side than it is back).
+    With the default stand-off (the approach length) any such start but one near the point
+    is outside the corridor's length from the mouth, where the planner needs no particular
+    place to plan from; a shorter ``standoff_m`` can accept a start the planner refuses at
+    once (near the mouth, outside the cone). Farther to the side (a back-off that turned
+    away from the dock comes back from 14-23 m off the axis) the vehicle flies on to the
+    point: a retry planned from there, 15 m back and 25 m to the side, was a sharp S-turn
+    onto the axis that the vehicle lost near the mouth."""
+    along, radial = dock_frame(cfg.problem, dock, v.position_ned_m)
     away = float(np.asarray(v.velocity_ned_mps) @ cfg.problem.dock.axis_ned) < 0.0
     return math.dist(v.position_ned_m, point_ned_m) < ARRIVED_M or (
-        along < -cfg.standoff_m and away)
+        along < -cfg.standoff_m and radial <= -along and away)
 
 
 def _crossing(cfg: GuidanceConfig, dock: Vec3, plane_m: float, previous_ned_m: Vec3,
@@ -110,6 +114,40 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
         return Verdict("abort", f"approach lost: {radial:.2f} m off the axis {-along:.1f} m "
                                 f"before the mouth (limit {limit:.2f} m)")
     return Verdict("hold")
+
+
+def line_up_short(cfg: GuidanceConfig, dock: Vec3, position_ned_m: Vec3) -> str | None:
+    """Why the run down the axis to ``dock`` cannot be flown from ``position_ned_m``, or
+    None: too near the mouth to get onto the axis. The vehicle must shift sideways by its
+    distance from the axis less the mouth's clearance (mouth radius less hull radius); an
+    S-turn at the full heading rate at cruise speed (radius ``r``) shifts ``s`` in
+    ``sqrt(s (4 r - s))`` of run (``2 r`` for ``s >= 2 r``, with a straight between the
+    turns). Assumed: the heading is along the axis (one already turned towards it needs
+    less), and a shortfall is judged only before the mouth plane."""
+    along, radial = dock_frame(cfg.problem, dock, position_ned_m)
+    shift = radial - (cfg.mouth_radius_m - cfg.hull_radius_m)
+    if along >= 0.0 or shift <= 0.0:
+        return None
+    r = cfg.cruise_speed_mps / cfg.problem.limits.yaw_rate_max_rad_s
+    need = math.sqrt(shift * (4.0 * r - shift)) if shift < 2.0 * r else 2.0 * r
+    if -along >= need:
+        return None
+    return (f"{radial:.2f} m off the dock axis {-along:.1f} m before the mouth: too near to "
+            f"line up (that takes {need:.1f} m)")
+
+
+def axis_run_refused(cfg: GuidanceConfig, dock: Vec3, v: VehicleState | None) -> str | None:
+    """Why the run down the axis to ``dock`` is not to be flown, or None: the straight
+    legs from the vehicle and from the axis' start (``approach_length`` out) to the mouth
+    cross a no-fly zone, or the vehicle is too near the mouth to line up."""
+    axis_start = tuple(np.asarray(dock) - cfg.problem.dock.approach_length_m
+                       * cfg.problem.dock.axis_ned)
+    here = v.position_ned_m if v is not None else axis_start
+    zone = zone_crossed(cfg, [(here, dock), (axis_start, dock)])
+    if zone is not None:
+        return (f"the run down the dock axis to {[round(x, 2) for x in dock]} crosses "
+                f"no-fly zone {zone}")
+    return None if v is None else line_up_short(cfg, dock, here)
 
 
 def plan_overdue(cfg: GuidanceConfig, m: Memory, now_s: float) -> bool:

@@ -217,7 +217,8 @@ class VehicleClock:
 class Reference:
     """What the setpoints follow. ``kind``: ``plan`` (``plan`` from ``t0_s``), ``line``
     (``origin_ned_m`` + ``velocity_ned_mps`` (t - ``t0_s``), heading ``yaw_rad``),
-    ``axis`` (down the dock axis through the funnel) or ``point`` (go to ``origin_ned_m``).
+    ``axis`` (down the dock axis through the funnel) or ``point`` (go to ``origin_ned_m``;
+    with ``then_ned_m``, on from there to that point: the back-off's escape point first).
 
     A ``line`` may start with a turn: ``turn_s`` seconds at the heading rate
     ``turn_rate_rad_s`` (through the water, in the current ``current_ned_mps``), ending
@@ -234,6 +235,7 @@ class Reference:
     turn_rate_rad_s: float = 0.0
     turn_s: float = 0.0
     current_ned_mps: Vec3 = (0.0, 0.0, 0.0)
+    then_ned_m: Vec3 | None = None
 
 
 @dataclass(frozen=True, slots=True)

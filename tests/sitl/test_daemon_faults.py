@@ -215,9 +215,9 @@ def _docked_loop(tmp_path: Path, text: str) -> tuple[dict[str, Any], Any]:
 def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water(
         tmp_path: Path) -> None:
     # The dock is really 6 m to the side of where the config says, and its beacon reaches
-    # 7.5 m: the companion learns where it is only on the terminal run, about 4 m before
-    # the mouth, 6 m off the true axis: too late to get onto it, so the approach is lost
-    # there. The guidance aborts, backs off to the stand-off point on the true axis and
+    # 7.5 m: the companion learns where it is only on the terminal run, a few metres before
+    # the mouth, 6 m off the true axis: too late to get onto it (too near to line up). The
+    # guidance aborts, backs off to the stand-off point on the true axis and
     # plans a retry from there, heading away from the dock (about 140 deg off the axis
     # here), in still water, where a plan once turned back on itself on the spot. That
     # cusp needed a start exactly on the axis heading exactly away, which a loop does not
@@ -236,8 +236,9 @@ def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water
     seen = t["/dock/estimate"][0][1]
     assert seen["t_boot_s"] > terminal["t_boot_s"], (seen, terminal)
     first = st[names.index("abort")]
-    assert first["reason"].startswith("approach lost"), st
-    assert first["reason"].endswith("back off to the stand-off point"), st
+    assert "m off the dock axis" in first["reason"], st
+    assert "before the mouth: too near to line up" in first["reason"], st
+    assert ": back off to the stand-off point" in first["reason"], st
     retry = next(m for m in st[names.index("abort"):] if "retry 1 of" in m["reason"])
     assert retry["state"] in ("planning", "tracking"), st
     assert st[-1]["state"] == "docked", st
@@ -263,20 +264,25 @@ def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water
         f"{math.degrees(step[worst]):.1f} deg/s at t = {ts[worst]:.2f} s")
 
 
-def test_a_pass_clear_of_the_rim_is_not_the_end_the_retry_docks(tmp_path: Path) -> None:
-    # The same dock seen only at the mouth, 3 m to the side: the first approach passes the
-    # mouth plane clear of the rim (a miss), the guidance backs off and retries. The
-    # emulator's first verdict used to end the run there, "missed", with --exit-on-dock;
-    # now a miss is kept and the next crossing judged: the retry docks
+def test_a_dock_seen_too_late_is_left_turning_away_and_the_retry_docks(
+        tmp_path: Path) -> None:
+    # The same dock seen only at the mouth, 3 m to the side. The guidance used to try the
+    # run down the axis until the approach was lost 3 m before the mouth, then fly straight
+    # for the stand-off point: the short way round, which swept across the mouth (the
+    # emulator judged a pass 1.1 m off the axis, a miss; 0.05-0.5 m in other currents, a
+    # strike on the rim). Now it gives up as soon as it sees the dock is too far to the
+    # side to line up on, and the back-off turns away from the axis first: no pass of the
+    # mouth plane within the judged 3 m of the axis, then the retry docks
     result, lp = _docked_loop(tmp_path, _seen_at_the_mouth(3.0))
-    misses = result["misses_before"]
-    assert [m["outcome"] for m in misses] == ["missed"], misses
-    assert misses[0]["mouth_offset_m"] > 0.6 + HULL_RADIUS and (
-        misses[0]["sim_time_s"] < result["sim_time_s"]), misses
     log = lp.session_log()
     t = read_topics(log, "/guidance/state", "/plan")
-    names = [m["state"] for _lt, m in t["/guidance/state"]]
-    assert "abort" in names and names[-1] == "docked", names
+    st = [m for _lt, m in t["/guidance/state"]]
+    assert result["misses_before"] == [], result["misses_before"]
+    names = [m["state"] for m in st]
+    first = st[names.index("abort")]
+    assert "before the mouth: too near to line up" in first["reason"], st
+    assert "back off to the stand-off point, turning away from the dock by" in first["reason"]
+    assert names[-1] == "docked", names
     assert any(m["trigger"] == "retry 1" for _lt, m in t["/plan"])
 
 

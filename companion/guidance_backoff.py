@@ -1,0 +1,114 @@
+"""The back-off after an abort: the way from where the vehicle is to the stand-off point.
+
+The stand-off point is on the dock axis, ``standoff_m`` before the mouth. Flown straight
+at it, a vehicle that aborts near the mouth, heading in, turns the short way round, which
+is towards the axis: the turn sweeps across the mouth and the funnel it has just given up
+on (in the emulator's loop it crossed the mouth plane within 0.05-1.1 m of the axis and
+struck the rim). So a vehicle near the dock and still closing on the mouth plane turns
+away from the axis first: the back-off goes by an escape point abeam of it, on its own side
+of the axis, as far out as a half turn takes it (two turn radii at the back-off's speed,
+plus what a current setting it back towards the axis carries it in that time), and from
+there to the stand-off point. One farther from the axis than that goes straight. The half
+turn's circle keeps outside the vehicle's distance from the axis when its heading is along
+the axis; a vehicle heading in at an angle ``b`` can still come ``R (1 - cos b)`` nearer.
+
+Assumed: the turn is flown at ``TURN_SHARE`` of the heading-rate limit, as the coast
+line's; "near the dock" is within two turn radii before the mouth plane or anywhere past
+it, nearer the axis than the escape reaches; a vehicle on the axis turns to the side its
+velocity points to, or to starboard of the axis when that is none.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.config import Vec3
+from companion.guidance_checks import ARRIVED_M, zone_crossed
+from companion.guidance_types import GuidanceConfig
+from companion.telemetry import VehicleState
+
+TURN_SHARE = 0.8  # of the heading-rate limit (the coast line's share)
+ON_AXIS_M = 0.1  # nearer the axis than this, the side comes from the velocity
+
+
+@dataclass(frozen=True, slots=True)
+class BackOff:
+    """``escape_ned_m``: the first point, or None (straight to the stand-off point);
+    ``standoff_ned_m``: the stand-off point."""
+
+    escape_ned_m: Vec3 | None
+    standoff_ned_m: Vec3
+
+
+def _v3(a: np.ndarray) -> Vec3:
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _horizontal_axis(cfg: GuidanceConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The dock axis flattened (unit) and the horizontal unit vector to starboard of it."""
+    a = np.asarray(cfg.problem.dock.axis_ned, dtype=float)
+    h = np.array([a[0], a[1], 0.0])
+    h /= max(float(np.linalg.norm(h)), 1e-9)  # a vertical dock: any horizontal will do
+    return h, np.array([-h[1], h[0], 0.0])
+
+
+def turn_radius_m(cfg: GuidanceConfig) -> float:
+    """The back-off's turn radius through the water: cruise speed over the turn rate."""
+    rate = TURN_SHARE * cfg.problem.limits.yaw_rate_max_rad_s
+    return cfg.cruise_speed_mps / rate
+
+
+def backoff_standoff(cfg: GuidanceConfig, dock_ned_m: Vec3) -> Vec3:
+    """The stand-off point: ``standoff_m`` before the mouth on the dock axis."""
+    axis = np.asarray(cfg.problem.dock.axis_ned, dtype=float)
+    return _v3(np.asarray(dock_ned_m, dtype=float) - cfg.standoff_m * axis)
+
+
+def backoff(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState) -> BackOff:
+    """The way back from ``v`` (see the module docstring)."""
+    dock = np.asarray(dock_ned_m, dtype=float)
+    standoff = backoff_standoff(cfg, dock_ned_m)
+    h, side_unit = _horizontal_axis(cfg)
+    p, vel = np.asarray(v.position_ned_m, dtype=float), np.asarray(v.velocity_ned_mps)
+    along, lateral = float((p - dock) @ h), float((p - dock) @ side_unit)
+    r = turn_radius_m(cfg)
+    if along < -2.0 * r or float(vel @ h) <= 0.0:
+        return BackOff(None, standoff)  # far enough out, or already heading away
+    sign = math.copysign(1.0, lateral if abs(lateral) >= ON_AXIS_M else
+                         (float(vel @ side_unit) or 1.0))
+    out = sign * side_unit
+    u = cfg.cruise_speed_mps
+    setback = max(-float(np.asarray(cfg.problem.current_ned_mps) @ out), 0.0)
+    reach = 2.0 * r + setback * math.pi * r / u  # a half turn, and the drift back in it
+    if abs(lateral) >= reach:  # abreast of the dock but farther to its side than a
+        return BackOff(None, standoff)  # half turn towards the axis reaches
+    return BackOff(_v3(p + reach * out), standoff)
+
+
+def passed_escape(cfg: GuidanceConfig, v: VehicleState, escape_ned_m: Vec3) -> bool:
+    """Whether the vehicle has come round the escape point: near it, or back before it
+    along the dock axis and moving away from the dock."""
+    h, _ = _horizontal_axis(cfg)
+    p = np.asarray(v.position_ned_m, dtype=float)
+    back = float((p - np.asarray(escape_ned_m)) @ h) < 0.0
+    away = float(np.asarray(v.velocity_ned_mps) @ h) < 0.0
+    return math.dist(v.position_ned_m, escape_ned_m) < ARRIVED_M or (back and away)
+
+
+def backoff_way(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState | None
+                ) -> tuple[BackOff, str]:
+    """The back-off from ``v`` (unknown: straight to the stand-off point), and a warning
+    when the way out by the escape point crosses a no-fly zone: then straight back (the
+    caller checks that way)."""
+    if v is None:
+        return BackOff(None, backoff_standoff(cfg, dock_ned_m)), ""
+    way = backoff(cfg, dock_ned_m, v)
+    e = way.escape_ned_m
+    if e is None or zone_crossed(cfg, [(v.position_ned_m, e), (e, way.standoff_ned_m)]) is None:
+        return way, ""
+    return BackOff(None, way.standoff_ned_m), (
+        f"the way out by {[round(x, 2) for x in e]} crosses a no-fly zone: straight back "
+        "instead")

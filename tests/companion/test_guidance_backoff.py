@@ -1,0 +1,178 @@
+"""The back-off after an abort near the dock turns away from the axis first, and the run
+down the axis is refused when the vehicle is too near the mouth to line up (unit
+scenario: dock at (100, 0, 10), axis due north, heading-rate limit 10 deg/s, cruise
+1 m/s: the back-off's turn radius 1 / (0.8 * 10 deg/s) = 7.16 m)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from companion.config import parse_scenario
+from companion.guidance_backoff import backoff, passed_escape, turn_radius_m
+from companion.guidance_checks import line_up_short
+from companion.guidance_types import DockSeen, GuidanceConfig, GuidanceState, LogEvent
+from companion.telemetry import VehicleState
+from tests.companion.test_guidance import SCENARIO, changes, setpoints, tracking_rig
+
+S = GuidanceState
+DOCK = (100.0, 0.0, 10.0)
+STANDOFF = (85.0, 0.0, 10.0)
+R = 1.0 / (0.8 * math.radians(10.0))
+
+
+@pytest.fixture(scope="module")
+def cfg() -> GuidanceConfig:
+    return GuidanceConfig.from_scenario(parse_scenario(SCENARIO))
+
+
+def at(north: float, east: float, v: tuple[float, float, float] = (1.0, 0.0, 0.0)
+       ) -> VehicleState:
+    return VehicleState(1.0, 1.0, 1.0, (north, east, 10.0), v, 0.0, 0.0, 0.0, 0.0, 4,
+                        "GUIDED", True)
+
+
+def test_the_turn_radius_is_cruise_speed_over_the_turn_rate(cfg) -> None:
+    assert turn_radius_m(cfg) == pytest.approx(R)
+
+
+@pytest.mark.parametrize(("east", "side"), [(2.0, 1.0), (-2.0, -1.0), (0.05, 1.0)])
+def test_near_the_mouth_heading_in_the_way_out_is_abeam_on_the_vehicles_side(
+        cfg, east, side) -> None:
+    way = backoff(cfg, DOCK, at(97.0, east))
+    assert way.standoff_ned_m == pytest.approx(STANDOFF)
+    assert way.escape_ned_m is not None
+    n, e, d = way.escape_ned_m
+    # a half turn's width (two radii) out from the vehicle, abeam of it, at its depth
+    assert (n, d) == pytest.approx((97.0, 10.0))
+    assert e == pytest.approx(east + side * 2.0 * R)
+
+
+def test_on_the_axis_the_side_comes_from_the_velocity_then_starboard(cfg) -> None:
+    west = backoff(cfg, DOCK, at(97.0, 0.0, (1.0, -0.2, 0.0))).escape_ned_m
+    assert west is not None and west[1] == pytest.approx(-2.0 * R)
+    ahead = backoff(cfg, DOCK, at(97.0, 0.0, (1.0, 0.0, 0.0))).escape_ned_m
+    assert ahead is not None and ahead[1] == pytest.approx(2.0 * R)  # starboard of north
+
+
+def test_past_the_mouth_plane_beside_the_dock_it_turns_away_too(cfg) -> None:
+    # a pass clear of the rim, 2 m east, now 3 m past the mouth plane and going on
+    way = backoff(cfg, DOCK, at(103.0, 2.0))
+    assert way.escape_ned_m == pytest.approx((103.0, 2.0 + 2.0 * R, 10.0))
+
+
+def test_a_current_setting_it_back_towards_the_axis_widens_the_way_out(cfg) -> None:
+    c = replace(cfg, problem=replace(cfg.problem, current_ned_mps=(0.0, -0.4, 0.0)))
+    way = backoff(c, DOCK, at(97.0, 2.0))
+    assert way.escape_ned_m is not None
+    # the half turn takes pi R / u = 22.5 s, in which 0.4 m/s carries it 9.0 m back west
+    assert way.escape_ned_m[1] == pytest.approx(2.0 + 2.0 * R + 0.4 * math.pi * R)
+    helping = replace(cfg, problem=replace(cfg.problem, current_ned_mps=(0.0, 0.4, 0.0)))
+    out = backoff(helping, DOCK, at(97.0, 2.0)).escape_ned_m
+    assert out is not None and out[1] == pytest.approx(2.0 + 2.0 * R)  # no narrower
+
+
+@pytest.mark.parametrize("vehicle", [
+    at(100.0 - 2.0 * R - 0.5, 2.0),            # farther out than two turn radii
+    at(97.0, 2.0, (-1.0, 0.0, 0.0)),           # already heading away from the dock
+    at(97.0, 2.0 * R + 0.5),                   # abreast, but beyond a half turn's reach
+])
+def test_out_of_reach_of_the_dock_it_goes_straight_back(cfg, vehicle) -> None:
+    way = backoff(cfg, DOCK, vehicle)
+    assert way.escape_ned_m is None and way.standoff_ned_m == pytest.approx(STANDOFF)
+
+
+def test_the_escape_point_is_passed_near_it_or_back_before_it_moving_away(cfg) -> None:
+    escape = (97.0, 16.3, 10.0)
+    assert passed_escape(cfg, at(98.0, 15.0), escape)  # within 3 m
+    assert passed_escape(cfg, at(96.0, 10.0, (-1.0, 0.0, 0.0)), escape)
+    assert not passed_escape(cfg, at(96.0, 10.0, (1.0, 0.0, 0.0)), escape)  # still closing
+    assert not passed_escape(cfg, at(102.0, 12.0, (-1.0, 0.0, 0.0)), escape)  # not back yet
+
+
+def test_an_abort_near_the_mouth_turns_away_then_heads_for_the_stand_off_point() -> None:
+    rig = tracking_rig(abort_error_m=8.0, replan_error_m=3.0)
+    rig.north, rig.east = 97.0, 9.0  # 9 m off the plan, 3 m before the mouth, heading in
+    acts = rig.step()
+    got = changes(acts)
+    assert got[0][0] == S.ABORT, got
+    assert got[0][1].endswith(f"back off to the stand-off point, turning away from the dock "
+                              f"by [97.0, {9.0 + 2.0 * R:.2f}, 10.0]"), got
+    sp = setpoints(rig.advance(0.2, move=False))[-1].setpoint
+    assert sp.position_ned_m == pytest.approx((97.0, 9.0 + 2.0 * R, 10.0), abs=0.01)
+    assert sp.velocity_ned_mps[1] > 0.99  # east: away from the axis, not round towards it
+    rig.north, rig.east = 99.0, 14.0  # in the turn
+    rig.step()
+    assert rig.memory.reference is not None and rig.memory.reference.then_ned_m is not None
+    rig.north, rig.east = 97.5, 22.0  # at the escape point: on to the stand-off point
+    rig.step()
+    assert rig.memory.state == S.ABORT
+    assert rig.memory.reference is not None
+    assert rig.memory.reference.origin_ned_m == pytest.approx(STANDOFF)
+    assert any(isinstance(a, LogEvent) and a.message.startswith("turned away from the dock")
+               for a in rig.log)
+
+
+def test_a_zone_on_the_way_out_sends_it_straight_back_with_a_warning() -> None:
+    rig = tracking_rig(no_fly=({"center": [97.0, 18.0, 10.0], "radius": 2.0},),
+                       abort_error_m=8.0, replan_error_m=3.0)
+    rig.north, rig.east = 97.0, 9.0
+    acts = rig.step()
+    assert changes(acts)[0] == (S.ABORT, changes(acts)[0][1])
+    assert changes(acts)[0][1].endswith(": back off to the stand-off point"), changes(acts)
+    assert any(isinstance(a, LogEvent) and a.level == "warning"
+               and "crosses a no-fly zone: straight back instead" in a.message for a in acts)
+    assert rig.memory.reference is not None
+    assert rig.memory.reference.origin_ned_m == pytest.approx(STANDOFF)
+
+
+@pytest.mark.parametrize(("north", "east", "short"), [
+    (96.0, 2.0, True),    # 1.5 m to shift in 4 m: an S-turn of radius 5.73 m takes 5.7 m
+    (92.0, 2.0, False),   # in 8 m it can
+    (99.0, 0.45, False),  # within the mouth's clearance (0.6 - 0.095 m): nothing to shift
+    (101.0, 2.0, False),  # past the mouth plane: not a run down the axis
+])
+def test_too_near_the_mouth_to_line_up(cfg, north, east, short) -> None:
+    why = line_up_short(cfg, DOCK, (north, east, 10.0))
+    assert (why is not None) == short, why
+    if short:
+        assert why == "2.00 m off the dock axis 4.0 m before the mouth: too near to line " \
+                      "up (that takes 5.7 m)"
+
+
+def test_a_dock_seen_too_late_to_line_up_on_aborts_at_once() -> None:
+    rig = tracking_rig(abort_error_m=8.0, replan_error_m=3.0)
+    rig.north = 95.0  # on the plan, 5 m before the mouth
+    rig.t = rig.request().t_start_s + 95.0 - rig.request().problem.start.position_ned_m[0]
+    assert changes(rig.step())[0][0] == S.TERMINAL
+    got = changes(rig.step(DockSeen(rig.t, (100.0, 2.5, 10.0))))
+    assert got and got[0][0] == S.ABORT, got
+    assert got[0][1].startswith("2.50 m off the dock axis 5.0 m before the mouth: too near"), got
+    # backing off from the dock it now knows: on the vehicle's side of that dock's axis
+    # (west: the plan's dock, on whose axis the vehicle is, would have given east), to
+    # that dock's stand-off point
+    ref = rig.memory.reference
+    assert ref is not None and ref.then_ned_m == pytest.approx((85.0, 2.5, 10.0))
+    assert ref.origin_ned_m == pytest.approx((95.0, -2.0 * R, 10.0))
+
+
+@pytest.mark.parametrize(("east", "axis"), [(0.5, True), (0.2, False)])
+def test_on_the_terminal_run_a_dock_half_a_mouth_off_the_plan_takes_the_axis(
+        east, axis) -> None:
+    # dock_moved_m is 1 m, but a plan ending 0.5 m off the dock passes the mouth at its
+    # rim: on the terminal run more than half the mouth's clearance (0.25 m) is a moved dock.
+    # The guidance used to fly such a plan in, miss the mouth, and take the pass of its own
+    # dock's throat for docked
+    rig = tracking_rig()
+    rig.north = 92.0
+    rig.t = rig.request().t_start_s + 92.0 - rig.request().problem.start.position_ned_m[0]
+    assert changes(rig.step())[0][0] == S.TERMINAL
+    acts = rig.step(DockSeen(rig.t, (100.0, east, 10.0)))
+    assert rig.memory.state == S.TERMINAL
+    assert rig.memory.reference is not None
+    assert (rig.memory.reference.kind == "axis") == axis, rig.memory.reference.kind
+    took = [a for a in acts if isinstance(a, LogEvent)
+            and a.message == f"down the dock axis to [100.0, {east}, 10.0]"]
+    assert bool(took) == axis
