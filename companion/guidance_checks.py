@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.config import Vec3
-from companion.guidance_reference import dock_frame
+from companion.guidance_reference import AXIS_INTERCEPT_MAX_RAD, AXIS_LOOKAHEAD_M, dock_frame
 from companion.guidance_types import GuidanceConfig, Memory
 from companion.telemetry import VehicleState
 
@@ -52,18 +52,18 @@ def zone_crossed(cfg: GuidanceConfig, legs: list[tuple[Vec3, Vec3]]) -> int | No
 def at_standoff(cfg: GuidanceConfig, dock: Vec3, v: VehicleState, point_ned_m: Vec3) -> bool:
     """Whether an aborting vehicle has backed off far enough to plan again: near the
     stand-off point, or farther than it back along the dock axis and still moving away,
-    within 45 deg of the axis seen from the mouth (no farther to the side than it is back).
-    With the default stand-off (the approach length) any such start but one near the point
-    is outside the corridor's length from the mouth, where the planner needs no particular
-    place to plan from; a shorter ``standoff_m`` can accept a start the planner refuses at
-    once (near the mouth, outside the cone). Farther to the side (a back-off that turned
-    away from the dock comes back from 14-23 m off the axis) the vehicle flies on to the
-    point: a retry planned from there, 15 m back and 25 m to the side, was a sharp S-turn
-    onto the axis that the vehicle lost near the mouth."""
+    no farther to the side than half as far as it is back (within 27 deg of the axis seen
+    from the mouth). With the default stand-off (the approach length) any such start but
+    one near the point is outside the corridor's length from the mouth, where the planner
+    needs no particular place to plan from; a shorter ``standoff_m`` can accept a start the
+    planner refuses at once (near the mouth, outside the cone). Farther to the side (a
+    back-off that turned away from the dock comes back from 14-23 m off the axis) the
+    vehicle flies on to the point: retries planned from 15-17 m back and 16-25 m to the
+    side were sharp S-turns onto the axis that the vehicle lost again near the mouth."""
     along, radial = dock_frame(cfg.problem, dock, v.position_ned_m)
     away = float(np.asarray(v.velocity_ned_mps) @ cfg.problem.dock.axis_ned) < 0.0
     return math.dist(v.position_ned_m, point_ned_m) < ARRIVED_M or (
-        along < -cfg.standoff_m and radial <= -along and away)
+        along < -cfg.standoff_m and radial <= -0.5 * along and away)
 
 
 def _crossing(cfg: GuidanceConfig, dock: Vec3, plane_m: float, previous_ned_m: Vec3,
@@ -118,18 +118,23 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
 
 def line_up_short(cfg: GuidanceConfig, dock: Vec3, position_ned_m: Vec3) -> str | None:
     """Why the run down the axis to ``dock`` cannot be flown from ``position_ned_m``, or
-    None: too near the mouth to get onto the axis. The vehicle must shift sideways by its
-    distance from the axis less the mouth's clearance (mouth radius less hull radius); an
-    S-turn at the full heading rate at cruise speed (radius ``r``) shifts ``s`` in
-    ``sqrt(s (4 r - s))`` of run (``2 r`` for ``s >= 2 r``, with a straight between the
-    turns). Assumed: the heading is along the axis (one already turned towards it needs
-    less), and a shortfall is judged only before the mouth plane."""
+    None: too near the mouth to get onto the axis. The run is line-of-sight guidance
+    (lookahead ``L``, intercept at most ``a``: ``guidance_reference``): from ``e`` off the
+    axis it turns in (``r sin a`` of run, ``r`` the turn radius at cruise speed and the
+    heading-rate limit), closes at ``a`` down to ``L tan a`` (``(e - L tan a) / tan a``),
+    then ever more gently, the offset falling as ``exp(-s / L)``, to the mouth's
+    clearance (mouth radius less hull radius). Assumed: the heading is along the axis
+    (one already turned towards it needs less), and a shortfall is judged only before the
+    mouth plane."""
     along, radial = dock_frame(cfg.problem, dock, position_ned_m)
-    shift = radial - (cfg.mouth_radius_m - cfg.hull_radius_m)
-    if along >= 0.0 or shift <= 0.0:
+    enough = cfg.mouth_radius_m - cfg.hull_radius_m
+    if along >= 0.0 or radial <= enough:
         return None
     r = cfg.cruise_speed_mps / cfg.problem.limits.yaw_rate_max_rad_s
-    need = math.sqrt(shift * (4.0 * r - shift)) if shift < 2.0 * r else 2.0 * r
+    a, look = AXIS_INTERCEPT_MAX_RAD, AXIS_LOOKAHEAD_M
+    knee = look * math.tan(a)
+    need = (r * math.sin(a) + max(radial - knee, 0.0) / math.tan(a)
+            + look * math.log(max(min(radial, knee) / enough, 1.0)))
     if -along >= need:
         return None
     return (f"{radial:.2f} m off the dock axis {-along:.1f} m before the mouth: too near to "

@@ -5,7 +5,7 @@ Pure functions over :class:`companion.guidance_types.Reference`. A plan is sampl
 "coast" line (flown while a first plan is computed) holds the heading and depth at a
 cruise water speed; the "axis" line runs down the dock axis through the funnel at the
 dock's approach water speed, crabbed against the current so the ground track stays on
-the axis.
+the axis, and is flown onto the axis by line of sight.
 """
 
 from __future__ import annotations
@@ -20,7 +20,10 @@ from companion.guidance_types import Reference
 from companion.planner import DockingProblem, PlanResult, Trajectory, VehicleStart
 from companion.telemetry import VehicleState
 
-AXIS_LEAD_S = 0.0
+# the run down the axis (line of sight): assumed, a lookahead of 3 m and at most 15 deg of
+# intercept (three quarters of the funnel's half-angle on the paper's dock)
+AXIS_LOOKAHEAD_M = 3.0
+AXIS_INTERCEPT_MAX_RAD = math.radians(15.0)
 # The coast line is flown until a first plan comes back (a few seconds): it must not run
 # the vehicle into a no-fly zone meanwhile (a vehicle that drifted towards one before
 # GUIDED was). Assumed: 20 s of travel ahead kept clear, headings tried 5 deg apart.
@@ -64,15 +67,8 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
         lp, lv, la, lyaw, lrate = line_states(ref, np.array([t_s - ref.t0_s]))
         return RefSample(_v3(lp[0]), _v3(lv[0]), _v3(la[0]), float(lyaw[0]), 0.0,
                          float(lrate[0]))
-    if ref.kind == "axis":  # abreast of the vehicle on the axis, a little ahead
-        axis = np.asarray(ref.velocity_ned_mps)
-        speed = float(np.linalg.norm(axis))
-        unit = axis / speed
-        mouth = np.asarray(ref.origin_ned_m)
-        along = 0.0 if vehicle_ned_m is None else float((np.asarray(vehicle_ned_m) - mouth)
-                                                        @ unit)
-        p = mouth + (along + AXIS_LEAD_S * speed) * unit
-        return RefSample(_v3(p), ref.velocity_ned_mps, (0.0, 0.0, 0.0), ref.yaw_rad, 0.0, 0.0)
+    if ref.kind == "axis":
+        return _axis_sample(ref, vehicle_ned_m)
     # point: head for it at cruise speed
     target = np.asarray(ref.origin_ned_m)
     here = target if vehicle_ned_m is None else np.asarray(vehicle_ned_m)
@@ -81,6 +77,30 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
     v = d / dist * cruise_mps if dist > 1e-6 else np.zeros(3)
     yaw = math.atan2(float(d[1]), float(d[0])) if dist > 1e-6 else ref.yaw_rad
     return RefSample(_v3(target), _v3(v), (0.0, 0.0, 0.0), yaw, 0.0, 0.0)
+
+
+def _axis_sample(ref: Reference, vehicle_ned_m: Vec3 | None) -> RefSample:
+    """The run down the axis as line-of-sight guidance: towards the point ``AXIS_LOOKAHEAD_M``
+    down the axis from the vehicle's projection on it, the intercept angle at most
+    ``AXIS_INTERCEPT_MAX_RAD``, at the axis' ground speed; the position target is the
+    vehicle itself, so the autopilot's position loop adds nothing to that course. (With the
+    target on the axis abreast of the vehicle, the position loop turned a 1.5 m offset into
+    a 45 deg cut and an entry steeper than the funnel.)"""
+    axis = np.asarray(ref.velocity_ned_mps)
+    speed = float(np.linalg.norm(axis))
+    unit = axis / speed
+    mouth = np.asarray(ref.origin_ned_m)
+    if vehicle_ned_m is None:
+        return RefSample(_v3(mouth), ref.velocity_ned_mps, (0.0, 0.0, 0.0), ref.yaw_rad, 0.0,
+                         0.0)
+    here = np.asarray(vehicle_ned_m, dtype=float)
+    rel = here - mouth
+    off = rel - float(rel @ unit) * unit  # from the axis to the vehicle
+    e = float(np.linalg.norm(off))
+    angle = min(math.atan2(e, AXIS_LOOKAHEAD_M), AXIS_INTERCEPT_MAX_RAD)
+    toward = -off / e if e > 1e-9 else np.zeros(3)
+    v = speed * (math.cos(angle) * unit + math.sin(angle) * toward)
+    return RefSample(_v3(here), _v3(v), (0.0, 0.0, 0.0), ref.yaw_rad, 0.0, 0.0)
 
 
 def line_states(ref: Reference, tau_s: np.ndarray
@@ -186,9 +206,8 @@ def axis_speed(axis: np.ndarray, current_ned_mps: np.ndarray, water_mps: float) 
 
 
 def axis_line(problem: DockingProblem, dock_ned_m: Vec3, t0_s: float) -> Reference:
-    """Down the dock axis at the approach water speed, abreast of the vehicle: the position
-    target is the vehicle's projection on the axis plus ``AXIS_LEAD_S`` of travel, so the
-    speed comes from the velocity feed-forward and the position loop only steers."""
+    """Down the dock axis at the approach water speed (sampled as line-of-sight guidance
+    onto the axis, see :func:`_axis_sample`)."""
     axis = problem.dock.axis_ned
     c = np.asarray(problem.current_ned_mps, dtype=float)
     speed = axis_speed(axis, c, problem.dock.approach_speed_mps)

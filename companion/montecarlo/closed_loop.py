@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -150,8 +151,10 @@ class LockstepRun:
 
     def __init__(self, scenario: Scenario, *, solver: str | None = None,
                  max_time_s: float | None = None, sim: SimConfig | None = None,
-                 preflight: PlanResult | None = None) -> None:
+                 preflight: PlanResult | None = None,
+                 observe: Callable[[TruthState, GuidanceState], None] | None = None) -> None:
         self.scenario = scenario
+        self.observe = observe  # called after every physics step: the truth, the state
         self.solver = solver
         self.preflight = preflight
         self.sim = sim or sim_config_of(scenario)
@@ -220,6 +223,8 @@ class LockstepRun:
             target = self.autopilot.update(now, truth)
             armed = self.autopilot.status(now).armed
             truth = self.vehicle.step(target, armed)
+            if self.observe is not None:
+                self.observe(truth, memory.state)
             k += 1
             verdict = self.judge.update(k * dt, truth.position_ned_m, truth.velocity_ned_mps,
                                        truth.yaw_rad)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import bench_optimality, bench_planner, replans, run_all
+from benchmarks import bench_optimality, bench_planner, late_dock, replans, run_all
 from benchmarks.stats import summary, timed
 from companion.config import load_scenario
 from companion.planner import plan, problem_from_scenario
@@ -224,6 +224,18 @@ def test_replans_benchmark_tiny() -> None:
     assert out["replans"] >= 1 and out["feasible"] <= out["replans"]
     assert out["jump_deg_s_median"] >= 0.0
     assert replans.main(["--count", "1", "--at", "5"]) == 0
+
+
+def test_late_dock_study_tiny(capsys: pytest.CaptureFixture[str]) -> None:
+    # the dock 3 m east of where the config says, seen 6 m before the mouth: given up at
+    # once, and the back-off turns away (it swept across the mouth, 1.1 m off the axis)
+    out = late_dock.run((3.0,), (0.2,))
+    row = out["rows"][0]
+    assert row["abort_before_mouth_m"] > 4.0, row
+    assert row["backoff_nearest_axis_m"] > 0.6 + 0.095, row
+    assert sum(out["outcomes"].values()) == 1
+    assert late_dock.main(["--offsets", "3", "--currents", "0.2"]) == 0
+    assert "| 3 | 0.2 |" in capsys.readouterr().out
 
 
 def test_the_optimality_benchmark_without_casadi_is_one_line_and_exit_2(

@@ -1,5 +1,6 @@
 """The back-off after an abort near the dock turns away from the axis first, and the run
-down the axis is refused when the vehicle is too near the mouth to line up (unit
+down the axis (line-of-sight guidance) is refused when the vehicle is too near the mouth
+to line up (unit
 scenario: dock at (100, 0, 10), axis due north, heading-rate limit 10 deg/s, cruise
 1 m/s: the back-off's turn radius 1 / (0.8 * 10 deg/s) = 7.16 m)."""
 
@@ -8,11 +9,13 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from companion.config import parse_scenario
 from companion.guidance_backoff import backoff, passed_escape, turn_radius_m
 from companion.guidance_checks import line_up_short
+from companion.guidance_reference import axis_line, sample
 from companion.guidance_types import DockSeen, GuidanceConfig, GuidanceState, LogEvent
 from companion.telemetry import VehicleState
 from tests.companion.test_guidance import SCENARIO, changes, setpoints, tracking_rig
@@ -129,9 +132,12 @@ def test_a_zone_on_the_way_out_sends_it_straight_back_with_a_warning() -> None:
 
 
 @pytest.mark.parametrize(("north", "east", "short"), [
-    (96.0, 2.0, True),    # 1.5 m to shift in 4 m: an S-turn of radius 5.73 m takes 5.7 m
+    # line of sight (lookahead 3 m, intercept <= 15 deg), turn radius 5.73 m: from 2 m off
+    # the turn-in takes 1.48 m, the cut at 15 deg down to 0.80 m off 4.46 m, the easing
+    # onto the mouth's clearance (0.505 m) 3 ln(0.80 / 0.505) = 1.39 m: 7.3 m
+    (96.0, 2.0, True),
     (92.0, 2.0, False),   # in 8 m it can
-    (99.0, 0.45, False),  # within the mouth's clearance (0.6 - 0.095 m): nothing to shift
+    (99.0, 0.45, False),  # within the mouth's clearance: nothing to shift
     (101.0, 2.0, False),  # past the mouth plane: not a run down the axis
 ])
 def test_too_near_the_mouth_to_line_up(cfg, north, east, short) -> None:
@@ -139,7 +145,7 @@ def test_too_near_the_mouth_to_line_up(cfg, north, east, short) -> None:
     assert (why is not None) == short, why
     if short:
         assert why == "2.00 m off the dock axis 4.0 m before the mouth: too near to line " \
-                      "up (that takes 5.7 m)"
+                      "up (that takes 7.3 m)"
 
 
 def test_a_dock_seen_too_late_to_line_up_on_aborts_at_once() -> None:
@@ -176,3 +182,18 @@ def test_on_the_terminal_run_a_dock_half_a_mouth_off_the_plan_takes_the_axis(
     took = [a for a in acts if isinstance(a, LogEvent)
             and a.message == f"down the dock axis to [100.0, {east}, 10.0]"]
     assert bool(took) == axis
+
+
+def test_the_run_down_the_axis_cuts_in_at_most_15_deg_then_eases_onto_it(cfg) -> None:
+    ref = axis_line(cfg.problem, DOCK, 0.0)  # still water: 1 m/s down the axis
+    for east, angle in [(1.5, 15.0), (0.3, math.degrees(math.atan(0.1))), (0.0, 0.0),
+                        (-0.3, -math.degrees(math.atan(0.1)))]:
+        s = sample(ref, 5.0, (95.0, east, 10.0))
+        v = np.asarray(s.velocity_ned_mps)
+        assert np.linalg.norm(v) == pytest.approx(1.0)
+        # towards the axis (west of it from the east side), never more than 15 deg
+        assert math.degrees(math.atan2(-v[1], v[0])) == pytest.approx(angle), east
+        # the position target is the vehicle: the autopilot's position loop adds no cut
+        assert s.position_ned_m == pytest.approx((95.0, east, 10.0))
+    below = np.asarray(sample(ref, 5.0, (95.0, 0.0, 10.3)).velocity_ned_mps)
+    assert below[2] < 0.0 and below[0] > 0.99  # off the axis in depth: up onto it

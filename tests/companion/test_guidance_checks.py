@@ -89,11 +89,11 @@ def test_standoff_is_reached_near_the_point_or_beyond_it_moving_away(cfg) -> Non
     beyond = (point[0] - 5.0, 0.0, 10.0)
     assert at_standoff(cfg, DOCK, _vehicle(beyond, (-1.0, 0.0, 0.0)), point)
     assert not at_standoff(cfg, DOCK, _vehicle(beyond, (1.0, 0.0, 0.0)), point)
-    # back past it but farther to the side than it is back from the mouth (20 m back,
-    # 25 m off: where a back-off that turned away comes round): on to the point
-    wide = (point[0] - 5.0, 25.0, 10.0)
+    # back past it but farther to the side than half as far as it is back from the mouth
+    # (20 m back, 11 m off: where a back-off that turned away comes round): on to the point
+    wide = (point[0] - 5.0, 11.0, 10.0)
     assert not at_standoff(cfg, DOCK, _vehicle(wide, (-1.0, 0.0, 0.0)), point)
-    assert at_standoff(cfg, DOCK, _vehicle((point[0] - 5.0, 19.0, 10.0), (-1.0, 0.0, 0.0)),
+    assert at_standoff(cfg, DOCK, _vehicle((point[0] - 5.0, 9.0, 10.0), (-1.0, 0.0, 0.0)),
                        point)
 
 
