@@ -48,14 +48,15 @@ import math
 from collections.abc import Iterable
 
 from companion.config import Vec3
-from companion.guidance_backoff import backoff_way, passed_escape
+from companion.guidance_backoff import backoff_reference, passed_escape
 from companion.guidance_checks import (
+    TERMINAL_OFF_REPORTS,
     at_standoff,
     axis_run_refused,
     mouth_verdict,
+    off_reports,
     plan_overdue,
     replan_trigger,
-    zone_crossed,
 )
 from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync
 from companion.guidance_planning import coast_for, join_plan, lead_s, request_plan, take_up
@@ -99,6 +100,7 @@ from companion.telemetry import VehicleState
 __all__ = ["Guidance", "GuidanceConfig", "GuidanceState", "Memory"]
 
 S = GuidanceState
+RETURNS = ("link return", "mode return")  # a back-off interrupted by these goes on
 
 
 # the vehicle-time estimate runs on through a silence at most this far past the link
@@ -137,6 +139,9 @@ class Guidance:
                 self._telemetry(st, item.state, wall_s)
             elif isinstance(item, DockSeen):
                 dock_seen(st, item)
+                if st.m.dock_ned_m is not None:
+                    st.set(dock_off_reports=off_reports(
+                        self.config, self._dock(st.m), st.m.dock_ned_m, st.m.dock_off_reports))
             elif isinstance(item, StatusSeen):
                 self._status(st, item.text)
             elif isinstance(item, PlanDone):
@@ -249,6 +254,9 @@ class Guidance:
         v = st.m.vehicle
         assert v is not None
         m, cfg = st.m, self.config
+        if trigger in RETURNS and m.reference is not None and m.reference.kind == "point":
+            self._back_off(st, f"{reason}: on with the back-off", m.retries)  # from here
+            return
         if trigger == "start" and join_plan(
                 st, v, m.preflight, cfg.problem.dock.position_ned_m,
                 max_gap_m=0.5 * cfg.replan_error_m, what="preflight plan", reason=reason):
@@ -333,23 +341,17 @@ class Guidance:
             fail_holding(st, f"{reason}; gave up after {m.retries} retries: holding",
                          EXIT_GAVE_UP)
             return
-        way, warning = backoff_way(cfg, self._dock(m), m.vehicle)
+        self._back_off(st, reason, m.retries + 1)
+
+    def _back_off(self, st: Step, reason: str, retries: int) -> None:
+        ref, text, warning = backoff_reference(self.config, self._dock(st.m), st.m.vehicle,
+                                               st.now)
         if warning:
             st.event("warning", warning)
-        standoff, escape = way.standoff_ned_m, way.escape_ned_m
-        zone = None if m.vehicle is None or escape is not None else zone_crossed(
-            cfg, [(m.vehicle.position_ned_m, standoff)])
-        if zone is not None:
-            fail_holding(st, f"{reason}; the straight way back to the stand-off point "
-                             f"{[round(x, 2) for x in standoff]} crosses no-fly zone "
-                             f"{zone}: holding", EXIT_GAVE_UP)
+        if ref is None:
+            fail_holding(st, f"{reason}; {text}: holding", EXIT_GAVE_UP)
             return
-        point = Reference("point", st.now, origin_ned_m=escape or standoff,
-                          then_ned_m=None if escape is None else standoff)
-        why = f"{reason}: back off to the stand-off point" + (
-            "" if escape is None else
-            f", turning away from the dock by {[round(x, 2) for x in escape]}")
-        st.go(S.ABORT, why, reference=point, retries=m.retries + 1, pending=None)
+        st.go(S.ABORT, f"{reason}: {text}", reference=ref, retries=retries, pending=None)
 
     # ------------------------------------------------------------------ timers
     def _timed(self, st: Step) -> None:
@@ -360,23 +362,22 @@ class Guidance:
         if m.state not in STREAMING_STATES or m.reference is None:
             return
         if m.state == S.TERMINAL:
-            dock = self._dock(m)
-            # this near, a dock estimate off the plan's dock by more than half the mouth's
-            # clearance is one the plan would miss, though under dock_moved_m
-            moved = min(cfg.dock_moved_m, 0.5 * (cfg.mouth_radius_m - cfg.hull_radius_m))
-            if m.dock_ned_m is not None and math.dist(m.dock_ned_m, dock) > moved:
-                dock = m.dock_ned_m
-            # the plan already ends in the mouth on an admissible course: fly it in; only a
-            # plan to a dock that has since moved gives way to the run down the axis
-            plan_fits = (m.reference.kind == "plan" and m.plan_dock_ned_m is not None
-                         and math.dist(m.plan_dock_ned_m, dock) <= moved)
-            if not plan_fits and (m.reference.kind != "axis" or dock != self._dock(m)):
+            # this near, a dock estimate across the axis from the plan's dock by more than
+            # half the mouth's clearance is one the plan would miss, though under
+            # dock_moved_m; the plan already ends in the mouth on an admissible course: fly
+            # it in; only a plan to a dock that has since moved gives way to the run down
+            # the axis
+            moved = m.dock_ned_m is not None and m.dock_off_reports >= TERMINAL_OFF_REPORTS
+            dock = m.dock_ned_m if moved and m.dock_ned_m is not None else self._dock(m)
+            plan_fits = m.reference.kind == "plan" and not moved
+            if not plan_fits and (m.reference.kind != "axis" or moved):
                 refused = axis_run_refused(cfg, dock, m.vehicle)
                 if refused is not None:  # backing off from the dock the vehicle now knows
-                    st.set(plan_dock_ned_m=dock)
+                    st.set(plan_dock_ned_m=dock, dock_off_reports=0)
                     self._abort(st, refused)
                     return
-                st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock)
+                st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock,
+                       dock_off_reports=0)
                 st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")
         if st.now + 1e-9 < m.next_setpoint_t_s:
             return

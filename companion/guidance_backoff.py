@@ -10,7 +10,9 @@ of the axis, as far out as a half turn takes it (two turn radii at the back-off'
 plus what a current setting it back towards the axis carries it in that time), and from
 there to the stand-off point. One farther from the axis than that goes straight. The half
 turn's circle keeps outside the vehicle's distance from the axis when its heading is along
-the axis; a vehicle heading in at an angle ``b`` can still come ``R (1 - cos b)`` nearer.
+the axis; a vehicle heading in at an angle ``b`` can still come ``R (1 - cos b)`` nearer:
+one that would come that way within the rim's reach (mouth radius plus hull radius)
+turns away on the far side of the axis, the side it is heading to.
 
 Assumed: the turn is flown at ``TURN_SHARE`` of the heading-rate limit, as the coast
 line's; "near the dock" is within two turn radii before the mouth plane or anywhere past
@@ -27,10 +29,11 @@ import numpy as np
 
 from companion.config import Vec3
 from companion.guidance_checks import ARRIVED_M, zone_crossed
-from companion.guidance_types import GuidanceConfig
+from companion.guidance_reference import COAST_TURN_SHARE, vec3
+from companion.guidance_types import GuidanceConfig, Reference
 from companion.telemetry import VehicleState
 
-TURN_SHARE = 0.8  # of the heading-rate limit (the coast line's share)
+TURN_SHARE = COAST_TURN_SHARE  # of the heading-rate limit: a turn the autopilot follows
 ON_AXIS_M = 0.1  # nearer the axis than this, the side comes from the velocity
 
 
@@ -43,15 +46,11 @@ class BackOff:
     standoff_ned_m: Vec3
 
 
-def _v3(a: np.ndarray) -> Vec3:
-    return (float(a[0]), float(a[1]), float(a[2]))
-
-
 def _horizontal_axis(cfg: GuidanceConfig) -> tuple[np.ndarray, np.ndarray]:
     """The dock axis flattened (unit) and the horizontal unit vector to starboard of it."""
     a = np.asarray(cfg.problem.dock.axis_ned, dtype=float)
     h = np.array([a[0], a[1], 0.0])
-    h /= max(float(np.linalg.norm(h)), 1e-9)  # a vertical dock: any horizontal will do
+    h /= max(float(np.linalg.norm(h)), 1e-9)  # the dock's pitch is at most 89 deg
     return h, np.array([-h[1], h[0], 0.0])
 
 
@@ -64,7 +63,7 @@ def turn_radius_m(cfg: GuidanceConfig) -> float:
 def backoff_standoff(cfg: GuidanceConfig, dock_ned_m: Vec3) -> Vec3:
     """The stand-off point: ``standoff_m`` before the mouth on the dock axis."""
     axis = np.asarray(cfg.problem.dock.axis_ned, dtype=float)
-    return _v3(np.asarray(dock_ned_m, dtype=float) - cfg.standoff_m * axis)
+    return vec3(np.asarray(dock_ned_m, dtype=float) - cfg.standoff_m * axis)
 
 
 def backoff(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState) -> BackOff:
@@ -77,15 +76,20 @@ def backoff(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState) -> BackOff:
     r = turn_radius_m(cfg)
     if along < -2.0 * r or float(vel @ h) <= 0.0:
         return BackOff(None, standoff)  # far enough out, or already heading away
-    sign = math.copysign(1.0, lateral if abs(lateral) >= ON_AXIS_M else
-                         (float(vel @ side_unit) or 1.0))
+    across, ahead = float(vel @ side_unit), float(vel @ h)
+    sign = math.copysign(1.0, lateral if abs(lateral) >= ON_AXIS_M else (across or 1.0))
+    # heading in across the axis at ``b``, the turn away comes r (1 - cos b) nearer it
+    # first: too near the mouth's rim that way, it turns away on the far side instead
+    nearest = abs(lateral) - r * (1.0 - ahead / math.hypot(ahead, across))
+    if lateral * across < 0.0 and nearest <= cfg.mouth_radius_m + cfg.hull_radius_m:
+        sign = math.copysign(1.0, across)
     out = sign * side_unit
     u = cfg.cruise_speed_mps
     setback = max(-float(np.asarray(cfg.problem.current_ned_mps) @ out), 0.0)
     reach = 2.0 * r + setback * math.pi * r / u  # a half turn, and the drift back in it
     if abs(lateral) >= reach:  # abreast of the dock but farther to its side than a
         return BackOff(None, standoff)  # half turn towards the axis reaches
-    return BackOff(_v3(p + reach * out), standoff)
+    return BackOff(vec3(p + reach * out), standoff)
 
 
 def passed_escape(cfg: GuidanceConfig, v: VehicleState, escape_ned_m: Vec3) -> bool:
@@ -112,3 +116,22 @@ def backoff_way(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState | None
     return BackOff(None, way.standoff_ned_m), (
         f"the way out by {[round(x, 2) for x in e]} crosses a no-fly zone: straight back "
         "instead")
+
+
+def backoff_reference(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState | None,
+                      now_s: float) -> tuple[Reference | None, str, str]:
+    """What a back-off from ``v`` streams from vehicle time ``now_s``, what to say of it
+    (or, with no reference, why it cannot be flown: the straight way back crosses a
+    no-fly zone) and a warning (the way out by the escape point crossed one)."""
+    way, warning = backoff_way(cfg, dock_ned_m, v)
+    standoff, escape = way.standoff_ned_m, way.escape_ned_m
+    if escape is not None:
+        return (Reference("point", now_s, origin_ned_m=escape, then_ned_m=standoff),
+                "back off to the stand-off point, turning away from the dock by "
+                f"{[round(x, 2) for x in escape]}", warning)
+    zone = None if v is None else zone_crossed(cfg, [(v.position_ned_m, standoff)])
+    if zone is not None:
+        return (None, f"the straight way back to the stand-off point "
+                      f"{[round(x, 2) for x in standoff]} crosses no-fly zone {zone}", warning)
+    return Reference("point", now_s, origin_ned_m=standoff), "back off to the stand-off point", \
+        warning

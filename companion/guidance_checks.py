@@ -116,6 +116,27 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
     return Verdict("hold")
 
 
+# On the terminal run a dock estimate counts as moved off the plan's dock when it lies
+# across the axis from it by more than the mouth's clearance on one report, or by more
+# than half of it on this many reports in a row (assumed: a small offset on one report is
+# as likely beacon noise; along the axis an offset only shifts the timing, which the
+# plan's retiming absorbs)
+TERMINAL_OFF_REPORTS = 2
+
+
+def off_reports(cfg: GuidanceConfig, plan_dock: Vec3, estimate: Vec3, before: int) -> int:
+    """The count of dock reports in a row off the plan's dock, with ``estimate`` the
+    newest: ``TERMINAL_OFF_REPORTS`` at once when it lies farther across the dock axis from
+    ``plan_dock`` than the mouth's clearance (mouth radius less hull radius), one more than
+    ``before`` when farther than half of it, else 0. A plan to ``plan_dock`` would pass
+    the true mouth at its rim or outside it."""
+    _along, across = dock_frame(cfg.problem, plan_dock, estimate)
+    clearance = cfg.mouth_radius_m - cfg.hull_radius_m
+    if across > clearance:
+        return max(TERMINAL_OFF_REPORTS, before + 1)
+    return before + 1 if across > 0.5 * clearance else 0
+
+
 def line_up_short(cfg: GuidanceConfig, dock: Vec3, position_ned_m: Vec3) -> str | None:
     """Why the run down the axis to ``dock`` cannot be flown from ``position_ned_m``, or
     None: too near the mouth to get onto the axis. The run is line-of-sight guidance

@@ -44,7 +44,8 @@ class RefSample:
     yaw_rate_rad_s: float
 
 
-def _v3(a: np.ndarray | tuple[float, ...]) -> Vec3:
+def vec3(a: np.ndarray | tuple[float, ...]) -> Vec3:
+    """A 3-vector as a tuple of floats."""
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
@@ -62,10 +63,10 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
                              s.yaw_rad, pitch, s.yaw_rate_rad_s)
         extra = tau - traj.duration_s
         p = np.asarray(s.position_ned_m) + extra * np.asarray(s.velocity_ned_mps)
-        return RefSample(_v3(p), s.velocity_ned_mps, (0.0, 0.0, 0.0), s.yaw_rad, pitch, 0.0)
+        return RefSample(vec3(p), s.velocity_ned_mps, (0.0, 0.0, 0.0), s.yaw_rad, pitch, 0.0)
     if ref.kind == "line":
         lp, lv, la, lyaw, lrate = line_states(ref, np.array([t_s - ref.t0_s]))
-        return RefSample(_v3(lp[0]), _v3(lv[0]), _v3(la[0]), float(lyaw[0]), 0.0,
+        return RefSample(vec3(lp[0]), vec3(lv[0]), vec3(la[0]), float(lyaw[0]), 0.0,
                          float(lrate[0]))
     if ref.kind == "axis":
         return _axis_sample(ref, vehicle_ned_m)
@@ -76,7 +77,7 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
     dist = float(np.linalg.norm(d))
     v = d / dist * cruise_mps if dist > 1e-6 else np.zeros(3)
     yaw = math.atan2(float(d[1]), float(d[0])) if dist > 1e-6 else ref.yaw_rad
-    return RefSample(_v3(target), _v3(v), (0.0, 0.0, 0.0), yaw, 0.0, 0.0)
+    return RefSample(vec3(target), vec3(v), (0.0, 0.0, 0.0), yaw, 0.0, 0.0)
 
 
 def _axis_sample(ref: Reference, vehicle_ned_m: Vec3 | None) -> RefSample:
@@ -91,7 +92,7 @@ def _axis_sample(ref: Reference, vehicle_ned_m: Vec3 | None) -> RefSample:
     unit = axis / speed
     mouth = np.asarray(ref.origin_ned_m)
     if vehicle_ned_m is None:
-        return RefSample(_v3(mouth), ref.velocity_ned_mps, (0.0, 0.0, 0.0), ref.yaw_rad, 0.0,
+        return RefSample(vec3(mouth), ref.velocity_ned_mps, (0.0, 0.0, 0.0), ref.yaw_rad, 0.0,
                          0.0)
     here = np.asarray(vehicle_ned_m, dtype=float)
     rel = here - mouth
@@ -100,7 +101,7 @@ def _axis_sample(ref: Reference, vehicle_ned_m: Vec3 | None) -> RefSample:
     angle = min(math.atan2(e, AXIS_LOOKAHEAD_M), AXIS_INTERCEPT_MAX_RAD)
     toward = -off / e if e > 1e-9 else np.zeros(3)
     v = speed * (math.cos(angle) * unit + math.sin(angle) * toward)
-    return RefSample(_v3(here), _v3(v), (0.0, 0.0, 0.0), ref.yaw_rad, 0.0, 0.0)
+    return RefSample(vec3(here), vec3(v), (0.0, 0.0, 0.0), ref.yaw_rad, 0.0, 0.0)
 
 
 def line_states(ref: Reference, tau_s: np.ndarray
@@ -177,7 +178,7 @@ def coast_line(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: flo
         ground = np.array([math.cos(yaw), math.sin(yaw), 0.0]) * speed + np.asarray(c_h)
         turning = flyable and turn != 0.0 and math.isfinite(rate)
         return Reference("line", state.position_t_boot_s, origin_ned_m=state.position_ned_m,
-                         velocity_ned_mps=_v3(ground), yaw_rad=yaw,
+                         velocity_ned_mps=vec3(ground), yaw_rad=yaw,
                          turn_rate_rad_s=math.copysign(rate, turn) if turning else 0.0,
                          turn_s=abs(turn) / rate if turning else 0.0, current_ned_mps=c_h)
 
@@ -214,8 +215,8 @@ def axis_line(problem: DockingProblem, dock_ned_m: Vec3, t0_s: float) -> Referen
     ground = axis * speed
     water = ground - c
     yaw = math.atan2(float(water[1]), float(water[0]))
-    return Reference("axis", t0_s, origin_ned_m=_v3(np.asarray(dock_ned_m)),
-                     velocity_ned_mps=_v3(ground), yaw_rad=yaw)
+    return Reference("axis", t0_s, origin_ned_m=vec3(np.asarray(dock_ned_m)),
+                     velocity_ned_mps=vec3(ground), yaw_rad=yaw)
 
 
 def start_of(ref: Reference, t_s: float) -> VehicleStart:

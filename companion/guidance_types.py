@@ -273,6 +273,7 @@ class Memory:
     dock_ned_m: Vec3 | None = None
     preflight_ok: bool = False
     retries: int = 0
+    dock_off_reports: int = 0  # dock reports in a row off the plan's dock across the axis
     next_setpoint_t_s: float = -math.inf
     last_mode_request_t_s: float = -math.inf
     last_arm_request_t_s: float = -math.inf

@@ -233,7 +233,7 @@ def test_late_dock_study_tiny(capsys: pytest.CaptureFixture[str]) -> None:
     row = out["rows"][0]
     assert row["abort_before_mouth_m"] > 4.0, row
     assert row["backoff_nearest_axis_m"] > 0.6 + 0.095, row
-    assert sum(out["outcomes"].values()) == 1
+    assert out["outcomes"] == {"docked": 1}, row  # the retry (the lockstep loop is exact)
     assert late_dock.main(["--offsets", "3", "--currents", "0.2"]) == 0
     assert "| 3 | 0.2 |" in capsys.readouterr().out
 

@@ -16,7 +16,13 @@ from companion.config import parse_scenario
 from companion.guidance_backoff import backoff, passed_escape, turn_radius_m
 from companion.guidance_checks import line_up_short
 from companion.guidance_reference import axis_line, sample
-from companion.guidance_types import DockSeen, GuidanceConfig, GuidanceState, LogEvent
+from companion.guidance_types import (
+    DockSeen,
+    GuidanceConfig,
+    GuidanceState,
+    LogEvent,
+    RequestPlan,
+)
 from companion.telemetry import VehicleState
 from tests.companion.test_guidance import SCENARIO, changes, setpoints, tracking_rig
 
@@ -58,6 +64,18 @@ def test_on_the_axis_the_side_comes_from_the_velocity_then_starboard(cfg) -> Non
     assert west is not None and west[1] == pytest.approx(-2.0 * R)
     ahead = backoff(cfg, DOCK, at(97.0, 0.0, (1.0, 0.0, 0.0))).escape_ned_m
     assert ahead is not None and ahead[1] == pytest.approx(2.0 * R)  # starboard of north
+
+
+@pytest.mark.parametrize(("east", "far"), [(1.0, True), (0.3, True), (3.0, False)])
+def test_heading_in_across_the_axis_near_it_it_turns_away_on_the_far_side(
+        cfg, east, far) -> None:
+    # heading in 30 deg towards the axis: turning away, it comes R (1 - cos 30) = 0.96 m
+    # nearer the axis first. From 1 m or 0.3 m off that is within the rim's reach
+    # (0.6 + 0.095 m): it turns away on the side it is heading to; from 3 m it keeps clear
+    v = (math.cos(math.radians(30.0)), -math.sin(math.radians(30.0)), 0.0)
+    escape = backoff(cfg, DOCK, at(97.0, east, v)).escape_ned_m
+    assert escape is not None
+    assert escape[1] == pytest.approx(east - 2.0 * R if far else east + 2.0 * R)
 
 
 def test_past_the_mouth_plane_beside_the_dock_it_turns_away_too(cfg) -> None:
@@ -123,7 +141,7 @@ def test_a_zone_on_the_way_out_sends_it_straight_back_with_a_warning() -> None:
                        abort_error_m=8.0, replan_error_m=3.0)
     rig.north, rig.east = 97.0, 9.0
     acts = rig.step()
-    assert changes(acts)[0] == (S.ABORT, changes(acts)[0][1])
+    assert changes(acts)[0][0] == S.ABORT
     assert changes(acts)[0][1].endswith(": back off to the stand-off point"), changes(acts)
     assert any(isinstance(a, LogEvent) and a.level == "warning"
                and "crosses a no-fly zone: straight back instead" in a.message for a in acts)
@@ -164,23 +182,33 @@ def test_a_dock_seen_too_late_to_line_up_on_aborts_at_once() -> None:
     assert ref.origin_ned_m == pytest.approx((95.0, -2.0 * R, 10.0))
 
 
-@pytest.mark.parametrize(("east", "axis"), [(0.5, True), (0.2, False)])
-def test_on_the_terminal_run_a_dock_half_a_mouth_off_the_plan_takes_the_axis(
-        east, axis) -> None:
-    # dock_moved_m is 1 m, but a plan ending 0.5 m off the dock passes the mouth at its
-    # rim: on the terminal run more than half the mouth's clearance (0.25 m) is a moved dock.
-    # The guidance used to fly such a plan in, miss the mouth, and take the pass of its own
-    # dock's throat for docked
+@pytest.mark.parametrize(("seen", "reports", "axis"), [
+    ((100.0, 0.5, 10.0), 2, True),    # 0.5 m across the axis, twice
+    ((100.0, 0.5, 10.0), 1, False),   # once: as likely beacon noise
+    ((100.0, 0.6, 10.0), 1, True),    # past the mouth's clearance (0.505 m): at once
+    ((100.0, 0.2, 10.0), 3, False),   # within half the clearance
+    ((100.0, 0.0, 10.3), 2, True),    # across the axis in depth counts too
+    ((101.5, 0.1, 10.0), 3, False),   # along the axis: the plan still ends in the mouth
+])
+def test_on_the_terminal_run_a_dock_half_a_mouth_across_the_plan_takes_the_axis(
+        seen, reports, axis) -> None:
+    # dock_moved_m is 1 m, but a plan ending 0.5 m to the side of the dock passes the mouth
+    # at its rim: on the terminal run more than half the mouth's clearance (0.25 m) across
+    # the axis on two reports in a row, or more than all of it on one, is a moved dock (a
+    # beacon's noise is seldom that large twice). The guidance used to fly such a
+    # plan in, miss the mouth, and take the pass of its own dock's throat for docked
     rig = tracking_rig()
     rig.north = 92.0
     rig.t = rig.request().t_start_s + 92.0 - rig.request().problem.start.position_ned_m[0]
     assert changes(rig.step())[0][0] == S.TERMINAL
-    acts = rig.step(DockSeen(rig.t, (100.0, east, 10.0)))
+    acts = []
+    for _ in range(reports):
+        acts += rig.step(DockSeen(rig.t, seen))
     assert rig.memory.state == S.TERMINAL
     assert rig.memory.reference is not None
     assert (rig.memory.reference.kind == "axis") == axis, rig.memory.reference.kind
     took = [a for a in acts if isinstance(a, LogEvent)
-            and a.message == f"down the dock axis to [100.0, {east}, 10.0]"]
+            and a.message == f"down the dock axis to {list(seen)}"]
     assert bool(took) == axis
 
 
@@ -197,3 +225,30 @@ def test_the_run_down_the_axis_cuts_in_at_most_15_deg_then_eases_onto_it(cfg) ->
         assert s.position_ned_m == pytest.approx((95.0, east, 10.0))
     below = np.asarray(sample(ref, 5.0, (95.0, 0.0, 10.3)).velocity_ned_mps)
     assert below[2] < 0.0 and below[0] > 0.99  # off the axis in depth: up onto it
+
+
+@pytest.mark.parametrize("interruption", ["pause", "link"])
+def test_a_back_off_interrupted_goes_on_from_where_the_vehicle_is(interruption) -> None:
+    # it used to plan a retry from wherever the vehicle was when GUIDED or the link came
+    # back: mid-escape, a plan from just before the mouth
+    rig = tracking_rig(abort_error_m=8.0, replan_error_m=3.0)
+    rig.north, rig.east = 97.0, 9.0
+    rig.step()
+    assert rig.memory.state == S.ABORT and rig.memory.retries == 1
+    asked = len([a for a in rig.log if isinstance(a, RequestPlan)])
+    if interruption == "pause":
+        rig.mode = 19
+        rig.step()
+        assert rig.memory.state == S.PAUSED
+        rig.mode = 4
+        got = changes(rig.step())
+        why = "GUIDED and armed again: on with the back-off: back off to the stand-off point"
+    else:
+        rig.advance(3.0, telemetry=False, move=False)
+        assert rig.memory.state == S.LINK_LOST
+        got = changes(rig.step())
+        why = "telemetry back in GUIDED: on with the back-off: back off to the stand-off point"
+    assert got[-1][0] == S.ABORT and got[-1][1].startswith(why), got
+    assert "turning away from the dock" in got[-1][1]  # still near the dock, still closing
+    assert rig.memory.retries == 1  # the same attempt's back-off: no retry spent
+    assert len([a for a in rig.log if isinstance(a, RequestPlan)]) == asked  # no plan
