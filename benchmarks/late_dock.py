@@ -3,13 +3,14 @@ whose beacon is seen only on the terminal run.
 
     python -m benchmarks.late_dock [--offsets 0.5 0.8 ...] [--currents 0 0.2 0.4]
 
-The scenario is the loop tests' 75 m run (start at the origin heading 10 deg, 8 m deep;
-the configured dock 75 m north, 8 m east, 10 m deep, axis north; one zone off to the
-side), with the dock really ``offset`` m further east and a beacon of 7.5 m range: the
-companion learns where the dock is a few metres before the mouth. The current runs east,
-across the dock axis, at each of ``currents``. Each flight is the Monte Carlo's
-in-process lockstep loop (:class:`companion.montecarlo.closed_loop.LockstepRun`), judged
-at the first crossing of the mouth plane within the judge's radius, as the campaigns are.
+The scenario is the loop tests' 75 m run with the paper's vehicle and funnel (start at
+the origin heading 10 deg, 8 m deep; the configured dock 75 m north, 8 m east, 10 m deep,
+axis north; one zone off to the side), with the dock really ``offset`` m further east
+and a beacon of 7.5 m range: the companion learns where the dock is a few metres before
+the mouth. The current runs east, across the dock axis, at each of ``currents``. Each
+flight is the Monte Carlo's in-process lockstep loop
+(:class:`companion.montecarlo.closed_loop.LockstepRun`), judged at the first crossing of
+the mouth plane within the judge's radius, as the campaigns are.
 
 Printed per flight: the outcome, where the first abort came (metres before the mouth
 plane) and the nearest the vehicle came to the true dock axis near the dock (from half a
@@ -22,7 +23,9 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tomllib
 from collections import Counter
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,57 +35,30 @@ from companion.guidance_types import GuidanceState
 from companion.montecarlo.closed_loop import LockstepRun
 from sitl_sim.physics import TruthState
 
+PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.toml"
 OFFSETS_M = (0.5, 0.8, 1.0, 1.5, 2.0, 2.5, 3.0, 4.5, 6.0)
 CURRENTS_MPS = (0.0, 0.2, 0.4)
 BEACON_RANGE_M = 7.5
 MAX_TIME_S = 400.0
 
 
-def scenario_text(offset_m: float, current_mps: float) -> str:
-    return f"""
-name = "late-dock"
-[vehicle]
-length = 1.6
-diameter = 0.19
-surge_min = 0.5
-surge_max = 2.0
-sway_max = 0.3
-heave_max = 0.5
-pitch_max_deg = 20.0
-yaw_rate_max_deg = 10.0
-accel_max = 0.25
-depth_min = 1.0
-depth_max = 100.0
-[start]
-position = [0.0, 0.0, 8.0]
-yaw_deg = 10.0
-speed = 1.0
-[dock]
-position = [75.0, 8.0, 10.0]
-yaw_deg = 0.0
-length = 1.2
-mouth_radius = 0.6
-throat_radius = 0.15
-entrance_angle_deg = 40.0
-approach_speed = 1.0
-approach_length = 15.0
-[current]
-speed = {current_mps}
-direction_deg = 90.0
-[[no_fly]]
-center = [20.0, 12.0, 8.0]
-radius = 3.0
-[sim.dock_truth]
-offset_m = [0.0, {offset_m}, 0.0]
-[sim.beacon]
-max_range_m = {BEACON_RANGE_M}
-"""
+def scenario_data(offset_m: float, current_mps: float) -> dict[str, Any]:
+    """The scenario as TOML data: the paper's vehicle and funnel, the loop tests' run."""
+    data = tomllib.loads(PAPER.read_text())
+    data.pop("planner", None)  # the planner's defaults, as the loop tests have them
+    data.update(
+        name="late-dock",
+        start={"position": [0.0, 0.0, 8.0], "yaw_deg": 10.0, "speed": 1.0},
+        dock={**data["dock"], "position": [75.0, 8.0, 10.0], "yaw_deg": 0.0},
+        current={"speed": current_mps, "direction_deg": 90.0},
+        no_fly=[{"center": [20.0, 12.0, 8.0], "radius": 3.0}],
+        sim={"dock_truth": {"offset_m": [0.0, offset_m, 0.0]},
+             "beacon": {"max_range_m": BEACON_RANGE_M}})
+    return data
 
 
 def fly(offset_m: float, current_mps: float) -> dict[str, Any]:
-    import tomllib  # noqa: PLC0415
-
-    sc = parse_scenario(tomllib.loads(scenario_text(offset_m, current_mps)))
+    sc = parse_scenario(scenario_data(offset_m, current_mps))
     track: list[tuple[tuple[float, float, float], bool]] = []
 
     def observe(truth: TruthState, state: GuidanceState) -> None:
