@@ -16,9 +16,15 @@ if TYPE_CHECKING:
 
 
 def check_geometry(path: str, sc: Scenario) -> None:
-    """Start and dock must be inside the depth band, outside the grown no-fly zones, and the
-    dock's approach corridor (``approach_length`` straight out of the mouth) must be clear."""
+    """The mouth must be wider than the hull; start and dock must be inside the depth band,
+    outside the grown no-fly zones, and the dock's approach corridor (``approach_length``
+    straight out of the mouth) must be clear."""
     v = sc.vehicle
+    if sc.dock.mouth_radius_m <= v.radius_m:
+        raise ConfigError(path, "[dock].mouth_radius",
+                          f"{sc.dock.mouth_radius_m} m is no wider than the hull (radius "
+                          f"{v.radius_m} m, [vehicle].diameter {v.diameter_m} m): no entry "
+                          "can clear the rim")
     grow = v.radius_m + sc.planner.safety_margin_m
     for section, pos in (("start", sc.start.position_ned_m), ("dock", sc.dock.position_ned_m)):
         depth = pos[2]

@@ -112,6 +112,16 @@ def test_approach_speed_outside_the_surge_limits_is_refused(speed: float) -> Non
     refused(d, "[dock].approach_speed", f"{speed} m/s is outside the vehicle's surge limits")
 
 
+@pytest.mark.parametrize("radius", [0.095, 0.05])
+def test_a_mouth_no_wider_than_the_hull_is_refused(radius) -> None:
+    # the guidance's clearance at the mouth (mouth radius less hull radius) would be zero
+    # or less: no entry can clear the rim (and its line-up check divided by zero)
+    d = paper_data()
+    d["dock"]["mouth_radius"] = radius
+    d["dock"]["throat_radius"] = 0.5 * radius
+    refused(d, "[dock].mouth_radius", f"{radius} m is no wider than the hull (radius 0.095 m")
+
+
 def test_start_inside_no_fly_zone_is_refused() -> None:
     d = paper_data()
     d["start"]["position"] = [80.0, 52.0, 6.0]
