@@ -2,6 +2,7 @@
 whose beacon is seen only on the terminal run.
 
     python -m benchmarks.late_dock [--offsets 0.5 0.8 ...] [--currents 0 0.2 0.4]
+    python -m benchmarks.late_dock --beacon-noise 0.1 0.2 0.3 [--seeds 5]
 
 The scenario is the loop tests' 75 m run with the paper's vehicle and funnel (start at
 the origin heading 10 deg, 8 m deep; the configured dock 75 m north, 8 m east, 10 m deep,
@@ -11,6 +12,10 @@ the mouth. The current runs east, across the dock axis, at each of ``currents``.
 flight is the Monte Carlo's in-process lockstep loop
 (:class:`companion.montecarlo.closed_loop.LockstepRun`), judged at the first crossing of
 the mouth plane within the judge's radius, as the campaigns are.
+
+With ``--beacon-noise`` it flies the dock where the config says instead, its beacon seen
+all the way at 2 Hz with that noise per axis, ``--seeds`` seeds each, in a 0.2 m/s
+current, and prints how many docked.
 
 Printed per flight: the outcome, where the first abort came (metres before the mouth
 plane) and the nearest the vehicle came to the true dock axis near the dock (from half a
@@ -57,8 +62,17 @@ def scenario_data(offset_m: float, current_mps: float) -> dict[str, Any]:
     return data
 
 
-def fly(offset_m: float, current_mps: float) -> dict[str, Any]:
-    sc = parse_scenario(scenario_data(offset_m, current_mps))
+def noisy_data(noise_m: float, seed: int, current_mps: float = 0.2) -> dict[str, Any]:
+    """The dock where the config says, seen all the way (unlimited range, 2 Hz) through
+    beacon noise of ``noise_m`` per axis, drawn with ``seed``."""
+    data = scenario_data(0.0, current_mps)
+    data["sim"] = {"seed": seed, "beacon": {"noise_m": noise_m, "rate_hz": 2.0}}
+    return data
+
+
+def fly(offset_m: float, current_mps: float, data: dict[str, Any] | None = None
+        ) -> dict[str, Any]:
+    sc = parse_scenario(data if data is not None else scenario_data(offset_m, current_mps))
     track: list[tuple[tuple[float, float, float], bool]] = []
 
     def observe(truth: TruthState, state: GuidanceState) -> None:
@@ -89,6 +103,13 @@ def run(offsets_m: tuple[float, ...] = OFFSETS_M,
     return {"rows": rows, "outcomes": dict(Counter(r["outcome"] for r in rows))}
 
 
+def run_noise(noises_m: tuple[float, ...], seeds: int) -> dict[str, Any]:
+    """Docked flights of :func:`noisy_data` per noise level, over ``seeds`` seeds."""
+    docked = {n: sum(fly(0.0, 0.2, noisy_data(n, k))["outcome"] == "docked"
+                     for k in range(seeds)) for n in noises_m}
+    return {"seeds": seeds, "docked": docked}
+
+
 def _fmt(x: float) -> str:
     return "-" if math.isnan(x) else f"{x:.2f}"
 
@@ -98,7 +119,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--offsets", type=float, nargs="+", default=list(OFFSETS_M), metavar="M")
     ap.add_argument("--currents", type=float, nargs="+", default=list(CURRENTS_MPS),
                     metavar="MPS")
+    ap.add_argument("--beacon-noise", type=float, nargs="+", metavar="M",
+                    help="instead: the dock where the config says, a beacon seen all the "
+                         "way with this noise per axis (2 Hz, 0.2 m/s current)")
+    ap.add_argument("--seeds", type=int, default=5, help="with --beacon-noise (default 5)")
     ns = ap.parse_args(argv)
+    if ns.beacon_noise:
+        noisy = run_noise(tuple(ns.beacon_noise), ns.seeds)
+        for n, k in noisy["docked"].items():
+            print(f"beacon noise {n:g} m: docked {k} of {noisy['seeds']}")
+        return 0
     out = run(tuple(ns.offsets), tuple(ns.currents))
     print("| dock offset m | current m/s | outcome | first abort, m before the mouth "
           "| back-off's nearest to the axis near the dock, m | why |")

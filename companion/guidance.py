@@ -26,8 +26,8 @@ back within ``plan_timeout_s`` fails, holding) -> tracking
 (the plan sampled at vehicle time; replans on tracking error, dock moved, period) ->
 terminal (within ``terminal_distance_m`` of the mouth: the rest of the plan, which ends in
 the mouth on an admissible course, then on along its final velocity through the funnel; down
-the dock axis instead when the dock has moved since the plan was made, here by more than
-half the mouth's clearance) -> docked (the dock's
+the dock axis instead when the dock has moved since the plan was made, here across the
+axis by half the mouth's clearance on two reports, or all of it on one) -> docked (the dock's
 report ``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock
 latch -- or the vehicle past the throat inside the funnel radius). Side states: paused (left
 GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
@@ -367,8 +367,10 @@ class Guidance:
             # dock_moved_m; the plan already ends in the mouth on an admissible course: fly
             # it in; only a plan to a dock that has since moved gives way to the run down
             # the axis
-            moved = m.dock_ned_m is not None and m.dock_off_reports >= TERMINAL_OFF_REPORTS
-            dock = m.dock_ned_m if moved and m.dock_ned_m is not None else self._dock(m)
+            est = m.dock_ned_m  # off on enough reports, and still off the plan's dock now
+            moved = est is not None and m.dock_off_reports >= TERMINAL_OFF_REPORTS and (
+                off_reports(cfg, self._dock(m), est, 0) > 0)
+            dock = est if moved and est is not None else self._dock(m)
             plan_fits = m.reference.kind == "plan" and not moved
             if not plan_fits and (m.reference.kind != "axis" or moved):
                 refused = axis_run_refused(cfg, dock, m.vehicle)

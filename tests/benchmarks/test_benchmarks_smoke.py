@@ -236,6 +236,8 @@ def test_late_dock_study_tiny(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["outcomes"] == {"docked": 1}, row  # the retry (the lockstep loop is exact)
     assert late_dock.main(["--offsets", "3", "--currents", "0.2"]) == 0
     assert "| 3 | 0.2 |" in capsys.readouterr().out
+    # the dock where the config says, a beacon with 0.1 m of noise: the plan is kept
+    assert late_dock.run_noise((0.1,), 1) == {"seeds": 1, "docked": {0.1: 1}}
 
 
 def test_the_optimality_benchmark_without_casadi_is_one_line_and_exit_2(
