@@ -252,3 +252,21 @@ def test_a_back_off_interrupted_goes_on_from_where_the_vehicle_is(interruption) 
     assert "turning away from the dock" in got[-1][1]  # still near the dock, still closing
     assert rig.memory.retries == 1  # the same attempt's back-off: no retry spent
     assert len([a for a in rig.log if isinstance(a, RequestPlan)]) == asked  # no plan
+
+
+def test_reports_off_an_earlier_plans_dock_do_not_move_the_dock_of_the_plan_after_it() -> None:
+    # two reports 0.5 m off the plan's dock while tracking, then a plan to that estimate
+    # (as a replan makes it): on the terminal run the count left from before must not send
+    # the vehicle down the axis off a plan that already ends at the estimate
+    rig = tracking_rig()
+    for _ in range(2):
+        rig.step(DockSeen(rig.t, (100.0, 0.5, 10.0)))
+    assert rig.memory.dock_off_reports == 2
+    rig.memory = replace(rig.memory, plan_dock_ned_m=rig.memory.dock_ned_m)
+    rig.north = 92.0
+    rig.t = rig.request().t_start_s + 92.0 - rig.request().problem.start.position_ned_m[0]
+    acts = rig.step()
+    assert changes(acts)[0][0] == S.TERMINAL
+    assert rig.memory.reference is not None and rig.memory.reference.kind == "plan"
+    assert not any(isinstance(a, LogEvent) and a.message.startswith("down the dock axis")
+                   for a in acts)
