@@ -74,9 +74,9 @@ def backoff(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState) -> BackOff:
     p, vel = np.asarray(v.position_ned_m, dtype=float), np.asarray(v.velocity_ned_mps)
     along, lateral = float((p - dock) @ h), float((p - dock) @ side_unit)
     r = turn_radius_m(cfg)
-    if along < -2.0 * r or float(vel @ h) <= 0.0:
-        return BackOff(None, standoff)  # far enough out, or already heading away
     across, ahead = float(vel @ side_unit), float(vel @ h)
+    if along < -2.0 * r or ahead <= 0.0:
+        return BackOff(None, standoff)  # far enough out, or already heading away
     sign = math.copysign(1.0, lateral if abs(lateral) >= ON_AXIS_M else (across or 1.0))
     # heading in across the axis at ``b``, the turn away comes r (1 - cos b) nearer it
     # first: too near the mouth's rim that way, it turns away on the far side instead
@@ -102,34 +102,25 @@ def passed_escape(cfg: GuidanceConfig, v: VehicleState, escape_ned_m: Vec3) -> b
     return math.dist(v.position_ned_m, escape_ned_m) < ARRIVED_M or (back and away)
 
 
-def backoff_way(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState | None
-                ) -> tuple[BackOff, str]:
-    """The back-off from ``v`` (unknown: straight to the stand-off point), and a warning
-    when the way out by the escape point crosses a no-fly zone: then straight back (the
-    caller checks that way)."""
-    if v is None:
-        return BackOff(None, backoff_standoff(cfg, dock_ned_m)), ""
-    way = backoff(cfg, dock_ned_m, v)
-    e = way.escape_ned_m
-    if e is None or zone_crossed(cfg, [(v.position_ned_m, e), (e, way.standoff_ned_m)]) is None:
-        return way, ""
-    return BackOff(None, way.standoff_ned_m), (
-        f"the way out by {[round(x, 2) for x in e]} crosses a no-fly zone: straight back "
-        "instead")
-
-
 def backoff_reference(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState | None,
                       now_s: float) -> tuple[Reference | None, str, str]:
     """What a back-off from ``v`` streams from vehicle time ``now_s``, what to say of it
     (or, with no reference, why it cannot be flown: the straight way back crosses a
     no-fly zone) and a warning (the way out by the escape point crossed one)."""
-    way, warning = backoff_way(cfg, dock_ned_m, v)
+    if v is None:
+        return (Reference("point", now_s, origin_ned_m=backoff_standoff(cfg, dock_ned_m)),
+                "back off to the stand-off point", "")
+    way = backoff(cfg, dock_ned_m, v)
     standoff, escape = way.standoff_ned_m, way.escape_ned_m
+    warning = ""
     if escape is not None:
-        return (Reference("point", now_s, origin_ned_m=escape, then_ned_m=standoff),
-                "back off to the stand-off point, turning away from the dock by "
-                f"{[round(x, 2) for x in escape]}", warning)
-    zone = None if v is None else zone_crossed(cfg, [(v.position_ned_m, standoff)])
+        if zone_crossed(cfg, [(v.position_ned_m, escape), (escape, standoff)]) is None:
+            return (Reference("point", now_s, origin_ned_m=escape, then_ned_m=standoff),
+                    "back off to the stand-off point, turning away from the dock by "
+                    f"{[round(x, 2) for x in escape]}", warning)
+        warning = (f"the way out by {[round(x, 2) for x in escape]} crosses a no-fly zone: "
+                   "straight back instead")
+    zone = zone_crossed(cfg, [(v.position_ned_m, standoff)])
     if zone is not None:
         return (None, f"the straight way back to the stand-off point "
                       f"{[round(x, 2) for x in standoff]} crosses no-fly zone {zone}", warning)
