@@ -4,7 +4,8 @@ The flight-time gap to the reference of :mod:`benchmarks.collocation` (CasADi + 
 the solve times of both.
 
 For each problem: the IDVD plan (default solver, cold; its time is the median of ``reps``
-calls on the paper scenario, one call on the suite), then the reference solved twice, from
+calls after the first, untimed one: 5 on the paper scenario, 3 on each suite scenario, as
+the planner's own rows time it), then the reference solved twice, from
 the IDVD plan and from the planner's coarse route; the optimum is the better of the
 successful solves (IPOPT finds local optima), and the reported reference solve time is that
 of the solve initialised from the IDVD plan. Gap = IDVD flight time / optimum - 1.
@@ -74,6 +75,9 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
 
 
 SUITE_VARIANTS = ("matched", "body-axis", "idvd-kinematics")
+# timed calls per suite scenario; the first call of a scenario, which builds the bases of
+# its dense check, is untimed (alone, it took 1-15 % longer, one 75 %)
+SUITE_REPS = 3
 
 
 def _suite_summary(rows: list[dict], variant: str, count: int) -> dict:
@@ -102,7 +106,7 @@ def run(quick: bool = False, suite_count: int | None = None, base: Scenario | No
     base = base or load_scenario(PAPER)
     count = suite_count if suite_count is not None else (3 if quick else 20)
     paper = compare(problem_from_scenario(base), VARIANTS, reps)
-    rows = [compare(problem_from_scenario(sc), SUITE_VARIANTS)
+    rows = [compare(problem_from_scenario(sc), SUITE_VARIANTS, SUITE_REPS)
             for sc in suite(base, count, SUITE_SEED)]
     suites = {v: _suite_summary(rows, v, count) for v in SUITE_VARIANTS}
     return {"paper": paper, "suite": suites["matched"], "suites": suites}

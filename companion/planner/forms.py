@@ -14,8 +14,9 @@ from companion.planner.result import PlanResult
 from companion.planner.route import bounded_turn_route, initial_route
 
 NEAR_FACTOR = 3.0  # a violation below this many of its penalty scales is near feasible
-SINGULAR_YAW_RATE_FACTOR = 3.0  # the excess over the limit, in limits: 10 missed a 1 m/s
-# current against the start (an excess of 5.3 limits)
+# the excess over the limit, in limits: 10 missed a 1 m/s current against the start (an
+# excess of 5.3 limits), and 3 missed it when the search stopped sooner (LM_TOL 1e-4: 2.7)
+SINGULAR_YAW_RATE_FACTOR = 2.0
 MAX_HARMONICS = 12  # the config's bounds
 MAX_NODES = 2000
 

@@ -344,15 +344,25 @@ def test_a_retry_from_the_stand_off_point_turns_round_in_one_loop(
     assert_trajectory_obeys_the_problem(problem, result)
 
 
-def test_a_plan_far_longer_than_its_route_tries_the_finer_forms(paper: Scenario) -> None:
+def test_a_turn_round_at_the_start_is_not_flown_far_from_its_route(paper: Scenario) -> None:
     # the robustness suite's seed 7, scenario 84: 271 m, a turn round at the start; the
-    # search found a feasible plan only after three infeasible ones, flying 668 m in 349 s
-    # on a 308 m route. With 1.5 x the nodes the turn is drawn: 231 s
+    # search once found a feasible plan only after three infeasible ones, flying 668 m in
+    # 349 s on a 308 m route (the finer forms then drew the turn in 231 s)
     sc = suite(paper, 85, 7)[84]
     result = plan(problem_from_scenario(sc))
     assert result.feasible, result.message
     assert result.flight_time_s < 260.0, result.flight_time_s
+
+
+def test_a_plan_far_longer_than_its_route_tries_the_finer_forms(paper: Scenario) -> None:
+    # the robustness suite's seed 7, scenario 135: 53 m past three spheres; on 64 nodes the
+    # plan flies 67.2 s, over twice the straight distance at the surge limit (26.6 s); with
+    # 1.5 x the nodes 63.5 s
+    sc = suite(paper, 136, 7)[135]
+    result = plan(problem_from_scenario(sc))
+    assert result.feasible, result.message
     assert result.options is not None and result.options.nodes > sc.planner.nodes
+    assert result.flight_time_s < 65.0, result.flight_time_s
 
 
 def test_a_long_mission_past_small_spheres_gets_nodes_to_see_them(paper: Scenario) -> None:
