@@ -78,7 +78,7 @@ class DaemonOptions:
     url: str
     log_dir: Path | None = None
     auto_start: bool = False
-    max_time_s: float | None = None  # vehicle seconds; then the guidance gives up (exit 4)
+    max_time_s: float | None = None  # seconds into the run; then the guidance gives up (4)
     signing_key_file: str = ""  # overrides [companion].signing_key_file
     socket_buffer_bytes: int = 4 << 20
 

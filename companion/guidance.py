@@ -37,8 +37,8 @@ line up on: back off to the stand-off point on the dock axis, from near the dock
 away from the axis first, then plan again, at most ``max_retries`` times, then hold and fail;
 a straight line flown outside a plan, the back-off or the run down the axis, is checked
 against the no-fly zones first), failed (the reason said; when anything was streamed, one
-hold setpoint first). ``max_time_s``, when set, ends the run in failed from any state at
-that vehicle time, holding as any other way into failed (not a vehicle the operator took).
+hold setpoint first). ``max_time_s``: failed from any state that far into the run
+(:func:`run_time_s`), holding as any other way into failed (not a vehicle the operator took).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ from companion.guidance_checks import (
     plan_overdue,
     replan_trigger,
 )
-from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync
+from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync, run_time_s
 from companion.guidance_planning import coast_for, join_plan, lead_s, request_plan, take_up
 from companion.guidance_reference import (
     axis_line,
@@ -150,7 +150,7 @@ class Guidance:
                 return st.m, st.actions
         st.set(clock=clock_at(st.m.clock, wall_s, self.config.link_timeout_s + AHEAD_MARGIN_S))
         mt = self.config.max_time_s
-        if mt is not None and st.now >= mt:
+        if mt is not None and run_time_s(st.m.clock, wall_s) >= mt:
             max_time_reached(st, mt)
             return st.m, st.actions
         if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and self._stale(st.m):

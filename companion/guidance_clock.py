@@ -1,7 +1,12 @@
 """Vehicle time between telemetry samples: extrapolated on the wall clock at the rate the
 vehicle's clock is seen to run (1 in real time, K under an emulator's speed-up K).
 
-Pure functions over :class:`companion.guidance_types.VehicleClock`. The estimate never runs
+Pure functions over :class:`companion.guidance_types.VehicleClock`. The clock also keeps
+the run's own time (:func:`run_time_s`, what ``--max-time`` counts): from the first step on
+the wall clock, from the first telemetry sample on the vehicle's clock (an autopilot may
+have been up for hours when the companion starts), across a reboot without a jump, and
+through a silence extrapolated without the bound the timers keep to (a link lost for good
+must not stop the run's time). The estimate never runs
 backwards but in two cases: a telemetry sample more than a second older than the newest
 seen means the autopilot rebooted, and the clock starts again; and the guidance, when
 telemetry comes back after it called the link lost, takes the estimate back to the
@@ -55,8 +60,12 @@ LEAD_MAX_FLOOR_S = 0.05
 
 def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
     """The clock after a telemetry sample of vehicle time ``t_boot_s`` at ``wall_s``."""
-    if t_boot_s < c.last_t_boot_s - 1.0:
-        c = VehicleClock()
+    if t_boot_s < c.last_t_boot_s - 1.0:  # a reboot: the run's time goes on from its count
+        c = VehicleClock(run_start_wall_s=c.run_start_wall_s,
+                         run_origin_t_boot_s=t_boot_s - (c.now_t_boot_s - c.run_origin_t_boot_s))
+    if math.isnan(c.run_origin_t_boot_s):  # the first sample: the wall time before it counts
+        before_s = wall_s - c.run_start_wall_s if c.run_start_wall_s > -math.inf else 0.0
+        c = dataclasses.replace(c, run_origin_t_boot_s=t_boot_s - max(before_s, 0.0))
     if c.anchor_wall_s == -math.inf:
         c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
     elif wall_s - c.anchor_wall_s >= RATE_WINDOW_WALL_S:
@@ -104,9 +113,20 @@ def new_base_t_boot_s(c: VehicleClock, t_boot_s: float, wall_s: float) -> float 
 
 def clock_at(c: VehicleClock, wall_s: float, ahead_max_s: float = math.inf) -> VehicleClock:
     """The clock extrapolated to ``wall_s`` (unchanged before any telemetry), at most
-    ``ahead_max_s`` past the last sample."""
+    ``ahead_max_s`` past the last sample. The first call starts the run's time."""
+    if c.run_start_wall_s == -math.inf:
+        c = dataclasses.replace(c, run_start_wall_s=wall_s)
     if c.base_wall_s == -math.inf:
         return c
     guess = min(c.base_t_boot_s + max(wall_s - c.base_wall_s, 0.0) * c.rate,
                 c.last_t_boot_s + ahead_max_s)
     return dataclasses.replace(c, now_t_boot_s=guess) if guess > c.now_t_boot_s else c
+
+
+def run_time_s(c: VehicleClock, wall_s: float) -> float:
+    """Seconds of the run at ``wall_s``: wall seconds since the first step until a telemetry
+    sample came, then vehicle seconds on from there, extrapolated at the observed rate
+    through any silence (0 before the first step)."""
+    if math.isnan(c.run_origin_t_boot_s):
+        return wall_s - c.run_start_wall_s if c.run_start_wall_s > -math.inf else 0.0
+    return clock_at(c, wall_s).now_t_boot_s - c.run_origin_t_boot_s

@@ -59,8 +59,9 @@ class GuidanceConfig:
     plan is computed (never below the vehicle's ``surge_min``).
     ``plan_timeout_s``: a plan not back this long after its request has failed: the coast
     line is not flown on for ever (hold and fail), a replan while tracking is dropped.
-    ``max_time_s``: at this vehicle time give up (``failed``, exit 4), holding when anything
-    was streamed and the vehicle was last seen in GUIDED and armed; None: no limit.
+    ``max_time_s``: this far into the run give up (``failed``, exit 4; the run's time is
+    :func:`companion.guidance_clock.run_time_s`), holding when anything was streamed and
+    the vehicle was last seen in GUIDED and armed; None: no limit.
     """
 
     problem: DockingProblem
@@ -211,6 +212,8 @@ class VehicleClock:
     anchor_wall_s: float = -math.inf
     base_t_boot_s: float = -math.inf  # the sample the extrapolation starts from
     base_wall_s: float = -math.inf
+    run_start_wall_s: float = -math.inf  # the guidance's first step
+    run_origin_t_boot_s: float = math.nan  # the vehicle time at which the run's time is zero
 
 
 @dataclass(frozen=True, slots=True)

@@ -28,7 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--auto-start", action="store_true",
                    help="switch the vehicle to GUIDED and arm it (else wait for the operator)")
     p.add_argument("--max-time", type=positive_float, metavar="S",
-                   help="give up after S seconds of vehicle time (exit 4)")
+                   help="give up S seconds into the run (exit 4): vehicle time from the first "
+                        "telemetry, the wall clock before it")
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key file (overrides [companion].signing_key_file)")
     p.add_argument("--verbose", "-v", action="store_true", help="log state changes and events")

@@ -13,7 +13,7 @@ import pytest
 from companion.config import parse_scenario
 from companion.guidance import Guidance
 from companion.guidance_checks import zone_crossed
-from companion.guidance_clock import clock_at, clock_on_telemetry
+from companion.guidance_clock import clock_at, clock_on_telemetry, run_time_s
 from companion.guidance_types import (
     Action,
     Arm,
@@ -582,11 +582,16 @@ def with_max_time(rig: Rig, max_time_s: float) -> Rig:
     return rig
 
 
+def run_s(rig: Rig) -> float:
+    """The run's time, as the guidance counts it for the max time."""
+    return run_time_s(rig.memory.clock, rig.wall)
+
+
 def test_max_time_while_streaming_fails_holding_with_the_reason() -> None:
     rig = tracking_rig()
-    mt = math.ceil(rig.t) + 1.0
+    mt = math.ceil(run_s(rig)) + 1.0
     with_max_time(rig, mt)
-    assert setpoints(rig.advance(mt - 0.2 - rig.t)) and rig.memory.state == S.TRACKING
+    assert setpoints(rig.advance(mt - 0.2 - run_s(rig))) and rig.memory.state == S.TRACKING
     acts = rig.advance(0.5)
     got = changes(acts)
     assert got == [(S.FAILED, f"max time {mt:g} s of vehicle time reached: holding")]
@@ -601,15 +606,60 @@ def test_max_time_while_streaming_fails_holding_with_the_reason() -> None:
     assert not setpoints(rig.advance(1.0)) and rig.memory.state == S.FAILED
 
 
-def test_max_time_with_the_link_lost_after_streaming_fails_holding() -> None:
-    rig = tracking_rig(link_timeout_s=1.0)
-    rig.advance(2.0, telemetry=False)
-    assert rig.memory.state == S.LINK_LOST
-    with_max_time(rig, rig.memory.clock.now_t_boot_s)  # the clock stands still meanwhile
-    acts = rig.step(telemetry=False)
+def test_the_max_time_counts_from_the_run_start_not_the_autopilot_boot() -> None:
+    # an autopilot up for an hour when the companion starts: --max-time 20 gave up at the
+    # first telemetry, 3600 s of vehicle time being past 20
+    rig = make(auto_start=False, max_time_s=20.0)
+    rig.t = 3600.0
+    rig.step()
+    rig.answer(straight_plan(FAR))
+    rig.advance(19.0)
+    assert rig.memory.state == S.WAITING_GUIDED, changes(rig.log)
+    got = changes(rig.advance(1.5))
+    assert got == [(S.FAILED, "max time 20 s of vehicle time reached")]
+
+
+@pytest.mark.parametrize("speedup", [1.0, 20.0])
+def test_max_time_with_the_link_lost_for_good_fails_holding(speedup: float) -> None:
+    # the timers' clock stops 0.5 s past the link timeout with no telemetry; the run's time
+    # goes on at the rate last seen (vehicle seconds per wall second), so the max time ends
+    # a daemon that never hears from the vehicle again
+    rig = tracking_rig(speedup=speedup, link_timeout_s=1.0)
+    rig.advance(6.0)  # the rate of the vehicle's clock is seen (windows of 0.25 wall s)
+    assert rig.memory.clock.rate == pytest.approx(speedup, rel=0.01)
+    mt = run_s(rig) + 10.0
+    with_max_time(rig, mt)
+    rig.advance(9.5, telemetry=False)
+    assert rig.memory.state == S.LINK_LOST, changes(rig.log)
+    stopped = rig.memory.clock.now_t_boot_s
+    acts = rig.advance(1.0, telemetry=False)
     got = changes(acts)
     assert len(got) == 1 and got[0][0] == S.FAILED and got[0][1].endswith(" reached: holding")
     assert setpoints(acts)[-1].hold and rig.memory.exit_code == 4
+    assert rig.memory.clock.now_t_boot_s == stopped  # the timers' clock stood still
+
+
+def test_max_time_without_any_telemetry_counts_the_wall_clock() -> None:
+    rig = make(max_time_s=5.0)
+    rig.step(telemetry=False)
+    rig.wall += 4.9
+    rig.step(telemetry=False)
+    assert rig.memory.state == S.WAITING_LINK
+    rig.wall += 0.2
+    assert changes(rig.step(telemetry=False)) == [
+        (S.FAILED, "max time 5 s of vehicle time reached")]
+    assert not setpoints(rig.log) and rig.memory.exit_code == 4
+
+
+def test_the_run_time_goes_on_across_an_autopilot_reboot() -> None:
+    rig = tracking_rig()
+    before = run_s(rig)
+    rig.t = 0.5  # the autopilot rebooted: its clock starts again
+    rig.wall += 0.05
+    rig.step()
+    assert run_s(rig) == pytest.approx(before + 0.05, abs=0.06)
+    rig.advance(3.0)
+    assert run_s(rig) == pytest.approx(before + 3.05, abs=0.1)
 
 
 def test_max_time_sends_no_hold_when_the_operator_has_the_vehicle_or_nothing_streamed(
@@ -617,16 +667,16 @@ def test_max_time_sends_no_hold_when_the_operator_has_the_vehicle_or_nothing_str
     paused = tracking_rig()
     paused.mode = 2  # ALT_HOLD: the operator took over
     paused.step()
-    mt = math.ceil(paused.t) + 1.0
+    mt = math.ceil(run_s(paused)) + 1.0
     with_max_time(paused, mt)
     acts = paused.advance(2.0)
     assert changes(acts) == [(S.FAILED, f"max time {mt:g} s of vehicle time reached")]
     assert not setpoints(acts) and paused.memory.exit_code == 4
-    waiting = make(auto_start=False, max_time_s=15.0)
+    waiting = make(auto_start=False, max_time_s=5.0)
     waiting.step()
     waiting.answer(straight_plan(FAR))
     acts = waiting.advance(6.0)
-    assert changes(acts) == [(S.FAILED, "max time 15 s of vehicle time reached")]
+    assert changes(acts) == [(S.FAILED, "max time 5 s of vehicle time reached")]
     assert not setpoints(waiting.log) and waiting.memory.exit_code == 4
 
 

@@ -1,6 +1,7 @@
-"""The daemon docks despite faults: packet loss, a telemetry blackout, the operator taking
-over, a dock that is not where the config says (also one seen only at the mouth, which
-takes a retry), junk datagrams, MAVProxy in between, and with signing on at both ends."""
+"""The daemon docks despite faults: packet loss, a telemetry blackout (and ends at its max
+time when the telemetry never comes back), the operator taking over, a dock that is not
+where the config says (also one seen only at the mouth, which takes a retry), junk
+datagrams, MAVProxy in between, and with signing on at both ends."""
 
 from __future__ import annotations
 
@@ -82,6 +83,21 @@ def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(tmp_path: Pa
     sps = [m["t_boot_s"] for _lt, m in read_topics(log, "/setpoint")["/setpoint"]]
     during = [t for t in sps if t_lost + 0.1 < t < back["t_boot_s"]]
     assert not during, f"want no setpoint while the link is lost, got {during[:5]}"
+
+
+def test_a_link_lost_for_good_ends_the_run_at_the_max_time(tmp_path: Path) -> None:
+    # the telemetry stops at 15 s and never comes back: the run's time goes on at the
+    # vehicle clock's last rate (5 vehicle s per wall s), so --max-time 25 ends the daemon;
+    # before, the vehicle time stood still 0.5 s past the link timeout and it waited on
+    text = with_sections(companion="link_timeout_s = 1.0",
+                         sim="[sim.faults]\nblackout_start_s = 15.0\nblackout_duration_s = 1000.0")
+    with loop(tmp_path, text, "--max-time", "25") as lp:
+        lp.start_emulator(speedup=5.0)
+        code = lp.wait_daemon(60.0)
+    assert code == 4, lp.output()
+    st = [m for _lt, m in states(lp.session_log())]
+    assert [m["state"] for m in st[-2:]] == ["link_lost", "failed"], st
+    assert st[-1]["reason"] == "max time 25 s of vehicle time reached: holding", st[-1]
 
 
 def test_operator_leaving_guided_for_5_s_pauses_the_stream(tmp_path: Path) -> None:
