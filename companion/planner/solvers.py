@@ -70,7 +70,7 @@ FRESH_FACTORS = np.array([f for f in LM_FACTORS if f * LM_REJECT_GROWTH > max(LM
 # The LM search ends after two iterations in a row that each lower the cost by less than
 # LM_TOL of it: 1e-4 is 10 ms of a 100 s flight, where the search's last iterations creep.
 # Against 1e-6, on the two robustness suites of 200 (seeds 7 and 11): median plan time
-# 39 -> 16 and 36 -> 18 ms, 200 and 199 -> 200 feasible, flight over the straight-line
+# 39 -> 16-18 and 36 -> 18-19 ms, 200 and 199 -> 200 feasible, flight over the straight-line
 # bound median 1.157 -> 1.158 and 1.173 -> 1.177, plan for plan the median 0.002 % longer;
 # the hard plans that take several attempts land elsewhere (14 and 20 moved by more than
 # 1 %, 12 and 16 of them longer). 3e-5 moved 9 and 14 and took 20 and 24 ms.
