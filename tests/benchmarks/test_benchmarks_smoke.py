@@ -88,12 +88,16 @@ def test_run_all_figures_and_table() -> None:
     assert physics.median > 0.0
     text = run_all.table(figs, run_all.machine(), quick=True)
     assert "| physics |" in text and "numpy" in text
-    # the repeat check: a median within the noise agrees, one 50 % off does not
+    # the repeat check: a median within the noise agrees, one 50 % off does not. The
+    # spreads are set: the measured one of a quick run on a busy machine can pass 50 %
+    quiet = dataclasses.replace(physics, spread=0.04)
     near = dataclasses.replace(physics, median=physics.median * 1.05, spread=0.0)
     far = dataclasses.replace(physics, median=physics.median * 1.5, spread=0.0)
-    assert run_all.compare_runs([physics], [near])[1]
-    cmp_text, ok = run_all.compare_runs([physics], [far])
+    assert run_all.compare_runs([quiet], [near])[1]
+    cmp_text, ok = run_all.compare_runs([quiet], [far])
     assert not ok and "NO" in cmp_text
+    # a run as noisy as the gap calls it agreement
+    assert run_all.compare_runs([dataclasses.replace(physics, spread=0.6)], [far])[1]
 
 
 def test_run_all_reports_a_failing_benchmark_as_a_row(monkeypatch) -> None:
