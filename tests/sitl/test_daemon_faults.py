@@ -218,10 +218,13 @@ def _seen_at_the_mouth(offset_m: float) -> str:
 
 
 def _docked_loop(tmp_path: Path, text: str) -> tuple[dict[str, Any], Any]:
-    """Fly ``text`` at 10x (as the other replanning loops: plans in time); the emulator's
-    result and the loop, which has docked and whose daemon exited 0."""
+    """Fly ``text`` at 5x; the emulator's result and the loop, which has docked and whose
+    daemon exited 0. At 10x (plans in time, as the other replanning loops) CI once saw the
+    3 m case's retry pass the mouth plane 1.27 m off the mouth (0.9 m to the side and 0.9 m
+    deep), which 20 runs here did not give again: a busy machine's stall is twice the
+    vehicle time at 10x, and these loops fly close to the mouth twice."""
     with loop(tmp_path, text) as lp:
-        lp.start_emulator(speedup=10.0)
+        lp.start_emulator(speedup=5.0)
         result = lp.wait_result(90.0)
         assert lp.wait_daemon(20.0) == 0, lp.output()
     assert_docked(result, lp.output())
