@@ -22,6 +22,7 @@ import numpy as np
 ARC_STEP_RAD = math.radians(30.0)
 TAU = 2.0 * math.pi
 SAME_POINT_M = 1e-6  # closer points are one in the polyline (a straight of no length)
+TOUCH_M = 1e-9  # two circles this near touching touch
 
 
 def _left(u: np.ndarray) -> np.ndarray:
@@ -68,10 +69,11 @@ def _csc(a: np.ndarray, u0: np.ndarray, b: np.ndarray, u1: np.ndarray, radius: f
         if dist < 1e-9:
             return None
         u = gap / dist
-    else:  # the straight crosses between the circles: they must not overlap
-        if dist < 2.0 * radius:
+    else:  # the straight crosses between the circles: they must not overlap (circles that
+        # touch to within rounding touch: refused, two poses 6e-8 m apart flew a 44 m loop)
+        if dist < 2.0 * radius - TOUCH_M:
             return None
-        beta = s0 * math.asin(2.0 * radius / dist)
+        beta = s0 * math.asin(min(2.0 * radius / dist, 1.0))
         g = gap / dist
         cb, sb = math.cos(beta), math.sin(beta)
         u = np.array([cb * g[0] - sb * g[1], sb * g[0] + cb * g[1]])

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from companion.planner.dubins import ARC_STEP_RAD, shortest_path
@@ -25,6 +25,10 @@ pose = st.tuples(coord, coord, angle)
 
 @settings(max_examples=300, deadline=None)
 @given(start=pose, end=pose)
+# two poses 6e-8 m apart on one heading, whose circles on either side touch to 4e-15 m: the
+# turn one way and back was refused as overlapping, and the path was a 44 m loop (CI found it)
+@example(start=(-5.960464477539063e-08, 0.0, -5.960464477539063e-08),
+         end=(0.0, 0.0, -5.960464477539063e-08))
 def test_the_path_joins_the_poses_and_turns_no_tighter_than_its_radius(
         start: tuple[float, float, float], end: tuple[float, float, float]) -> None:
     (x0, y0, a0), (x1, y1, a1) = start, end
