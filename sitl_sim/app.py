@@ -163,7 +163,8 @@ class Emulator:
             gcs_system_id=sim.gcs_system_id))
         max_entry = sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
         self.judge = DockJudge(scenario.dock, sim.dock_truth, scenario.vehicle.radius_m,
-                               max_entry, again_after_miss=True)
+                               max_entry, again_after_miss=True,
+                               nose_m=self.vehicle.params.hull.nose_m)
         key = signing_key_of(scenario, sim)
         self.links: list[Link] = []
         try:
@@ -237,7 +238,7 @@ class Emulator:
         now = self.clock.advance()
         status = self.autopilot.status(now)
         verdict = self.judge.update(now, truth.position_ned_m, truth.velocity_ned_mps,
-                                    truth.yaw_rad)
+                                    truth.yaw_rad, truth.pitch_rad)
         for hook in self.on_step:
             hook(truth, status)
         for severity, text in self.autopilot.take_texts():

@@ -1,8 +1,13 @@
 """The dock judge: decides docked / missed / collision where the vehicle crosses the mouth.
 
 The mouth plane passes through the true mouth centre, normal to the dock axis (the entry
-direction). A crossing counts when the vehicle goes through it in the entry direction; the
-crossing point and velocity are interpolated between two physics steps. There:
+direction). A crossing counts when the vehicle's nose goes through it in the entry
+direction: the point ``nose_m`` ahead of the position (the centre of buoyancy) along the
+hull's axis, which is what a funnel catches or the rim strikes; a hull crabbing into a
+current carries its nose ``nose_m sin(crab)`` to the side of the centre's path. The
+crossing point and velocity are interpolated between two physics steps; the velocity is
+the centre's (assumed: the turn rate near the mouth is small, so the nose moves with it).
+There:
 
 - offset from the mouth centre > mouth radius + hull radius: ``missed`` (clear of the rim);
 - offset > mouth radius - hull radius: ``collision`` (the hull strikes the rim);
@@ -61,6 +66,7 @@ class DockResult:
     max_approach_angle_deg: float
     max_entry_speed_mps: float
     hull_yaw_deg: float = math.nan  # heading against the dock's yaw at the crossing
+    nose_m: float = 0.0  # the judged point, this far ahead of the position on the hull axis
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -94,8 +100,10 @@ class DockJudge:
     miss, with ``again_after_miss``, is not the verdict: see the module docstring)."""
 
     def __init__(self, dock: Dock, truth: DockTruthConfig, hull_radius_m: float,
-                 max_entry_speed_mps: float, *, again_after_miss: bool = False) -> None:
+                 max_entry_speed_mps: float, *, again_after_miss: bool = False,
+                 nose_m: float = 0.0) -> None:
         self.dock = dock
+        self.nose_m = nose_m
         self.truth = truth
         self.hull_radius_m = hull_radius_m
         self.max_entry_speed_mps = max_entry_speed_mps
@@ -119,13 +127,18 @@ class DockJudge:
 
     def update(self, t_s: float, position_ned_m: tuple[float, float, float],
                velocity_ned_mps: tuple[float, float, float],
-               yaw_rad: float | None = None) -> DockResult | None:
-        """The verdict if the vehicle crossed the mouth plane since the last call (the
-        hull's heading ``yaw_rad`` is judged when given)."""
+               yaw_rad: float | None = None, pitch_rad: float = 0.0) -> DockResult | None:
+        """The verdict if the vehicle's nose crossed the mouth plane since the last call.
+        Without the hull's heading ``yaw_rad`` the position itself is judged, and the hull's
+        heading is not."""
         if self.result is not None:
             return None
         pose = self.pose(t_s)
         p = np.asarray(position_ned_m, dtype=float)
+        if yaw_rad is not None and self.nose_m:
+            cp = math.cos(pitch_rad)
+            p = p + self.nose_m * np.array([cp * math.cos(yaw_rad), cp * math.sin(yaw_rad),
+                                            -math.sin(pitch_rad)])
         v = np.asarray(velocity_ned_mps, dtype=float) - pose.velocity_ned_mps
         rel = p - pose.mouth_ned_m
         s = float(rel @ pose.axis_ned)
@@ -182,7 +195,7 @@ class DockJudge:
         return DockResult(outcome, t_s, offset, angle_deg, speed, reason, crossing,
                           self._closest_m, self.dock.mouth_radius_m, self.hull_radius_m,
                           math.degrees(self.max_angle_rad), self.max_entry_speed_mps,
-                          hull_yaw_deg)
+                          hull_yaw_deg, self.nose_m)
 
     def timeout(self, t_s: float) -> DockResult:
         """The verdict when time runs out before any crossing: the crossing's figures

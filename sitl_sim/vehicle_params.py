@@ -27,6 +27,7 @@ class Hull:
     """Rigid body: geometry, mass, weight and buoyancy, centre of gravity, inertia."""
 
     length_m: float
+    nose_m: float  # the nose ahead of the origin (the centre of buoyancy), along body x
     diameter_m: float
     mass_kg: float
     weight_n: float
@@ -178,8 +179,10 @@ class VehicleParams:
 
 # --------------------------------------------------------------------------- parsing
 def _hull(r: TableReader) -> Hull:
+    length = r.get_float("length", positive=True)
     h = Hull(
-        length_m=r.get_float("length", positive=True),
+        length_m=length,
+        nose_m=r.get_float("nose", positive=True, high=length),
         diameter_m=r.get_float("diameter", positive=True),
         mass_kg=r.get_float("mass", positive=True),
         weight_n=r.get_float("weight", positive=True),

@@ -171,7 +171,7 @@ class LockstepRun:
             gcs_system_id=self.sim.gcs_system_id))
         max_entry = self.sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
         self.judge = DockJudge(scenario.dock, self.sim.dock_truth, scenario.vehicle.radius_m,
-                               max_entry)
+                               max_entry, nose_m=self.vehicle.params.hull.nose_m)
         self.guidance = Guidance(GuidanceConfig.from_scenario(scenario, auto_start=True))
         self.plans: list[tuple[str, PlanResult]] = []
 
@@ -227,7 +227,7 @@ class LockstepRun:
                 self.observe(truth, memory.state)
             k += 1
             verdict = self.judge.update(k * dt, truth.position_ned_m, truth.velocity_ned_mps,
-                                       truth.yaw_rad)
+                                       truth.yaw_rad, truth.pitch_rad)
             if verdict is not None:
                 break
         end = k * dt

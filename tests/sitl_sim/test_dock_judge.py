@@ -20,20 +20,22 @@ HULL = 0.095
 
 
 def fly(judge: DockJudge, start: np.ndarray, velocity: np.ndarray, seconds: float,
-        dt: float = 0.05, *, yaw_rad: float | None = None):
+        dt: float = 0.05, *, yaw_rad: float | None = None, pitch_rad: float = 0.0):
     """Straight-line flight, one judge update per step; the first verdict."""
     for k in range(int(seconds / dt) + 1):
         t = k * dt
         p = start + velocity * t
-        r = judge.update(t, tuple(p), tuple(velocity), yaw_rad)
+        r = judge.update(t, tuple(p), tuple(velocity), yaw_rad, pitch_rad)
         if r is not None:
             return r
     return None
 
 
 def along_axis(offset_lateral: float = 0.0, angle_deg: float = 0.0, speed: float = 1.0,
-               truth: DockTruthConfig | None = None, hull_yaw_deg: float | None = None):
-    judge = DockJudge(DOCK, truth or DockTruthConfig(), HULL, max_entry_speed_mps=1.5)
+               truth: DockTruthConfig | None = None, hull_yaw_deg: float | None = None,
+               nose_m: float = 0.0):
+    judge = DockJudge(DOCK, truth or DockTruthConfig(), HULL, max_entry_speed_mps=1.5,
+                      nose_m=nose_m)
     axis = DOCK.axis_ned
     lateral = np.array([-axis[1], axis[0], 0.0])
     a = math.radians(angle_deg)
@@ -86,6 +88,41 @@ def test_a_hull_crabbed_past_the_funnel_wall_collides() -> None:
     assert crab is not None and crab.outcome == Outcome.COLLISION
     assert "yawed" in crab.reason and crab.hull_yaw_deg == pytest.approx(21.0)
     assert math.isnan(along_axis().hull_yaw_deg)  # not judged without a heading
+
+
+def test_the_nose_is_judged_where_it_crosses_the_mouth() -> None:
+    # the centre 0.4 m off the axis on a course down it, the hull crabbed 10 deg: the nose
+    # is 0.611 sin(10 deg) = 0.106 m further out, past the mouth less the hull radius
+    # (0.505 m), and it reaches the plane 0.611 cos(10 deg) m (0.60 s at 1 m/s) earlier
+    nose = 0.611
+    centre = along_axis(offset_lateral=-0.4, hull_yaw_deg=-10.0)
+    judged = along_axis(offset_lateral=-0.4, hull_yaw_deg=-10.0, nose_m=nose)
+    assert centre is not None and centre.outcome == Outcome.DOCKED
+    assert judged is not None and judged.outcome == Outcome.COLLISION and "rim" in judged.reason
+    assert judged.mouth_offset_m == pytest.approx(0.4 + nose * math.sin(math.radians(10.0)))
+    assert judged.sim_time_s == pytest.approx(10.0 - nose * math.cos(math.radians(10.0)))
+    assert judged.nose_m == nose and centre.nose_m == 0.0
+    # crabbed towards the axis, the nose is nearer it; along the axis it is on it
+    inward = along_axis(offset_lateral=-0.4, hull_yaw_deg=10.0, nose_m=nose)
+    assert inward is not None and inward.outcome == Outcome.DOCKED
+    assert inward.mouth_offset_m == pytest.approx(0.4 - nose * math.sin(math.radians(10.0)))
+    straight = along_axis(hull_yaw_deg=0.0, nose_m=nose)
+    assert straight is not None and straight.mouth_offset_m == pytest.approx(0.0, abs=1e-9)
+    assert straight.sim_time_s == pytest.approx(10.0 - nose)
+    # without a heading the judge has no nose to place: the position is judged
+    assert along_axis(offset_lateral=-0.4, nose_m=nose).sim_time_s == pytest.approx(10.0)
+
+
+def test_a_nose_pitched_up_crosses_above_the_centre() -> None:
+    judge = DockJudge(DOCK, DockTruthConfig(), HULL, max_entry_speed_mps=1.5, nose_m=0.611)
+    axis = np.asarray(DOCK.axis_ned)
+    start = np.asarray(DOCK.position_ned_m) - 10.0 * axis
+    r = fly(judge, start, axis, 30.0, yaw_rad=DOCK.yaw_rad, pitch_rad=math.radians(20.0))
+    assert r is not None and r.crossing_position_ned_m is not None
+    # pitched up 20 deg, the nose is 0.611 sin(20 deg) m above the centre's path (up is -d)
+    assert r.crossing_position_ned_m[2] == pytest.approx(
+        DOCK.position_ned_m[2] - 0.611 * math.sin(math.radians(20.0)))
+    assert r.mouth_offset_m == pytest.approx(0.611 * math.sin(math.radians(20.0)))
 
 
 def test_too_fast_collides() -> None:

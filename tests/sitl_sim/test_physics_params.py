@@ -36,6 +36,8 @@ def test_an_explicit_path_loads_the_same(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("old", "new", "key"), [
     ("mass = 30.48", "mass = -1.0", "[hull].mass"),
+    ("nose = 0.611", "nose = 1.5", "[hull].nose"),  # ahead of the hull's length
+    ("nose = 0.611 ", "# ", "[hull].nose"),
     ("X_uu = -1.62", "X_uu = 1.62", "[drag].X_uu"),
     ("Y_vdot = -35.5", 'Y_vdot = "big"', "[added_mass].Y_vdot"),
     ("max_deg = 13.6", "max_deg = nan", "[fins].max_deg"),
