@@ -31,7 +31,7 @@ def fly(judge: DockJudge, start: np.ndarray, velocity: np.ndarray, seconds: floa
     return None
 
 
-def along_axis(offset_lateral: float = 0.0, angle_deg: float = 0.0, speed: float = 1.0,
+def along_axis(offset_lateral: float = 0.0, angle_deg: float = 0.0, speed: float = 1.0, *,
                truth: DockTruthConfig | None = None, hull_yaw_deg: float | None = None,
                nose_m: float = 0.0):
     judge = DockJudge(DOCK, truth or DockTruthConfig(), HULL, max_entry_speed_mps=1.5,
