@@ -168,6 +168,7 @@ class CompanionConfig:
     plan_timeout_s: float = 60.0  # a plan not back in this long (vehicle s) has failed
     setpoint_lead_s: float = 0.0  # setpoints sample the plan this far ahead of vehicle time
     velocity_lead_s: float = 1.0  # the velocity feed-forward leads the position this much
+    nose_ahead_m: float = 0.0  # the hull's nose ahead of the reported position (hull axis)
 
 
 @dataclass(frozen=True, slots=True)
@@ -316,6 +317,7 @@ def _companion(r: TableReader) -> CompanionConfig:
                                     high=10.0),
         velocity_lead_s=r.get_float("velocity_lead_s", d.velocity_lead_s, non_negative=True,
                                     high=10.0),
+        nose_ahead_m=r.get_float("nose_ahead_m", d.nose_ahead_m, non_negative=True),
     )
     r.done()
     if c.replan_error_m >= c.abort_error_m:
@@ -360,6 +362,9 @@ def parse_scenario(data: Mapping[str, Any], path: str = "<memory>", text: str = 
     no_fly = _no_fly(path, top._raw("no_fly", []))
     planner = _planner(TableReader(path, "planner", top.get_table("planner")))
     companion = _companion(TableReader(path, "companion", top.get_table("companion")))
+    if companion.nose_ahead_m > vehicle.length_m:
+        raise ConfigError(path, "[companion].nose_ahead_m", f"must be at most the vehicle's "
+                          f"length ({vehicle.length_m:g} m), got {companion.nose_ahead_m:g}")
     sim = top.get_table("sim")
     if not isinstance(sim, Mapping):
         raise ConfigError(path, "[sim]", f"must be a table, got {sim!r}")

@@ -59,7 +59,14 @@ from companion.guidance_checks import (
     replan_trigger,
 )
 from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync, run_time_s
-from companion.guidance_planning import coast_for, join_plan, lead_s, request_plan, take_up
+from companion.guidance_planning import (
+    coast_for,
+    join_plan,
+    lead_s,
+    request_plan,
+    take_up,
+    wait_for_guided,
+)
 from companion.guidance_reference import (
     axis_line,
     retime,
@@ -67,7 +74,6 @@ from companion.guidance_reference import (
 )
 from companion.guidance_step import (
     Step,
-    auto_start,
     clock_went_back,
     dock_seen,
     fail_holding,
@@ -126,7 +132,7 @@ class Guidance:
     # ------------------------------------------------------------------ the step
     def step(self, memory: Memory, wall_s: float,
              inputs: Iterable[GuidanceInput] = ()) -> tuple[Memory, list[Action]]:
-        st = Step(memory)
+        st, cfg = Step(memory), self.config
         if memory.state in FINAL_STATES:
             return memory, []
         pre = memory.preflight
@@ -141,23 +147,26 @@ class Guidance:
                 dock_seen(st, item)
                 if st.m.dock_ned_m is not None:
                     st.set(dock_off_reports=off_reports(
-                        self.config, self._dock(st.m), st.m.dock_ned_m, st.m.dock_off_reports))
+                        cfg, self._dock(st.m), st.m.dock_ned_m, st.m.dock_off_reports))
+                    if st.m.state == S.ABORT:
+                        self._follow_dock(st, st.m.dock_ned_m)
             elif isinstance(item, StatusSeen):
                 self._status(st, item.text)
             elif isinstance(item, PlanDone):
                 self._plan_done(st, item)
             if st.m.state in FINAL_STATES:
                 return st.m, st.actions
-        st.set(clock=clock_at(st.m.clock, wall_s, self.config.link_timeout_s + AHEAD_MARGIN_S))
-        mt = self.config.max_time_s
+        st.set(clock=clock_at(st.m.clock, wall_s, cfg.link_timeout_s + AHEAD_MARGIN_S))
+        mt = cfg.max_time_s
         if mt is not None and run_time_s(st.m.clock, wall_s) >= mt:
             max_time_reached(st, mt)
             return st.m, st.actions
-        if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and self._stale(st.m):
-            st.go(S.LINK_LOST, f"no telemetry for {st.now - st.m.clock.last_t_boot_s:.1f} s "
-                               "of vehicle time: stop streaming, the autopilot holds")
-        if plan_overdue(self.config, st.m, st.now):
-            plan_timed_out(st, self.config)
+        silent_s = st.m.clock.now_t_boot_s - st.m.clock.last_t_boot_s
+        if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and silent_s > cfg.link_timeout_s:
+            st.go(S.LINK_LOST, f"no telemetry for {silent_s:.1f} s of vehicle time: stop "
+                               "streaming, the autopilot holds")
+        if plan_overdue(cfg, st.m, st.now):
+            plan_timed_out(st, cfg)
         p = st.m.pending
         if p is not None and p.result is not None and st.now + 1e-9 >= p.t_start_s:
             st.set(pending=None)
@@ -196,9 +205,6 @@ class Guidance:
             self._start_planning(st, "start", "vehicle in GUIDED and armed")
         elif state in (S.TRACKING, S.TERMINAL, S.ABORT):
             self._check_progress(st, v, None if before is None else before.position_ned_m)
-
-    def _stale(self, m: Memory) -> bool:
-        return m.clock.now_t_boot_s - m.clock.last_t_boot_s > self.config.link_timeout_s
 
     # ------------------------------------------------------------------ inputs
     def _status(self, st: Step, text: str) -> None:
@@ -353,11 +359,19 @@ class Guidance:
             return
         st.go(S.ABORT, f"{reason}: {text}", reference=ref, retries=retries, pending=None)
 
+    def _follow_dock(self, st: Step, estimate: Vec3) -> None:
+        """A back-off whose dock estimate moves past ``dock_moved_m`` starts again from here,
+        to the new dock's stand-off point: the retry plans to the estimate, from its axis."""
+        moved = math.dist(estimate, self._dock(st.m))
+        if moved > self.config.dock_moved_m:
+            st.set(plan_dock_ned_m=estimate)
+            self._back_off(st, f"dock estimate moved {moved:.1f} m", st.m.retries)
+
     # ------------------------------------------------------------------ timers
     def _timed(self, st: Step) -> None:
         cfg, m = self.config, st.m
         if m.state == S.WAITING_GUIDED:
-            self._waiting(st)
+            wait_for_guided(st, cfg)
             return
         if m.state not in STREAMING_STATES or m.reference is None:
             return
@@ -378,22 +392,9 @@ class Guidance:
                     st.set(plan_dock_ned_m=dock, dock_off_reports=0)
                     self._abort(st, refused)
                     return
-                st.set(reference=axis_line(cfg.problem, dock, st.now), plan_dock_ned_m=dock,
+                st.set(reference=axis_line(cfg, dock, st.now), plan_dock_ned_m=dock,
                        dock_off_reports=0)
                 st.event("info", f"down the dock axis to {[round(x, 2) for x in dock]}")
         if st.now + 1e-9 < m.next_setpoint_t_s:
             return
         send_setpoint(st, self.config)
-
-    def _waiting(self, st: Step) -> None:
-        cfg, m = self.config, st.m
-        v = m.vehicle
-        if v is None:
-            return
-        if not m.preflight_ok:
-            if m.pending is None:
-                request_plan(self.config, st, "preflight", coast_for(self.config, v),
-                             preflight=True, use_config_dock=True)
-            return
-        if cfg.auto_start:
-            auto_start(st, cfg, v)

@@ -29,7 +29,7 @@ import numpy as np
 
 from companion.config import Vec3
 from companion.guidance_checks import ARRIVED_M, zone_crossed
-from companion.guidance_reference import COAST_TURN_SHARE, vec3
+from companion.guidance_reference import COAST_TURN_SHARE, nose_aim, vec3
 from companion.guidance_types import GuidanceConfig, Reference
 from companion.telemetry import VehicleState
 
@@ -61,9 +61,11 @@ def turn_radius_m(cfg: GuidanceConfig) -> float:
 
 
 def backoff_standoff(cfg: GuidanceConfig, dock_ned_m: Vec3) -> Vec3:
-    """The stand-off point: ``standoff_m`` before the mouth on the dock axis."""
+    """The stand-off point: ``standoff_m`` before the plan's end on its line down the dock
+    axis (:func:`nose_aim`: the mouth itself when the nose is the reported position), so
+    that a retry from it starts outside the planner's approach corridor."""
     axis = np.asarray(cfg.problem.dock.axis_ned, dtype=float)
-    return vec3(np.asarray(dock_ned_m, dtype=float) - cfg.standoff_m * axis)
+    return vec3(np.asarray(nose_aim(cfg, dock_ned_m)) - cfg.standoff_m * axis)
 
 
 def backoff(cfg: GuidanceConfig, dock_ned_m: Vec3, v: VehicleState) -> BackOff:

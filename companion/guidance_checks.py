@@ -11,7 +11,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.config import Vec3
-from companion.guidance_reference import AXIS_INTERCEPT_MAX_RAD, AXIS_LOOKAHEAD_M, dock_frame
+from companion.guidance_reference import (
+    AXIS_INTERCEPT_MAX_RAD,
+    AXIS_LOOKAHEAD_M,
+    dock_frame,
+    nose_aim,
+)
 from companion.guidance_types import GuidanceConfig, Memory
 from companion.telemetry import VehicleState
 
@@ -59,8 +64,9 @@ def at_standoff(cfg: GuidanceConfig, dock: Vec3, v: VehicleState, point_ned_m: V
     planner refuses at once (near the mouth, outside the cone). Farther to the side (a
     back-off that turned away from the dock comes back from 14-23 m off the axis) the
     vehicle flies on to the point: retries planned from 15-17 m back and 16-25 m to the
-    side were sharp S-turns onto the axis that the vehicle lost again near the mouth."""
-    along, radial = dock_frame(cfg.problem, dock, v.position_ned_m)
+    side were sharp S-turns onto the axis that the vehicle lost again near the mouth.
+    "Back" is from the plan's end (:func:`nose_aim`), where the planner's corridor starts."""
+    along, radial = dock_frame(cfg.problem, nose_aim(cfg, dock), v.position_ned_m)
     away = float(np.asarray(v.velocity_ned_mps) @ cfg.problem.dock.axis_ned) < 0.0
     return math.dist(v.position_ned_m, point_ned_m) < ARRIVED_M or (
         along < -cfg.standoff_m and radial <= -0.5 * along and away)

@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 
 from companion.config import Vec3
-from companion.guidance_reference import adopt, coast_line, nearest, start_of
-from companion.guidance_step import Step, fail_holding
+from companion.guidance_reference import adopt, coast_line, nearest, nose_aim, start_of
+from companion.guidance_step import Step, auto_start, fail_holding
 from companion.guidance_types import (
     EXIT_GAVE_UP,
     EXIT_NO_PLAN,
@@ -43,11 +43,11 @@ def request_plan(cfg: GuidanceConfig, st: Step, trigger: str, ref: Reference, *,
     config's dock with ``use_config_dock``), warm from ``ref``'s plan when the dock has
     not moved."""
     t_start = st.now + lead_s(cfg, st.m)
-    problem = cfg.problem.with_start(start_of(ref, t_start))
     dock = cfg.problem.dock.position_ned_m
     if st.m.dock_ned_m is not None and not use_config_dock:
         dock = st.m.dock_ned_m
-        problem = problem.with_dock_position(dock)
+    problem = cfg.problem.with_start(start_of(ref, t_start)).with_dock_position(
+        nose_aim(cfg, dock))
     rid = st.m.next_request_id
     moved = math.dist(dock, cfg.problem.dock.position_ned_m
                       if st.m.plan_dock_ned_m is None else st.m.plan_dock_ned_m)
@@ -131,3 +131,19 @@ def take_up(cfg: GuidanceConfig, st: Step, p: PendingPlan, r: PlanResult, latenc
     else:
         st.event("info", f"plan ({p.trigger}) came in {latency:.1f} s, in state "
                          f"{st.m.state.value}: not used")
+
+
+def wait_for_guided(st: Step, cfg: GuidanceConfig) -> None:
+    """Before the vehicle is handed over: a preflight plan from the live state first, then
+    (with ``auto_start``) the mode change and the arming."""
+    m = st.m
+    v = m.vehicle
+    if v is None:
+        return
+    if not m.preflight_ok:
+        if m.pending is None:
+            request_plan(cfg, st, "preflight", coast_for(cfg, v), preflight=True,
+                         use_config_dock=True)
+        return
+    if cfg.auto_start:
+        auto_start(st, cfg, v)

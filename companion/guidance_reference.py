@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.config import Vec3
-from companion.guidance_types import Reference
+from companion.guidance_types import GuidanceConfig, Reference
 from companion.planner import DockingProblem, PlanResult, Trajectory, VehicleStart
 from companion.telemetry import VehicleState
 
@@ -206,16 +206,29 @@ def axis_speed(axis: np.ndarray, current_ned_mps: np.ndarray, water_mps: float) 
     return ac + math.sqrt(max(disc, 0.0))
 
 
-def axis_line(problem: DockingProblem, dock_ned_m: Vec3, t0_s: float) -> Reference:
-    """Down the dock axis at the approach water speed (sampled as line-of-sight guidance
-    onto the axis, see :func:`_axis_sample`)."""
+def nose_aim(cfg: GuidanceConfig, dock_ned_m: Vec3) -> Vec3:
+    """Where the reported position must be for the nose to be at ``dock_ned_m``: the nose's
+    distance back along the hull's axis at the mouth (the plan's entry heading, crabbed
+    into a cross current, and the dock's pitch). A plan to it ends with the nose in the
+    mouth, at the entry velocity; flown on along its course, the nose stays on the axis."""
+    d = cfg.problem.dock
+    cp = math.cos(d.pitch_rad)
+    hull = np.array([cp * math.cos(d.entry_yaw_rad), cp * math.sin(d.entry_yaw_rad),
+                     -math.sin(d.pitch_rad)])
+    return vec3(np.asarray(dock_ned_m, dtype=float) - cfg.nose_ahead_m * hull)
+
+
+def axis_line(cfg: GuidanceConfig, dock_ned_m: Vec3, t0_s: float) -> Reference:
+    """Down the dock axis, the nose on it (:func:`nose_aim`), at the approach water speed
+    (sampled as line-of-sight guidance onto the axis, see :func:`_axis_sample`)."""
+    problem = cfg.problem
     axis = problem.dock.axis_ned
     c = np.asarray(problem.current_ned_mps, dtype=float)
     speed = axis_speed(axis, c, problem.dock.approach_speed_mps)
     ground = axis * speed
     water = ground - c
     yaw = math.atan2(float(water[1]), float(water[0]))
-    return Reference("axis", t0_s, origin_ned_m=vec3(np.asarray(dock_ned_m)),
+    return Reference("axis", t0_s, origin_ned_m=nose_aim(cfg, dock_ned_m),
                      velocity_ned_mps=vec3(ground), yaw_rad=yaw)
 
 

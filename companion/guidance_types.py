@@ -62,6 +62,9 @@ class GuidanceConfig:
     ``max_time_s``: this far into the run give up (``failed``, exit 4; the run's time is
     :func:`companion.guidance_clock.run_time_s`), holding when anything was streamed and
     the vehicle was last seen in GUIDED and armed; None: no limit.
+    ``nose_ahead_m``: the hull's nose is this far ahead of the position the autopilot
+    reports, along the hull's axis; the plans and the run down the axis bring the nose
+    to the mouth (:func:`companion.guidance_reference.nose_aim`).
     """
 
     problem: DockingProblem
@@ -90,6 +93,7 @@ class GuidanceConfig:
     min_replan_gap_s: float = 5.0
     retime_gain: float = 0.2  # per telemetry sample: how fast the plan's clock follows
     max_time_s: float | None = None
+    nose_ahead_m: float = 0.0
 
     @classmethod
     def from_scenario(cls, sc: Scenario, *, auto_start: bool = False,
@@ -108,7 +112,8 @@ class GuidanceConfig:
             cruise_speed_mps=max(d.approach_speed_mps, sc.vehicle.surge_min_mps),
             dock_length_m=d.length_m, mouth_radius_m=d.mouth_radius_m,
             crossing_zone_m=d.crossing_zone_m,
-            hull_radius_m=sc.vehicle.radius_m, max_time_s=max_time_s)
+            hull_radius_m=sc.vehicle.radius_m, max_time_s=max_time_s,
+            nose_ahead_m=c.nose_ahead_m)
 
 
 # ----------------------------------------------------------------------------- inputs

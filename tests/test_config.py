@@ -193,3 +193,13 @@ def test_plan_timeout_not_above_the_plan_lead_is_refused() -> None:
     # nor below the cap on the learnt latency (15 s), whatever the first guess
     d["companion"] = {"plan_lead_s": 3.0, "plan_timeout_s": 10.0}
     refused(d, "[companion].plan_timeout_s", "cap (15 s), got 10")
+
+
+def test_a_nose_ahead_of_the_hull_or_behind_it_is_refused() -> None:
+    d = paper_data()
+    assert parse_scenario(d, "scn.toml").companion.nose_ahead_m == 0.611
+    d["companion"] = {"nose_ahead_m": 1.7}  # the paper's vehicle is 1.6 m long
+    refused(d, "[companion].nose_ahead_m", "must be at most the vehicle's length (1.6 m), "
+                                           "got 1.7")
+    d["companion"] = {"nose_ahead_m": -0.1}
+    refused(d, "[companion].nose_ahead_m", "got -0.1")

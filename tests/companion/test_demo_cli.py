@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from companion.cli import main
+from tests.toml_text import with_keys
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
 
@@ -64,7 +65,7 @@ def test_a_file_the_config_names_that_cannot_be_read_is_refused_before_anything_
     # the emulator used to be started, its log made, then it exited 2 and the demo 1; a
     # bad companion key left an empty output folder and was exit 1
     cfg = tmp_path / "c.toml"
-    cfg.write_text(PAPER.read_text(encoding="utf-8") + f'\n[{section}]\n{key} = "{value}"\n',
+    cfg.write_text(with_keys(PAPER.read_text(encoding="utf-8"), section, f'{key} = "{value}"'),
                    encoding="utf-8")
     assert main(["demo", str(cfg), "--out", str(tmp_path / "demo")]) == 2
     err = capsys.readouterr().err

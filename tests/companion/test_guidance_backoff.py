@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from companion.config import parse_scenario
-from companion.guidance_backoff import backoff, passed_escape, turn_radius_m
-from companion.guidance_checks import line_up_short
+from companion.guidance_backoff import backoff, backoff_standoff, passed_escape, turn_radius_m
+from companion.guidance_checks import at_standoff, line_up_short
 from companion.guidance_reference import axis_line, sample
 from companion.guidance_types import (
     DockSeen,
@@ -213,7 +213,7 @@ def test_on_the_terminal_run_a_dock_half_a_mouth_across_the_plan_takes_the_axis(
 
 
 def test_the_run_down_the_axis_cuts_in_at_most_15_deg_then_eases_onto_it(cfg) -> None:
-    ref = axis_line(cfg.problem, DOCK, 0.0)  # still water: 1 m/s down the axis
+    ref = axis_line(cfg, DOCK, 0.0)  # still water: 1 m/s down the axis
     for east, angle in [(1.5, 15.0), (0.3, math.degrees(math.atan(0.1))), (0.0, 0.0),
                         (-0.3, -math.degrees(math.atan(0.1)))]:
         s = sample(ref, 5.0, (95.0, east, 10.0))
@@ -270,3 +270,62 @@ def test_reports_off_an_earlier_plans_dock_do_not_move_the_dock_of_the_plan_afte
     assert rig.memory.reference is not None and rig.memory.reference.kind == "plan"
     assert not any(isinstance(a, LogEvent) and a.message.startswith("down the dock axis")
                    for a in acts)
+
+
+def test_a_dock_estimate_moving_during_a_back_off_moves_its_stand_off_point() -> None:
+    # the back-off was built to the plan's dock; the beacon then puts the dock 4 m east:
+    # the stand-off point on the old axis would start the retry 4 m off the new one, and a
+    # dock that moved nearer would put it inside the corridor, where the planner refuses
+    rig = tracking_rig(abort_error_m=8.0, replan_error_m=3.0)
+    rig.north, rig.east = 97.0, 9.0
+    rig.step()
+    assert rig.memory.state == S.ABORT and rig.memory.retries == 1
+    rig.north, rig.east = 97.5, 22.0  # at the escape point: on to the stand-off point
+    rig.step()
+    assert rig.memory.reference is not None
+    assert rig.memory.reference.origin_ned_m == pytest.approx(STANDOFF)
+    rig.step(DockSeen(rig.t, (100.0, 0.5, 10.0)))  # within dock_moved_m: no change
+    assert rig.memory.reference.origin_ned_m == pytest.approx(STANDOFF)
+    got = []
+    for _ in range(30):
+        got += changes(rig.step(DockSeen(rig.t, (100.0, 4.0, 10.0))))
+    est = rig.memory.dock_ned_m
+    assert est is not None and est[1] == pytest.approx(4.0, abs=0.1)
+    assert got and all(s == S.ABORT and "dock estimate moved" in why for s, why in got), got
+    assert rig.memory.retries == 1  # the same back-off, not a retry spent
+    ref = rig.memory.reference
+    assert ref is not None and ref.kind == "point" and ref.then_ned_m is None
+    # the last rebuild was within dock_moved_m of where the estimate settled
+    assert ref.origin_ned_m[0] == pytest.approx(85.0)
+    assert ref.origin_ned_m[1] == pytest.approx(est[1], abs=1.0)
+    assert rig.memory.plan_dock_ned_m is not None
+    assert math.dist(rig.memory.plan_dock_ned_m, est) <= 1.0
+    # the retry, asked at the new stand-off point, plans to the estimate
+    rig.north, rig.east = 85.0, ref.origin_ned_m[1]
+    rig.step()
+    assert rig.memory.state == S.PLANNING
+    assert rig.request().problem.dock.position_ned_m == pytest.approx(
+        rig.memory.dock_ned_m)
+
+
+def test_the_nose_is_aimed_at_the_mouth() -> None:
+    # the nose 0.6 m ahead of the reported position: the plans end, and the run down the
+    # axis runs, that far back along the hull's axis at the entry heading
+    rig = tracking_rig(nose_ahead_m=0.6)
+    req = rig.request()
+    assert req.problem.dock.position_ned_m == pytest.approx((99.4, 0.0, 10.0))
+    cfg = rig.guidance.config
+    assert axis_line(cfg, DOCK, 0.0).origin_ned_m == pytest.approx((99.4, 0.0, 10.0))
+    # crabbed 10 deg to starboard into a current, the hull's axis points that way: the
+    # centre runs 0.6 sin(10 deg) to port of the axis, so the nose is on it
+    crab = math.radians(10.0)
+    crabbed = replace(cfg, problem=cfg.problem.with_dock(replace(cfg.problem.dock,
+                                                                 crab_rad=crab)))
+    aim = axis_line(crabbed, DOCK, 0.0).origin_ned_m
+    assert aim == pytest.approx((100.0 - 0.6 * math.cos(crab), -0.6 * math.sin(crab), 10.0))
+    # the stand-off point, and how far back counts as backed off, are from the plan's end:
+    # a retry from there starts outside the planner's corridor (15 m from where it ends)
+    assert backoff_standoff(cfg, DOCK) == pytest.approx((84.4, 0.0, 10.0))
+    away = (-1.0, 0.0, 0.0)
+    assert not at_standoff(cfg, DOCK, at(84.7, 3.0, away), backoff_standoff(cfg, DOCK))
+    assert at_standoff(cfg, DOCK, at(84.3, 3.0, away), backoff_standoff(cfg, DOCK))

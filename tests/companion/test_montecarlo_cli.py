@@ -17,6 +17,7 @@ import pytest
 from companion.cli import main
 from companion.montecarlo import output
 from companion.montecarlo.plots import PANELS, fig6, panel_values
+from tests.toml_text import with_keys
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
 
@@ -140,9 +141,8 @@ def test_a_closed_loop_campaign_reads_the_files_sim_names_before_the_first_run(
 def test_a_two_process_campaign_reads_the_companions_key_before_the_first_run(
         fast_config: Path, tmp_path: Path, capsys) -> None:
     # each run's daemon failed on it instead (an error row each)
-    fast_config.write_text(fast_config.read_text(encoding="utf-8")
-                           + '\n[companion]\nsigning_key_file = "nokey.bin"\n',
-                           encoding="utf-8")
+    fast_config.write_text(with_keys(fast_config.read_text(encoding="utf-8"), "companion",
+                                     'signing_key_file = "nokey.bin"'), encoding="utf-8")
     out = tmp_path / "m"
     code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "1",
                  "--closed-loop", "--udp", "--out", str(out), "--no-progress"])

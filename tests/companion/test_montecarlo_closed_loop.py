@@ -28,6 +28,7 @@ from companion.montecarlo.udp_loop import fly_udp
 from companion.scenario_files import with_absolute_files
 from sitl_sim.app import check_emulator_files
 from sitl_sim.sim_config import sim_config_of
+from tests.toml_text import with_keys
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
 OUTCOMES = {"docked", "missed", "collision", "timeout", "no_plan", "gave_up"}
@@ -129,8 +130,8 @@ def test_a_copy_written_elsewhere_finds_the_files_the_scenario_names(tmp_path) -
         .read_text(encoding="utf-8"), encoding="utf-8")
     (here / "key.bin").write_bytes(bytes(range(32)))
     cfg = here / "s.toml"
-    cfg.write_text(PAPER.read_text(encoding="utf-8")
-                   + '\n[companion]\nsigning_key_file = "key.bin"\n'
+    cfg.write_text(with_keys(PAPER.read_text(encoding="utf-8"), "companion",
+                             'signing_key_file = "key.bin"')
                    + '\n[sim]\nvehicle_file = "veh.toml"\nsigning_key_file = "key.bin"\n',
                    encoding="utf-8")
     sc = load_scenario(cfg)
