@@ -206,21 +206,22 @@ def axis_speed(axis: np.ndarray, current_ned_mps: np.ndarray, water_mps: float) 
     return ac + math.sqrt(max(disc, 0.0))
 
 
-def nose_aim(cfg: GuidanceConfig, dock_ned_m: Vec3) -> Vec3:
+def nose_aim(cfg: GuidanceConfig, dock_ned_m: Vec3, yaw_rad: float | None = None) -> Vec3:
     """Where the reported position must be for the nose to be at ``dock_ned_m``: the nose's
-    distance back along the hull's axis at the mouth (the plan's entry heading, crabbed
-    into a cross current, and the dock's pitch). A plan to it ends with the nose in the
-    mouth, at the entry velocity; flown on along its course, the nose stays on the axis."""
+    distance back along the hull's axis at the mouth (heading ``yaw_rad``, by default the
+    plan's entry heading, crabbed into a cross current; the dock's pitch). A plan to it
+    ends with the nose in the mouth, at the entry velocity."""
     d = cfg.problem.dock
+    yaw = d.entry_yaw_rad if yaw_rad is None else yaw_rad
     cp = math.cos(d.pitch_rad)
-    hull = np.array([cp * math.cos(d.entry_yaw_rad), cp * math.sin(d.entry_yaw_rad),
-                     -math.sin(d.pitch_rad)])
+    hull = np.array([cp * math.cos(yaw), cp * math.sin(yaw), -math.sin(d.pitch_rad)])
     return vec3(np.asarray(dock_ned_m, dtype=float) - cfg.nose_ahead_m * hull)
 
 
 def axis_line(cfg: GuidanceConfig, dock_ned_m: Vec3, t0_s: float) -> Reference:
-    """Down the dock axis, the nose on it (:func:`nose_aim`), at the approach water speed
-    (sampled as line-of-sight guidance onto the axis, see :func:`_axis_sample`)."""
+    """Down the dock axis at the approach water speed, the hull headed along the water
+    velocity (crabbed into a cross current) and its nose on the axis (:func:`nose_aim`);
+    sampled as line-of-sight guidance onto the axis, see :func:`_axis_sample`."""
     problem = cfg.problem
     axis = problem.dock.axis_ned
     c = np.asarray(problem.current_ned_mps, dtype=float)
@@ -228,7 +229,7 @@ def axis_line(cfg: GuidanceConfig, dock_ned_m: Vec3, t0_s: float) -> Reference:
     ground = axis * speed
     water = ground - c
     yaw = math.atan2(float(water[1]), float(water[0]))
-    return Reference("axis", t0_s, origin_ned_m=nose_aim(cfg, dock_ned_m),
+    return Reference("axis", t0_s, origin_ned_m=nose_aim(cfg, dock_ned_m, yaw),
                      velocity_ned_mps=vec3(ground), yaw_rad=yaw)
 
 

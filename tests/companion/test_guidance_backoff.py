@@ -15,7 +15,7 @@ import pytest
 from companion.config import parse_scenario
 from companion.guidance_backoff import backoff, backoff_standoff, passed_escape, turn_radius_m
 from companion.guidance_checks import at_standoff, line_up_short
-from companion.guidance_reference import axis_line, sample
+from companion.guidance_reference import axis_line, nose_aim, sample
 from companion.guidance_types import (
     DockSeen,
     GuidanceConfig,
@@ -316,13 +316,21 @@ def test_the_nose_is_aimed_at_the_mouth() -> None:
     assert req.problem.dock.position_ned_m == pytest.approx((99.4, 0.0, 10.0))
     cfg = rig.guidance.config
     assert axis_line(cfg, DOCK, 0.0).origin_ned_m == pytest.approx((99.4, 0.0, 10.0))
-    # crabbed 10 deg to starboard into a current, the hull's axis points that way: the
-    # centre runs 0.6 sin(10 deg) to port of the axis, so the nose is on it
+    # a plan crabbed 10 deg to starboard ends with the centre 0.6 sin(10 deg) to port
     crab = math.radians(10.0)
     crabbed = replace(cfg, problem=cfg.problem.with_dock(replace(cfg.problem.dock,
                                                                  crab_rad=crab)))
-    aim = axis_line(crabbed, DOCK, 0.0).origin_ned_m
-    assert aim == pytest.approx((100.0 - 0.6 * math.cos(crab), -0.6 * math.sin(crab), 10.0))
+    assert nose_aim(crabbed, DOCK) == pytest.approx(
+        (100.0 - 0.6 * math.cos(crab), -0.6 * math.sin(crab), 10.0))
+    # the run down the axis in a current from the west heads the hull up into it, to port:
+    # its line runs to starboard of the axis by the nose's offset, so the nose is on it
+    west = GuidanceConfig.from_scenario(parse_scenario(
+        {**SCENARIO, "current": {"speed": 0.2, "direction_deg": 90.0}}))
+    ref = axis_line(replace(west, nose_ahead_m=0.6), DOCK, 0.0)
+    assert ref.yaw_rad == pytest.approx(-math.asin(0.2 / 1.0))
+    hull = np.array([math.cos(ref.yaw_rad), math.sin(ref.yaw_rad), 0.0])
+    assert np.asarray(ref.origin_ned_m) + 0.6 * hull == pytest.approx(DOCK)
+    assert ref.origin_ned_m[1] == pytest.approx(0.6 * 0.2)
     # the stand-off point, and how far back counts as backed off, are from the plan's end:
     # a retry from there starts outside the planner's corridor (15 m from where it ends)
     assert backoff_standoff(cfg, DOCK) == pytest.approx((84.4, 0.0, 10.0))
