@@ -67,11 +67,7 @@ from companion.guidance_planning import (
     take_up,
     wait_for_guided,
 )
-from companion.guidance_reference import (
-    axis_line,
-    retime,
-    sample,
-)
+from companion.guidance_reference import axis_line, nose_ned_m, retime, sample
 from companion.guidance_step import (
     Step,
     clock_went_back,
@@ -204,7 +200,7 @@ class Guidance:
         elif state == S.WAITING_GUIDED and st.m.preflight_ok and guided(v):
             self._start_planning(st, "start", "vehicle in GUIDED and armed")
         elif state in (S.TRACKING, S.TERMINAL, S.ABORT):
-            self._check_progress(st, v, None if before is None else before.position_ned_m)
+            self._check_progress(st, v, None if before is None else nose_ned_m(self.config, before))
 
     # ------------------------------------------------------------------ inputs
     def _status(self, st: Step, text: str) -> None:
@@ -284,7 +280,7 @@ class Guidance:
     def _dock(self, m: Memory) -> tuple[float, float, float]:
         return m.plan_dock_ned_m or m.dock_ned_m or self.config.problem.dock.position_ned_m
 
-    def _check_progress(self, st: Step, v: VehicleState, before_ned_m: Vec3 | None) -> None:
+    def _check_progress(self, st: Step, v: VehicleState, nose_was_ned_m: Vec3 | None) -> None:
         cfg, m = self.config, st.m
         ref = m.reference
         if ref is None:
@@ -310,7 +306,7 @@ class Guidance:
             self._abort(st, f"tracking error {error:.1f} m > {cfg.abort_error_m:g} m")
             return
         dock = self._dock(m)
-        verdict = mouth_verdict(cfg, dock, before_ned_m, v.position_ned_m,
+        verdict = mouth_verdict(cfg, dock, nose_was_ned_m, nose_ned_m(cfg, v),
                                 terminal=m.state == S.TERMINAL)
         if verdict is not None:
             if verdict.outcome == "abort":

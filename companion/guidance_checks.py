@@ -88,7 +88,8 @@ def _crossing(cfg: GuidanceConfig, dock: Vec3, plane_m: float, previous_ned_m: V
 
 def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
                   position_ned_m: Vec3, *, terminal: bool) -> Verdict | None:
-    """The checks at the dock, on the step from the previous telemetry position:
+    """The checks at the dock, on the nose's step from its previous telemetry position
+    (:func:`companion.guidance_reference.nose_ned_m`: what the funnel catches):
 
     - a pass through the mouth plane in the entry direction within ``crossing_zone_m`` of
       the axis: off the mouth (farther than its radius), abort; else hold;

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.config import Vec3
+from companion.geometry import rotation_body_to_ned
 from companion.guidance_types import GuidanceConfig, Reference
 from companion.planner import DockingProblem, PlanResult, Trajectory, VehicleStart
 from companion.telemetry import VehicleState
@@ -212,10 +213,15 @@ def nose_aim(cfg: GuidanceConfig, dock_ned_m: Vec3, yaw_rad: float | None = None
     plan's entry heading, crabbed into a cross current; the dock's pitch). A plan to it
     ends with the nose in the mouth, at the entry velocity."""
     d = cfg.problem.dock
-    yaw = d.entry_yaw_rad if yaw_rad is None else yaw_rad
-    cp = math.cos(d.pitch_rad)
-    hull = np.array([cp * math.cos(yaw), cp * math.sin(yaw), -math.sin(d.pitch_rad)])
-    return vec3(np.asarray(dock_ned_m, dtype=float) - cfg.nose_ahead_m * hull)
+    hull = rotation_body_to_ned(d.entry_yaw_rad if yaw_rad is None else yaw_rad, d.pitch_rad)
+    return vec3(np.asarray(dock_ned_m, dtype=float) - cfg.nose_ahead_m * hull[:, 0])
+
+
+def nose_ned_m(cfg: GuidanceConfig, v: VehicleState) -> Vec3:
+    """Where the vehicle's nose is: ``nose_ahead_m`` ahead of its position on the hull's
+    axis (the checks at the dock judge it, as the funnel does)."""
+    hull = rotation_body_to_ned(v.yaw_rad, v.pitch_rad)[:, 0]
+    return vec3(np.asarray(v.position_ned_m, dtype=float) + cfg.nose_ahead_m * hull)
 
 
 def axis_line(cfg: GuidanceConfig, dock_ned_m: Vec3, t0_s: float) -> Reference:

@@ -337,3 +337,23 @@ def test_the_nose_is_aimed_at_the_mouth() -> None:
     away = (-1.0, 0.0, 0.0)
     assert not at_standoff(cfg, DOCK, at(84.7, 3.0, away), backoff_standoff(cfg, DOCK))
     assert at_standoff(cfg, DOCK, at(84.3, 3.0, away), backoff_standoff(cfg, DOCK))
+
+
+def test_the_checks_at_the_mouth_judge_the_nose() -> None:
+    # the reported position 0.4 m before the mouth plane, 0.62 m to the side of the axis
+    # (inside the funnel wall's line there, 0.65 m): the nose, 0.6 m ahead, is already
+    # through the plane off the mouth (radius 0.6 m)
+    def crossing(nose_m: float) -> list:
+        rig = tracking_rig(nose_ahead_m=nose_m)
+        rig.north, rig.east = 99.0, 0.62  # where the plan (1 m/s north) is at this time
+        rig.t = rig.request().t_start_s + 99.0 - rig.request().problem.start.position_ned_m[0]
+        got = changes(rig.step())
+        rig.north = 99.6
+        rig.t += 0.6
+        return got + changes(rig.step())
+
+    got = crossing(0.6)
+    assert got and got[-1][0] == S.ABORT, got
+    assert got[-1][1].startswith("crossed the mouth plane 0.62 m off the axis"), got
+    centre = crossing(0.0)  # the centre has not crossed, and keeps inside the wall's line
+    assert centre and centre[-1][0] == S.TERMINAL, centre
