@@ -35,7 +35,6 @@ from sitl_sim.autopilot import (
     AutopilotConfig,
     AutopilotStatus,
     CommandLong,
-    FailsafeAction,
     MavResult,
     PositionTarget,
 )
@@ -155,16 +154,9 @@ class Emulator:
         rng = np.random.default_rng(sim.seed)
         self.faults = Faults(sim.faults, rng)
         self.beacon = Beacon(sim.beacon, rng)
-        self.autopilot = Autopilot(AutopilotConfig(
-            accel_with_posvel=sim.accel_with_posvel,
-            ekf_origin_delay_s=sim.ekf_origin_delay_s,
-            failsafe_action=FailsafeAction.from_name(sim.failsafe_gcs),
-            failsafe_timeout_s=sim.failsafe_gcs_timeout_s,
-            gcs_system_id=sim.gcs_system_id))
-        max_entry = sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
-        self.judge = DockJudge(scenario.dock, sim.dock_truth, scenario.vehicle.radius_m,
-                               max_entry, again_after_miss=True,
-                               nose_m=self.vehicle.params.hull.nose_m)
+        self.autopilot = Autopilot(AutopilotConfig.from_sim(sim))
+        self.judge = DockJudge.for_scenario(scenario, sim, self.vehicle.params.hull.nose_m,
+                                            again_after_miss=True)
         key = signing_key_of(scenario, sim)
         self.links: list[Link] = []
         try:

@@ -13,9 +13,12 @@ import logging
 import math
 from dataclasses import dataclass, replace
 from enum import IntEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sitl_sim.physics import GuidedTarget, TruthState
+
+if TYPE_CHECKING:
+    from sitl_sim.sim_config import SimConfig
 
 log = logging.getLogger(__name__)
 
@@ -142,6 +145,15 @@ class AutopilotConfig:
     failsafe_action: FailsafeAction = FailsafeAction.DISARM
     failsafe_timeout_s: float = 5.0
     gcs_system_id: int = 255
+
+    @classmethod
+    def from_sim(cls, sim: SimConfig) -> AutopilotConfig:
+        """The autopilot ``[sim]`` describes."""
+        return cls(accel_with_posvel=sim.accel_with_posvel,
+                   ekf_origin_delay_s=sim.ekf_origin_delay_s,
+                   failsafe_action=FailsafeAction.from_name(sim.failsafe_gcs),
+                   failsafe_timeout_s=sim.failsafe_gcs_timeout_s,
+                   gcs_system_id=sim.gcs_system_id)
 
 
 @dataclass(frozen=True, slots=True)

@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import Dock
-from sitl_sim.sim_config import DockTruthConfig
+from companion.config import Dock, Scenario
+from sitl_sim.sim_config import DockTruthConfig, SimConfig
 
 
 class Outcome(StrEnum):
@@ -119,6 +119,15 @@ class DockJudge:
         # crossing the mouth plane farther than this from the mouth is manoeuvring, not an
         # attempt at the dock: it is not judged (the companion's mouth check uses the same)
         self.judge_radius_m = dock.crossing_zone_m
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario, sim: SimConfig, nose_m: float, *,
+                     again_after_miss: bool = False) -> DockJudge:
+        """The judge of ``scenario``'s funnel where ``[sim.dock_truth]`` puts it, with the
+        entry speed limit ``[sim].max_entry_speed`` gives it (the dock's otherwise)."""
+        max_entry = sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
+        return cls(scenario.dock, sim.dock_truth, scenario.vehicle.radius_m, max_entry,
+                   again_after_miss=again_after_miss, nose_m=nose_m)
 
     def pose(self, t_s: float) -> DockPose:
         if self._static is not None:

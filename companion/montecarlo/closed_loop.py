@@ -53,7 +53,6 @@ from sitl_sim.autopilot import (
     Autopilot,
     AutopilotConfig,
     CommandLong,
-    FailsafeAction,
     PositionTarget,
 )
 from sitl_sim.beacon import Beacon
@@ -163,15 +162,8 @@ class LockstepRun:
         self.vehicle = make_vehicle(scenario, self.sim)
         rng = np.random.default_rng(self.sim.seed)
         self.beacon = Beacon(self.sim.beacon, rng)
-        self.autopilot = Autopilot(AutopilotConfig(
-            accel_with_posvel=self.sim.accel_with_posvel,
-            ekf_origin_delay_s=self.sim.ekf_origin_delay_s,
-            failsafe_action=FailsafeAction.from_name(self.sim.failsafe_gcs),
-            failsafe_timeout_s=self.sim.failsafe_gcs_timeout_s,
-            gcs_system_id=self.sim.gcs_system_id))
-        max_entry = self.sim.max_entry_speed_mps or scenario.dock.entry_speed_limit_mps
-        self.judge = DockJudge(scenario.dock, self.sim.dock_truth, scenario.vehicle.radius_m,
-                               max_entry, nose_m=self.vehicle.params.hull.nose_m)
+        self.autopilot = Autopilot(AutopilotConfig.from_sim(self.sim))
+        self.judge = DockJudge.for_scenario(scenario, self.sim, self.vehicle.params.hull.nose_m)
         self.guidance = Guidance(GuidanceConfig.from_scenario(scenario, auto_start=True))
         self.plans: list[tuple[str, PlanResult]] = []
 
