@@ -22,6 +22,13 @@ def rotation_body_to_ned(yaw_rad: float, pitch_rad: float) -> np.ndarray:
     return np.array([[cy * cp, -sy, cy * sp], [sy * cp, cy, sy * sp], [-sp, 0.0, cp]])
 
 
+def hull_axis_ned(yaw_rad: float, pitch_rad: float) -> tuple[float, float, float]:
+    """The body x axis in NED (the first column of :func:`rotation_body_to_ned`), in
+    scalars: it is taken on every physics step and every telemetry sample."""
+    c = math.cos(pitch_rad)
+    return (c * math.cos(yaw_rad), c * math.sin(yaw_rad), -math.sin(pitch_rad))
+
+
 def body_to_ned(yaw_rad: np.ndarray, pitch_rad: np.ndarray, body: np.ndarray) -> np.ndarray:
     """Rotate body-frame vectors to NED, vectorised: angles shape (N,), body shape (N, 3)."""
     cy, sy = np.cos(yaw_rad), np.sin(yaw_rad)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.config import Vec3
-from companion.geometry import rotation_body_to_ned
+from companion.geometry import hull_axis_ned
 from companion.guidance_types import GuidanceConfig, Reference
 from companion.planner import DockingProblem, PlanResult, Trajectory, VehicleStart
 from companion.telemetry import VehicleState
@@ -213,15 +213,16 @@ def nose_aim(cfg: GuidanceConfig, dock_ned_m: Vec3, yaw_rad: float | None = None
     plan's entry heading, crabbed into a cross current; the dock's pitch). A plan to it
     ends with the nose in the mouth, at the entry velocity."""
     d = cfg.problem.dock
-    hull = rotation_body_to_ned(d.entry_yaw_rad if yaw_rad is None else yaw_rad, d.pitch_rad)
-    return vec3(np.asarray(dock_ned_m, dtype=float) - cfg.nose_ahead_m * hull[:, 0])
+    hull = hull_axis_ned(d.entry_yaw_rad if yaw_rad is None else yaw_rad, d.pitch_rad)
+    n = cfg.nose_ahead_m
+    return (dock_ned_m[0] - n * hull[0], dock_ned_m[1] - n * hull[1], dock_ned_m[2] - n * hull[2])
 
 
 def nose_ned_m(cfg: GuidanceConfig, v: VehicleState) -> Vec3:
     """Where the vehicle's nose is: ``nose_ahead_m`` ahead of its position on the hull's
     axis (the checks at the dock judge it, as the funnel does)."""
-    hull = rotation_body_to_ned(v.yaw_rad, v.pitch_rad)[:, 0]
-    return vec3(np.asarray(v.position_ned_m, dtype=float) + cfg.nose_ahead_m * hull)
+    hull, n, p = hull_axis_ned(v.yaw_rad, v.pitch_rad), cfg.nose_ahead_m, v.position_ned_m
+    return (p[0] + n * hull[0], p[1] + n * hull[1], p[2] + n * hull[2])
 
 
 def axis_line(cfg: GuidanceConfig, dock_ned_m: Vec3, t0_s: float) -> Reference:

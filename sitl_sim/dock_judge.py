@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from companion.config import Dock, Scenario
+from companion.geometry import hull_axis_ned
 from sitl_sim.sim_config import DockTruthConfig, SimConfig
 
 
@@ -144,12 +145,10 @@ class DockJudge:
             return None
         pose = self.pose(t_s)
         if yaw_rad is not None and self.nose_m:
-            # the hull's axis, in scalars: this runs every physics step (a rotation matrix
-            # cost 2.3 us of the 3.4 us an update took)
-            n, c = self.nose_m, self.nose_m * math.cos(pitch_rad)
-            position_ned_m = (position_ned_m[0] + c * math.cos(yaw_rad),
-                              position_ned_m[1] + c * math.sin(yaw_rad),
-                              position_ned_m[2] - n * math.sin(pitch_rad))
+            # in scalars: this runs every physics step (a rotation matrix cost 2.3 us of
+            # the 3.4 us an update took)
+            h, n, q = hull_axis_ned(yaw_rad, pitch_rad), self.nose_m, position_ned_m
+            position_ned_m = (q[0] + n * h[0], q[1] + n * h[1], q[2] + n * h[2])
         p = np.asarray(position_ned_m, dtype=float)
         v = np.asarray(velocity_ned_mps, dtype=float) - pose.velocity_ned_mps
         rel = p - pose.mouth_ned_m

@@ -8,10 +8,11 @@ def with_keys(text: str, section: str, body: str) -> str:
     when the text has one (TOML refuses a table declared twice), else in a new section at
     the end."""
     header = f"[{section}]\n"
-    at = text.find("\n" + header)
     if text.startswith(header):
-        at = -1
-    elif at < 0:
-        return f"{text.rstrip()}\n\n{header}{body.rstrip()}\n"
-    cut = at + 1 + len(header)
+        cut = len(header)
+    else:
+        at = text.find("\n" + header)
+        if at < 0:
+            return f"{text.rstrip()}\n\n{header}{body.rstrip()}\n"
+        cut = at + 1 + len(header)
     return f"{text[:cut]}{body.rstrip()}\n{text[cut:]}"
