@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.geometry import body_to_ned
 from companion.review.reader import Recording, utc_text
 from companion.review.session_data import SessionData
 
@@ -72,6 +73,8 @@ def clearances(data: SessionData) -> list[dict[str, Any]]:
 
 def mouth_crossing(data: SessionData) -> dict[str, Any]:
     """Mouth offset and approach angle: the truth log's if given, else from the flown path
+    of the nose (``[companion].nose_ahead_m`` ahead of the reported position on the hull's
+    axis: what the funnel catches, and what the emulator's judge and the guidance judge)
     where it first crosses the mouth plane (inwards along the dock axis). A path that ends
     short of the plane, heading in fast enough to reach it within ``EXTRAPOLATE_PERIODS``
     telemetry periods (the log of a docking ends at the dock's report, up to a sample
@@ -89,10 +92,14 @@ def mouth_crossing(data: SessionData) -> dict[str, Any]:
         return {"source": "none", **none}
     dock = data.scenario.dock
     axis = dock.axis_ned
-    rel = tr.position_ned_m - np.asarray(dock.position_ned_m)
+    nose_m = data.scenario.companion.nose_ahead_m
+    ahead = np.zeros_like(tr.position_ned_m)
+    ahead[:, 0] = nose_m
+    rel = (tr.position_ned_m + body_to_ned(tr.yaw_rad, tr.pitch_rad, ahead)
+           - np.asarray(dock.position_ned_m))
     s = rel @ axis
     crossing = np.nonzero((s[:-1] < 0.0) & (s[1:] >= 0.0))[0]
-    source = "flown path"
+    source = f"flown path of the nose, {nose_m:g} m ahead" if nose_m else "flown path"
     if crossing.size:
         k = int(crossing[0])
         f = -s[k] / (s[k + 1] - s[k])
@@ -104,9 +111,9 @@ def mouth_crossing(data: SessionData) -> dict[str, Any]:
         period = float(np.median(np.diff(tr.t_boot_s)))
         if not (s[-1] < 0.0 and closing > 0.0
                 and -s[-1] / closing <= EXTRAPOLATE_PERIODS * period):
-            return {"source": "flown path (never crossed the mouth plane)", **none}
+            return {"source": f"{source} (never crossed the mouth plane)", **none}
         at = rel[-1] + v * (-s[-1] / closing)
-        source = f"flown path, carried {-s[-1]:.2f} m on to the mouth plane"
+        source = f"{source}, carried {-s[-1]:.2f} m on to the mouth plane"
     offset = float(np.linalg.norm(at - (at @ axis) * axis))
     speed = float(np.linalg.norm(v))
     angle = math.degrees(math.acos(max(-1.0, min(1.0, float(v @ axis) / speed)))) if speed else 0.0

@@ -159,12 +159,16 @@ def test_tracking_error_leaves_out_gaps_and_setpoints_sent_ahead_of_time(tmp_pat
     assert s["tracking_error_m"] == {"rms": 0.0, "max": 0.0, "samples": inside}
 
 
-def _session_ending_short(tmp_path: Path, gap_m: float, speed_mps: float) -> dict[str, Any]:
-    """A paper-scenario session whose last positions run down the dock axis (north, 0.3 m
-    east of it) at ``speed_mps`` and stop ``gap_m`` before the mouth (north 150 m)."""
+def _session_ending_short(tmp_path: Path, gap_m: float, speed_mps: float,
+                          nose_ahead_m: float = 0.0) -> dict[str, Any]:
+    """A paper-scenario session (``nose_ahead_m`` its nose) whose last positions run down
+    the dock axis (north, 0.3 m east of it) at ``speed_mps`` and stop ``gap_m`` before the
+    mouth (north 150 m)."""
     from companion.session_log import SessionLog  # noqa: PLC0415
 
     config = (Path(__file__).resolve().parents[2] / "configs" / "paper.toml").read_text()
+    assert "\nnose_ahead_m = 0.611\n" in config
+    config = config.replace("\nnose_ahead_m = 0.611\n", f"\nnose_ahead_m = {nose_ahead_m}\n")
     log = SessionLog.open(tmp_path, "paper", config, "v", {})
     for k in range(20):
         t = 50.0 + 0.05 * k
@@ -191,6 +195,19 @@ def test_a_path_that_stops_short_of_the_mouth_never_crossed_it(tmp_path) -> None
     assert far["mouth_offset_m"] is None
     stopped = _session_ending_short(tmp_path / "stopped", gap_m=0.01, speed_mps=0.0)
     assert stopped["mouth_offset_m"] is None
+
+
+def test_the_crossing_is_the_noses(tmp_path) -> None:
+    # the paper's vehicle reports its centre 0.611 m behind the nose, and a docking's log
+    # ends when the nose is in the mouth: the centre 0.64 m short of the plane, the nose
+    # 0.03 m short, carried on to it (the centre's path "never crossed")
+    mouth = _session_ending_short(tmp_path, gap_m=0.64, speed_mps=1.3, nose_ahead_m=0.611)
+    assert mouth["source"] == ("flown path of the nose, 0.611 m ahead, carried 0.03 m on to "
+                               "the mouth plane")
+    assert mouth["mouth_offset_m"] == pytest.approx(0.3, abs=1e-6)
+    assert mouth["speed_mps"] == pytest.approx(1.3)
+    centre = _session_ending_short(tmp_path / "centre", gap_m=0.64, speed_mps=1.3)
+    assert centre["source"] == "flown path (never crossed the mouth plane)"
 
 
 def test_tlog_reads_back_with_pymavlink_with_the_same_messages(rec, tmp_path) -> None:
