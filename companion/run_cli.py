@@ -24,7 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="pymavlink connection string (udpin:0.0.0.0:14550, udpout:HOST:PORT, "
                         "tcp:HOST:PORT, a serial device /dev/ttyACM0 or /dev/ttyACM0,BAUD; "
                         "115200 baud when not given)")
-    p.add_argument("--log-dir", type=Path, metavar="DIR", help="write the session log here")
+    p.add_argument("--log-dir", type=Path, metavar="DIR",
+                   help="write the session log here (without it the session is not logged)")
     p.add_argument("--auto-start", action="store_true",
                    help="switch the vehicle to GUIDED and arm it (else wait for the operator)")
     p.add_argument("--max-time", type=positive_float, metavar="S",
