@@ -125,7 +125,8 @@ def _cell(st: dict[str, Any], digits: int) -> str:
 
 def render_markdown(summary: dict[str, dict[str, Any]]) -> str:
     """A markdown table: per experiment, mean ± std, median [min, max] of each metric over
-    its population, success rate and redraws."""
+    its population, success rate and redraws; then the failures by cause and the mean
+    violation per constraint (all runs), one table each."""
     cols = [("flight_time_s", "flight time (s)", 1), ("path_length_m", "path length (m)", 1),
             ("avg_speed_mps", "avg speed (m/s)", 2), ("violation_pct", "violation (%)", 2),
             ("rmsd_m", "terminal RMSD (m)", 3), ("plan_time_s", "plan time (s)", 2)]
@@ -139,4 +140,16 @@ def render_markdown(summary: dict[str, dict[str, Any]]) -> str:
                  f"{100 * s['success_rate']:.0f} %",
                  *(_cell(s["metrics"][k], d) for k, _, d in cols)]
         lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "Failures by cause:", "", "| experiment | cause | runs |", "|---|---|---|"]
+    for exp, s in summary.items():
+        lines += [f"| {exp} | {cause} | {n} |" for cause, n in s["failures"].items()]
+        if not s["failures"]:
+            lines.append(f"| {exp} | none | 0 |")
+    names = list(next(iter(summary.values()))["violation_pct_per_constraint"]) if summary else []
+    lines += ["", "Mean violation per constraint, all runs (%):", "",
+              "| experiment | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for exp, s in summary.items():
+        pct = s["violation_pct_per_constraint"]
+        lines.append(f"| {exp} | " + " | ".join(
+            "-" if pct[k] is None else f"{pct[k]:.2f}" for k in names) + " |")
     return "\n".join(lines)

@@ -140,6 +140,17 @@ def test_summary_by_hand() -> None:
     assert "standard" in table and "50.0%" in table
     md = render_markdown(s).splitlines()
     assert md[3].startswith("| 1 | 4 | 4 | 2 | 50 % | 15.0 ± 7.1, median 15.0 [10.0, 20.0] |")
+    # the failures by cause and the violation per constraint, as summary.json has them
+    causes = md.index("Failures by cause:")
+    assert md[causes + 4:causes + 7] == ["| standard | none | 0 |",
+                                         "| 1 | current_across_dock | 1 |",
+                                         "| 1 | infeasible:sway | 1 |"]
+    viol = md.index("Mean violation per constraint, all runs (%):")
+    head = md[viol + 2].strip("| ").split(" | ")
+    assert head[0] == "experiment" and head[1:] == list(CONSTRAINTS)
+    row = dict(zip(head, md[viol + 5].strip("| ").split(" | "), strict=True))
+    assert row["experiment"] == "1" and row["sway"] == "3.33"
+    assert {row[k] for k in CONSTRAINTS if k != "sway"} == {"0.00"}
 
 
 def test_progress_line() -> None:
