@@ -117,15 +117,21 @@ def run(ns: argparse.Namespace) -> int:
     else:
         sys.stdout.write(render(summary) + "\n")
     if not result.feasible:
-        err.write(f"companion plan: no feasible plan: {result.message}\n")
+        unwritten = [o for o, given in (("--csv", ns.csv), ("--plot", ns.plot))
+                     if given and o not in outputs]
+        note = f" (no trajectory: {' and '.join(unwritten)} not written)" if unwritten else ""
+        err.write(f"companion plan: no feasible plan: {result.message}{note}\n")
         return 3
     return 0
 
 
 def render(summary: dict[str, Any]) -> str:
+    def figure(key: str, unit: str) -> str:
+        return "n/a" if summary[key] is None else f"{summary[key]} {unit}"
+
     lines = [f"status        {summary['status']}",
-             f"flight time   {summary['flight_time_s']} s",
-             f"path length   {summary['path_length_m']} m",
+             f"flight time   {figure('flight_time_s', 's')}",
+             f"path length   {figure('path_length_m', 'm')}",
              f"plan time     {summary['plan_time_s']} s ({summary['solver']}, "
              f"{summary['evaluations']} evaluations)"]
     bad = {k: v for k, v in summary["violations"].items() if v}

@@ -180,7 +180,15 @@ def test_a_cross_current_the_dock_cannot_take_exits_3_naming_the_course(
     assert summary["status"] == "infeasible"
     assert summary["violations"]["approach_course"] > 0.0
     assert "approach_course" in captured.err and captured.err.count("\n") == 1
+    assert captured.err.endswith("(no trajectory: --csv not written)\n"), captured.err
     assert not out.exists(), "no trajectory, no CSV"
+    # the text summary says n/a where there is no figure
+    png = tmp_path / "plan.png"
+    assert main(["plan", str(cfg), "--csv", str(out), "--plot", str(png)]) == 3
+    captured = capsys.readouterr()
+    assert "flight time   n/a\n" in captured.out and "path length   n/a\n" in captured.out
+    assert captured.err.endswith("(no trajectory: --csv and --plot not written)\n")
+    assert not png.exists()
 
 
 def test_a_start_too_close_to_the_dock_is_bad_input(
