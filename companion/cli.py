@@ -15,6 +15,9 @@ from companion import __version__, demo, plan_cli, run_cli
 from companion.montecarlo import cli as montecarlo_cli
 from companion.review import cli_review
 
+DESCRIPTION = ("Onboard docking guidance for an AUV: plan a docking trajectory, fly it over "
+               "MAVLink, review the session log, run Monte Carlo campaigns.")
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
@@ -36,7 +39,7 @@ SUBCOMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None],
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="companion", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="companion", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"companion {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, text, add_arguments, run in SUBCOMMANDS:
