@@ -64,6 +64,7 @@ from companion.guidance_planning import (
     join_plan,
     lead_s,
     request_plan,
+    retry_line,
     take_up,
     wait_for_guided,
 )
@@ -271,7 +272,8 @@ class Guidance:
             # a fresh plan, the old one streams meanwhile
             request_plan(self.config, st, trigger, st.m.reference)
             return
-        ref = coast_for(self.config, v)
+        ref = (retry_line(cfg, v, self._dock(m)) if trigger.startswith("retry")
+               else coast_for(cfg, v))
         st.set(reference=ref)
         st.go(S.PLANNING, reason if trigger == "start" else f"{reason}: replan")
         request_plan(self.config, st, trigger, ref)

@@ -7,7 +7,15 @@ from __future__ import annotations
 import math
 
 from companion.config import Vec3
-from companion.guidance_reference import adopt, coast_line, nearest, nose_aim, start_of
+from companion.guidance_reference import (
+    adopt,
+    coast_line,
+    is_loiter,
+    loiter_circle,
+    nearest,
+    nose_aim,
+    start_of,
+)
 from companion.guidance_step import Step, auto_start, fail_holding
 from companion.guidance_types import (
     EXIT_GAVE_UP,
@@ -41,8 +49,11 @@ def request_plan(cfg: GuidanceConfig, st: Step, trigger: str, ref: Reference, *,
                  preflight: bool = False, use_config_dock: bool = False) -> None:
     """Ask for a plan from ``ref`` one planning latency ahead, to the dock estimate (the
     config's dock with ``use_config_dock``), warm from ``ref``'s plan when the dock has
-    not moved."""
-    t_start = st.now + lead_s(cfg, st.m)
+    not moved. From a loiter circle the plan starts ``plan_lead_max_s`` ahead: the
+    vehicle is on the circle wherever that is, and a retry's plan (a turn back to the
+    dock from beside it, slower to find than the replans the latency was learnt from)
+    comes back before it on a busy machine too."""
+    t_start = st.now + (cfg.plan_lead_max_s if is_loiter(ref) else lead_s(cfg, st.m))
     dock = cfg.problem.dock.position_ned_m
     if st.m.dock_ned_m is not None and not use_config_dock:
         dock = st.m.dock_ned_m
@@ -64,6 +75,21 @@ def coast_for(cfg: GuidanceConfig, v: VehicleState) -> Reference:
     return coast_line(v, p.current_ned_mps, cfg.cruise_speed_mps, p.limits.surge_max_mps,
                       yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s,
                       centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
+
+
+def retry_line(cfg: GuidanceConfig, v: VehicleState, dock: Vec3) -> Reference:
+    """What a retry's plan starts from: a loiter circle turning away from ``dock``
+    (:func:`loiter_circle`), or the coast line when the circle would enter a no-fly zone.
+    A vehicle back at the stand-off point from the escape point comes in across the axis
+    at up to 2 m/s: on the coast line, a plan that took a second or two of wall time at 5x
+    speed-up came back 10-40 m behind the vehicle, and the one asked again from there was
+    later still; one asked while the vehicle was heading for the dock started by the
+    mouth."""
+    p = cfg.problem
+    ref = loiter_circle(v, p.current_ned_mps, cfg.cruise_speed_mps, p.limits.surge_max_mps,
+                        yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s, away_from_ned_m=dock,
+                        centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
+    return coast_for(cfg, v) if ref is None else ref
 
 
 def join_plan(st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
@@ -109,7 +135,8 @@ def take_up(cfg: GuidanceConfig, st: Step, p: PendingPlan, r: PlanResult, latenc
                 AGAIN):
             # the vehicle left the line the plan started on: adopted, the plan would
             # abort at once and spend a retry; plan once more from where it is
-            coast = coast_for(cfg, v)
+            coast = (retry_line(cfg, v, p.dock_ned_m) if is_loiter(st.m.reference)
+                     else coast_for(cfg, v))
             st.set(reference=coast)
             st.event("warning", f"plan ready ({p.trigger}) but the vehicle is {gap:.1f} m "
                                 "from it: planning again from the vehicle")

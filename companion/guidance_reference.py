@@ -3,7 +3,8 @@
 Pure functions over :class:`companion.guidance_types.Reference`. A plan is sampled at
 ``t - t0`` and continued past its end in a straight line at its final velocity. The
 "coast" line (flown while a first plan is computed) holds the heading and depth at a
-cruise water speed; the "axis" line runs down the dock axis through the funnel at the
+cruise water speed; the loiter circle (flown while a retry's plan is computed) turns
+away from the dock; the "axis" line runs down the dock axis through the funnel at the
 dock's approach water speed, crabbed against the current so the ground track stays on
 the axis, and is flown onto the axis by line of sight.
 """
@@ -33,6 +34,7 @@ COAST_SAMPLES = 81  # along those 20 s: 0.25 s apart
 COAST_TURN_STEP_RAD = math.radians(5.0)
 COAST_TURNS = 36  # to 180 deg either way
 COAST_TURN_SHARE = 0.8  # of the heading-rate limit: a turn the autopilot can follow
+LOITER_S = 3600.0  # a loiter circle's turn: longer than any plan takes
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,6 +200,50 @@ def coast_line(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: flo
                 return max(found, key=lambda x: x[0])[1]
     assert best is not None
     return best[1]
+
+
+def loiter_circle(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: float,
+                  surge_max_mps: float, *, yaw_rate_max_rad_s: float, away_from_ned_m: Vec3,
+                  centers_ned_m: np.ndarray | None = None, radii_m: np.ndarray | None = None
+                  ) -> Reference | None:
+    """A circle from the vehicle at its depth and the cruise water speed, turning at
+    ``COAST_TURN_SHARE`` of the heading-rate limit to the side away from
+    ``away_from_ned_m`` (a ``line`` whose turn lasts ``LOITER_S``), or None when one
+    revolution and ``COAST_CLEAR_S`` more of it (drifting with the current) would enter a
+    no-fly sphere (``centers_ned_m`` (K, 3), ``radii_m`` grown). Flown while a retry's
+    plan is computed: wherever that plan starts on it, the vehicle is still near when
+    the plan comes back, however late (on a straight coast line it runs on at up to the
+    surge limit, 10-40 m in a slow plan's time). At the cruise speed, not the vehicle's
+    (the point flown back to the stand-off point is flown at up to 2 m/s): the circle is
+    half as wide, and a vehicle faster than it has slowed to it within a few seconds,
+    before a plan starting ``plan_lead_max_s`` along it."""
+    yaw0 = state.yaw_rad
+    h0 = np.array([math.cos(yaw0), math.sin(yaw0), 0.0])
+    speed = min(cruise_mps, surge_max_mps)
+    rate = COAST_TURN_SHARE * yaw_rate_max_rad_s
+    if not (math.isfinite(rate) and rate > 0.0):
+        return None
+    to = np.asarray(away_from_ned_m, dtype=float) - np.asarray(state.position_ned_m)
+    side = h0[0] * to[1] - h0[1] * to[0]  # > 0: the point is to starboard
+    rate = -rate if side > 0.0 else rate
+    yaw_end = yaw0 + rate * LOITER_S
+    c_h = (float(current_ned_mps[0]), float(current_ned_mps[1]), 0.0)
+    ground = np.array([math.cos(yaw_end), math.sin(yaw_end), 0.0]) * speed + np.asarray(c_h)
+    ref = Reference("line", state.position_t_boot_s, origin_ned_m=state.position_ned_m,
+                    velocity_ned_mps=vec3(ground), yaw_rad=yaw_end, turn_rate_rad_s=rate,
+                    turn_s=LOITER_S, current_ned_mps=c_h)
+    if radii_m is not None and len(radii_m):
+        tau = np.linspace(0.0, 2.0 * math.pi / abs(rate) + COAST_CLEAR_S, 4 * COAST_SAMPLES)
+        p = line_states(ref, tau)[0]
+        gap = np.linalg.norm(p[:, None, :] - np.asarray(centers_ned_m)[None], axis=2)
+        if (gap < np.asarray(radii_m)[None]).any():
+            return None
+    return ref
+
+
+def is_loiter(ref: Reference | None) -> bool:
+    """Whether ``ref`` is a :func:`loiter_circle`."""
+    return ref is not None and ref.kind == "line" and ref.turn_s >= LOITER_S
 
 
 def axis_speed(axis: np.ndarray, current_ned_mps: np.ndarray, water_mps: float) -> float:

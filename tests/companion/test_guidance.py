@@ -14,6 +14,7 @@ from companion.config import parse_scenario
 from companion.guidance import Guidance
 from companion.guidance_checks import zone_crossed
 from companion.guidance_clock import clock_at, clock_on_telemetry, run_time_s
+from companion.guidance_reference import sample
 from companion.guidance_types import (
     Action,
     Arm,
@@ -79,11 +80,13 @@ class Rig:
     east: float = 0.0
     mode: int = 19
     armed: bool = False
+    velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    yaw: float = 0.0
     log: list[Action] = field(default_factory=list)
 
     def state(self) -> VehicleState:
-        return VehicleState(self.t, self.t, self.t, (self.north, self.east, 10.0), (1.0, 0.0, 0.0),
-                            0.0, 0.0, 0.0, 0.0, self.mode, "GUIDED" if self.mode == 4
+        return VehicleState(self.t, self.t, self.t, (self.north, self.east, 10.0), self.velocity,
+                            0.0, 0.0, self.yaw, 0.0, self.mode, "GUIDED" if self.mode == 4
                             else f"MODE_{self.mode}", self.armed)
 
     def step(self, *inputs: GuidanceInput, telemetry: bool = True) -> list[Action]:
@@ -390,6 +393,40 @@ def test_large_tracking_error_aborts_then_retries_then_gives_up() -> None:
     assert got[-1][0] == S.FAILED and "gave up after 1 retries" in got[-1][1]
     assert rig.memory.exit_code == 4
     assert setpoints(acts)[-1].hold and setpoints(acts)[-1].setpoint.type_mask == 2552
+
+
+def test_a_retry_from_across_the_axis_is_planned_on_a_loiter_circle_turning_away() -> None:
+    # back at the stand-off point (85 m north, the dock at 100) coming in from the escape
+    # point across the axis, heading west at 1.8 m/s: the retry's plan starts on a circle
+    # at the cruise speed turning away from the dock (to port), the longest lead ahead,
+    # and the vehicle flies the circle meanwhile; a plan
+    # back so late that the vehicle has gone round half of it is asked for once more
+    # from the circle, which the vehicle keeps flying
+    rig = tracking_rig(max_retries=1, abort_error_m=3.0, replan_error_m=2.0)
+    rig.east = 9.0
+    rig.step()
+    rig.north, rig.east, rig.yaw, rig.velocity = 85.0, 1.0, -math.pi / 2, (0.0, -1.8, 0.0)
+    assert changes(rig.step())[0][1] == "at the stand-off point: retry 1 of 1: replan"
+    ref = rig.memory.reference
+    assert ref is not None and ref.kind == "line" and ref.turn_rate_rad_s < 0.0
+    req = rig.request()
+    start = req.problem.start
+    lead = req.t_start_s - rig.t
+    assert lead == pytest.approx(rig.guidance.config.plan_lead_max_s)  # on the circle
+    rate = 0.8 * rig.guidance.config.problem.limits.yaw_rate_max_rad_s
+    assert start.yaw_rad == pytest.approx(-math.pi / 2 - rate * lead)
+    cruise = rig.guidance.config.cruise_speed_mps
+    assert math.dist(start.position_ned_m, (85.0, 1.0, 10.0)) <= 2.0 * cruise / rate
+    assert start.position_ned_m[0] < 85.0  # turning away from the dock
+    half = math.pi / rate
+    rig.advance(half, move=False)
+    far = sample(ref, rig.t).position_ned_m
+    assert far[0] == pytest.approx(85.0 - 2.0 * cruise / rate, abs=0.01)  # the far side
+    rig.north, rig.east = far[0], far[1]
+    rig.answer(straight_plan(start.position_ned_m[0]))
+    assert rig.memory.state == S.PLANNING and rig.request().trigger == "retry 1 (again)"
+    again = rig.memory.reference
+    assert again is not None and again.kind == "line" and again.turn_s == ref.turn_s
 
 
 def test_a_plan_ready_far_from_the_vehicle_is_asked_for_once_more() -> None:

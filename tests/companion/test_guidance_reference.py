@@ -8,7 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from companion.guidance_reference import COAST_CLEAR_S, coast_line, retime, sample, start_of
+from companion.guidance_reference import (
+    COAST_CLEAR_S,
+    coast_line,
+    is_loiter,
+    loiter_circle,
+    retime,
+    sample,
+    start_of,
+)
 from companion.guidance_types import Reference
 from companion.planner import PlanResult, PlanStatus, Trajectory
 from companion.telemetry import VehicleState
@@ -184,3 +192,48 @@ def test_boxed_in_the_coast_line_turns_for_the_most_room() -> None:
     assert ref.kind == "line" and ref.turn_s > 0.0
     got = line_gap_m(ref, centers, radii, COAST_CLEAR_S)
     assert line_gap_m(coast(v), centers, radii, COAST_CLEAR_S) < got < 0.0
+
+
+def loiter(v: VehicleState, away: tuple[float, float, float], centers: np.ndarray | None = None,
+           radii: np.ndarray | None = None, current: np.ndarray = NO_CURRENT
+           ) -> Reference | None:
+    return loiter_circle(v, current, 1.0, 2.0, yaw_rate_max_rad_s=YAW_RATE_MAX,
+                         away_from_ned_m=away, centers_ned_m=centers, radii_m=radii)
+
+
+def test_the_loiter_circle_turns_away_from_the_dock_and_comes_back_round() -> None:
+    # heading north at 1.5 m/s with the dock to starboard (east): the circle turns to
+    # port at 0.8 of the heading-rate limit at the cruise speed (1 m/s), and a revolution
+    # later is back where it began, never nearer the dock than the start
+    v = heading_north(1.5)
+    dock = (0.0, 15.0, 10.0)
+    ref = loiter(v, dock)
+    assert ref is not None and is_loiter(ref) and not is_loiter(coast(v))
+    rate = 0.8 * YAW_RATE_MAX
+    first = sample(ref, ref.t0_s)
+    np.testing.assert_allclose(first.position_ned_m, v.position_ned_m, atol=1e-9)
+    np.testing.assert_allclose(first.velocity_ned_mps, (1.0, 0.0, 0.0), atol=1e-9)
+    assert first.yaw_rad == pytest.approx(0.0, abs=1e-9)
+    assert first.yaw_rate_rad_s == pytest.approx(-rate)
+    t = np.linspace(0.0, 2.0 * math.pi / rate, 721)
+    p = np.array([sample(ref, ref.t0_s + x).position_ned_m for x in t])
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
+    np.testing.assert_allclose(speed, 1.0, rtol=1e-4)
+    np.testing.assert_allclose(p[-1], v.position_ned_m, atol=1e-6)
+    radius = 1.0 / rate
+    assert p[:, 1].min() == pytest.approx(-2.0 * radius, rel=1e-3)  # all on the west side
+    assert (np.linalg.norm(p - dock, axis=1) >= 15.0 - 1e-6).all()
+    # to port instead when the dock is to port
+    other = loiter(v, (0.0, -15.0, 10.0))
+    assert other is not None and sample(other, other.t0_s).yaw_rate_rad_s == pytest.approx(rate)
+
+
+def test_no_loiter_circle_through_a_no_fly_zone_or_without_a_heading_rate_limit() -> None:
+    v = heading_north(1.0)
+    radius = 1.0 / (0.8 * YAW_RATE_MAX)  # 7.2 m: the circle's centre is (0, -7.2)
+    centers, radii = np.array([[0.0, -2.0 * radius, 10.0]]), np.array([2.0])
+    assert loiter(v, (0.0, 15.0, 10.0), centers, radii) is None
+    assert loiter(v, (0.0, -15.0, 10.0), centers, radii) is not None  # the other side
+    free = loiter_circle(v, NO_CURRENT, 1.0, 2.0, yaw_rate_max_rad_s=math.inf,
+                         away_from_ned_m=(0.0, 15.0, 10.0))
+    assert free is None

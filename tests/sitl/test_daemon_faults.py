@@ -262,8 +262,8 @@ def test_dock_seen_only_at_the_mouth_aborts_backs_off_and_retries_in_still_water
     assert retry["state"] in ("planning", "tracking"), st
     assert st[-1]["state"] == "docked", st
     # the retry: planned from the stand-off point (15 m before the true mouth, within 3 m
-    # of it or past it moving away, plus a planning latency's travel), heading away from
-    # the dock, to the dock the beacon showed
+    # of it or past it moving away), 15 s round the loiter circle that turns away from the
+    # dock, so heading away from it, to the dock the beacon showed
     plans = [m for _lt, m in t["/plan"]]
     again = next(m for m in plans if m["trigger"] == "retry 1")
     assert again["status"] == "feasible", {k: v for k, v in again.items() if k != "trajectory"}
