@@ -3,8 +3,10 @@
 One front-to-back scan serves both cases: the file's records are read in order (chunks
 decompressed here and their message records parsed with ``struct``, index records skipped,
 which is several times faster than building a record object per message). A clean file
-ends with its footer and its summary is read for the per-channel counts; a file whose writer
-died ends inside a record or without a footer: everything read before the cut is kept and
+ends with its footer and its summary, read first: its schemas and channels let the messages
+of every intact chunk be read even when the chunk that declared them is damaged, and its
+per-channel counts say how many messages a damaged chunk took. A file whose writer died ends
+inside a record or without a footer: everything read before the cut is kept and
 :attr:`Recording.banner` says so.
 """
 
@@ -25,6 +27,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Header, Metadata, Schema
+from mcap.summary import Summary
 
 from companion.errors import LogError
 
@@ -83,6 +86,7 @@ class Recording:
     end_ns: int
     summary_counts: dict[str, int] = field(default_factory=dict)  # from the summary, if clean
     damaged_chunks: int = 0  # chunks skipped whole: their data failed its checksum or codec
+    unreadable: int = 0  # messages on a channel no intact chunk nor a summary declares
 
     @property
     def message_count(self) -> int:
@@ -91,15 +95,25 @@ class Recording:
     @property
     def banner(self) -> str:
         """Empty for a clean, undamaged file, else what was lost: the 'not closed cleanly'
-        line and the damaged chunks skipped."""
+        line, the damaged chunks skipped (with the messages lost, which a clean file's summary
+        counts) and the messages whose channel only a damaged chunk declared (a file cut
+        before its summary)."""
         parts = []
         if not self.clean:
             end = utc_text(self.end_ns) if self.message_count else "the start"
             parts.append(f"not closed cleanly: {self.message_count} messages recovered up to "
                          f"{end}")
+        elif self.damaged_chunks:
+            parts.append("closed cleanly")
         if self.damaged_chunks:
-            parts.append(f"{self.damaged_chunks} damaged chunk(s) skipped, their messages "
-                         "lost; the rest read")
+            lost = (f"{sum(self.summary_counts.values()) - self.message_count} messages"
+                    if self.clean else "their messages")
+            parts.append(f"{self.damaged_chunks} damaged chunk(s) skipped, {lost} lost")
+        if self.unreadable:
+            parts.append(f"{self.unreadable} messages unreadable, their channels declared in "
+                         "no intact record")
+        elif self.damaged_chunks:
+            parts.append("the rest read")
         return "; ".join(parts)
 
     def count(self, topic: str) -> int:
@@ -120,8 +134,12 @@ class Recording:
 class _Scan:
     """Mutable accumulator of one scan (local to :func:`open_recording`)."""
 
-    def __init__(self, topics: set[str] | None) -> None:
+    def __init__(self, topics: set[str] | None, summary: Summary | None) -> None:
         self.topics = topics
+        # the summary repeats every schema and channel: those a damaged chunk declared are
+        # taken from it (the chunks' own, checksummed, come first)
+        self.spare_schemas = summary.schemas if summary else {}
+        self.spare_channels = summary.channels if summary else {}
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, ChannelInfo] = {}
         self.wanted: dict[int, tuple[list[int], list[bytes]]] = {}
@@ -131,6 +149,7 @@ class _Scan:
         self.start_ns: int | None = None
         self.end_ns: int | None = None
         self.damaged_chunks = 0
+        self.unreadable = 0
 
     def span(self, start_ns: int, end_ns: int) -> None:
         self.start_ns = start_ns if self.start_ns is None else min(self.start_ns, start_ns)
@@ -142,7 +161,7 @@ class _Scan:
     def channel(self, c: Channel) -> None:
         if c.id in self.channels:
             return
-        s = self.schemas.get(c.schema_id)
+        s = self.schemas.get(c.schema_id) or self.spare_schemas.get(c.schema_id)
         info = ChannelInfo(c.topic, c.message_encoding, s.name if s else "",
                            s.encoding if s else "", bytes(s.data) if s else b"")
         self.channels[c.id] = info
@@ -150,6 +169,16 @@ class _Scan:
         if self.topics is None or c.topic in self.topics:
             slot = self.by_topic.setdefault(c.topic, ([], []))
             self.wanted[c.id] = slot
+
+    def known(self, cid: int) -> bool:
+        """Whether a message's channel, not declared so far, is in the summary (then it is
+        declared here); a message on an unknown channel is counted as unreadable."""
+        c = self.spare_channels.get(cid)
+        if c is None:
+            self.unreadable += 1
+            return False
+        self.channel(c)
+        return True
 
     def chunk(self, data: bytes) -> None:
         pos, end = 0, len(data)
@@ -161,6 +190,8 @@ class _Scan:
             pos = body + length
             if op == _OP_MESSAGE:
                 cid, _seq, log_time, _pub = msg_head(data, body)
+                if cid not in counts and not self.known(cid):  # declared in a damaged chunk
+                    continue
                 counts[cid] += 1
                 slot = wanted.get(cid)
                 if slot is not None:
@@ -174,6 +205,8 @@ class _Scan:
     def message(self, body: bytes) -> None:
         """A Message record outside chunks (an unchunked file)."""
         cid, _seq, log_time, _pub = _MESSAGE_HEAD.unpack_from(body, 0)
+        if cid not in self.counts and not self.known(cid):
+            return
         self.counts[cid] += 1
         self.span(log_time, log_time)
         slot = self.wanted.get(cid)
@@ -304,12 +337,14 @@ def open_recording(path: str | Path, topics: set[str] | None = None) -> Recordin
     with f:
         if f.read(len(MAGIC)) != MAGIC:
             raise LogError(f"{p}: not an MCAP file")
-        scan = _Scan(topics)
+        summary = _summary(f)
+        scan = _Scan(topics, summary)
         clean, error, profile = _scan_file(f, scan)
+        for c in scan.spare_channels.values():  # those whose messages were all lost
+            scan.channel(c)
         summary_counts: dict[str, int] = {}
         if clean:
-            f.seek(0)
-            summary_counts = _summary_counts(f)
+            summary_counts = _summary_counts(summary)
             clean = bool(summary_counts) or not scan.channels
     return Recording(
         path=str(p), clean=clean, error=error, profile=profile,
@@ -318,15 +353,23 @@ def open_recording(path: str | Path, topics: set[str] | None = None) -> Recordin
         metadata=scan.metadata,
         counts={c.topic: scan.counts[cid] for cid, c in scan.channels.items()},
         start_ns=scan.start_ns or 0, end_ns=scan.end_ns or 0, summary_counts=summary_counts,
-        damaged_chunks=scan.damaged_chunks)
+        damaged_chunks=scan.damaged_chunks, unreadable=scan.unreadable)
 
 
-def _summary_counts(f: Any) -> dict[str, int]:
+def _summary(f: Any) -> Summary | None:
+    """The summary section of a finished file (one ending with the magic), else None."""
+    f.seek(-len(MAGIC), io.SEEK_END)
+    if f.read(len(MAGIC)) != MAGIC:
+        return None
     try:
-        summary = make_reader(f).get_summary()
+        f.seek(0)
+        return make_reader(f).get_summary()
     except (McapError, struct.error, ValueError, OSError) as exc:
         _LOG.warning("summary unreadable (%s: %s)", type(exc).__name__, exc)
-        return {}
+        return None
+
+
+def _summary_counts(summary: Summary | None) -> dict[str, int]:
     if summary is None or summary.statistics is None:
         return {}
     counts = summary.statistics.channel_message_counts

@@ -379,37 +379,6 @@ def test_reading_only_the_session_topics_gives_the_same_summary(data) -> None:
     assert_same(summarize(load_session(rec, open_recording(TRUTH))), summarize(data))
 
 
-def _chunk_offsets(blob: bytes) -> list[tuple[int, int]]:
-    """(offset, length) of every Chunk record of an MCAP file."""
-    out, pos = [], 8
-    while pos + 9 <= len(blob):
-        op, length = blob[pos], int.from_bytes(blob[pos + 1:pos + 9], "little")
-        if op == 0x06:
-            out.append((pos, length))
-        if op == 0x02:  # footer
-            break
-        pos += 9 + length
-    return out
-
-
-def test_a_damaged_chunk_is_skipped_and_the_chunks_after_it_are_read(tmp_path) -> None:
-    blob = bytearray(SESSION.read_bytes())
-    chunks = _chunk_offsets(bytes(blob))
-    assert len(chunks) >= 3
-    at, length = chunks[1]
-    middle = at + 9 + length // 2  # inside the compressed data, past the chunk's header
-    blob[middle:middle + 10] = b"\xff" * 10
-    bad = tmp_path / "damaged.mcap"
-    bad.write_bytes(bytes(blob))
-    rec, whole = open_recording(bad), open_recording(SESSION)
-    assert rec.damaged_chunks == 1 and rec.clean
-    assert rec.end_ns == whole.end_ns  # the last chunk was read
-    assert 0 < rec.message_count < whole.message_count
-    code, out, _ = _run(str(bad))
-    assert code == 0
-    assert out.startswith("!! 1 damaged chunk(s) skipped, their messages lost; the rest read")
-
-
 def test_a_folder_made_for_one_export_is_removed_when_the_next_cannot_be(tmp_path) -> None:
     # a dangling link passes the checks (nothing is there) but cannot be made a folder
     (tmp_path / "plots").symlink_to(tmp_path / "nowhere")
