@@ -23,7 +23,7 @@ import numpy as np
 
 from companion.errors import ConfigError
 from companion.scenario_geometry import check_geometry
-from companion.table_reader import REQUIRED, TableReader
+from companion.table_reader import ANGLE, POSITION, REQUIRED, SPEED, TableReader
 
 Vec3 = tuple[float, float, float]
 
@@ -193,15 +193,15 @@ def _vehicle(r: TableReader) -> VehicleLimits:
     v = VehicleLimits(
         length_m=r.get_float("length", positive=True),
         diameter_m=r.get_float("diameter", positive=True),
-        surge_min_mps=r.get_float("surge_min", non_negative=True),
-        surge_max_mps=r.get_float("surge_max", positive=True),
-        sway_max_mps=r.get_float("sway_max", positive=True),
-        heave_max_mps=r.get_float("heave_max", positive=True),
+        surge_min_mps=r.get_float("surge_min", non_negative=True, bound=SPEED),
+        surge_max_mps=r.get_float("surge_max", positive=True, bound=SPEED),
+        sway_max_mps=r.get_float("sway_max", positive=True, bound=SPEED),
+        heave_max_mps=r.get_float("heave_max", positive=True, bound=SPEED),
         pitch_max_rad=math.radians(r.get_float("pitch_max_deg", positive=True, high=89.0)),
         yaw_rate_max_rad_s=math.radians(r.get_float("yaw_rate_max_deg", positive=True)),
         accel_max_mps2=r.get_float("accel_max", positive=True),
-        depth_min_m=r.get_float("depth_min", non_negative=True),
-        depth_max_m=r.get_float("depth_max", positive=True),
+        depth_min_m=r.get_float("depth_min", non_negative=True, bound=POSITION),
+        depth_max_m=r.get_float("depth_max", positive=True, bound=POSITION),
     )
     r.done()
     if v.surge_min_mps > v.surge_max_mps:
@@ -216,9 +216,9 @@ def _vehicle(r: TableReader) -> VehicleLimits:
 def _start(r: TableReader) -> StartPose:
     s = StartPose(
         position_ned_m=r.get_vec3("position"),
-        yaw_rad=math.radians(r.get_float("yaw_deg")),
+        yaw_rad=math.radians(r.get_float("yaw_deg", bound=ANGLE)),
         pitch_rad=math.radians(r.get_float("pitch_deg", 0.0, low=-89.0, high=89.0)),
-        speed_mps=r.get_float("speed", non_negative=True),
+        speed_mps=r.get_float("speed", non_negative=True, bound=SPEED),
     )
     r.done()
     return s
@@ -227,7 +227,7 @@ def _start(r: TableReader) -> StartPose:
 def _dock(r: TableReader) -> Dock:
     d = Dock(
         position_ned_m=r.get_vec3("position"),
-        yaw_rad=math.radians(r.get_float("yaw_deg")),
+        yaw_rad=math.radians(r.get_float("yaw_deg", bound=ANGLE)),
         pitch_rad=math.radians(r.get_float("pitch_deg", 0.0, low=-89.0, high=89.0)),
         length_m=r.get_float("length", positive=True),
         mouth_radius_m=r.get_float("mouth_radius", positive=True),
@@ -235,9 +235,9 @@ def _dock(r: TableReader) -> Dock:
         entrance_angle_rad=math.radians(
             r.get_float("entrance_angle_deg", positive=True, high=179.0)
         ),
-        approach_speed_mps=r.get_float("approach_speed", positive=True),
+        approach_speed_mps=r.get_float("approach_speed", positive=True, bound=SPEED),
         approach_length_m=r.get_float("approach_length", positive=True),
-        max_entry_speed_mps=(r.get_float("max_entry_speed", positive=True)
+        max_entry_speed_mps=(r.get_float("max_entry_speed", positive=True, bound=SPEED)
                              if r.has("max_entry_speed") else 0.0),
     )
     r.done()
@@ -249,8 +249,8 @@ def _dock(r: TableReader) -> Dock:
 
 def _current(r: TableReader) -> Current:
     c = Current(
-        speed_mps=r.get_float("speed", 0.0, non_negative=True),
-        direction_rad=math.radians(r.get_float("direction_deg", 0.0)),
+        speed_mps=r.get_float("speed", 0.0, non_negative=True, bound=SPEED),
+        direction_rad=math.radians(r.get_float("direction_deg", 0.0, bound=ANGLE)),
     )
     r.done()
     return c
@@ -287,7 +287,7 @@ def _planner(r: TableReader) -> PlannerConfig:
         approach_crab_max_deg=r.get_float("approach_crab_max_deg", d.approach_crab_max_deg,
                                           non_negative=True, high=45.0),
         entry_speed_margin_mps=r.get_float("entry_speed_margin", d.entry_speed_margin_mps,
-                                           non_negative=True),
+                                           non_negative=True, bound=SPEED),
     )
     r.done()
     return p

@@ -8,11 +8,40 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from companion.errors import ConfigError
 
 Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Bound:
+    """The greatest magnitude a kind of number may have in a config (an assumption)."""
+
+    limit: float
+    unit: str  # as the error message gives it after the limit: " m", "" for none
+    kind: str  # what the message names: "the bound on <kind>"
+
+
+# Assumed bounds on a config's numbers (README, "Assumptions"). MAVLink carries positions
+# and velocities as float32: a finite value past 3.4e38 crashed the emulator's msg.pack,
+# and one far below that keeps no resolution a docking can use.
+# - positions (offsets, depths) within 100 km of the origin on each axis, where float32
+#   still has 7.8 mm steps (at 1e6 m they are 6.3 cm, a tenth of the paper's mouth radius);
+POSITION = Bound(1.0e5, " m", "positions")
+# - speeds (the vehicle's, the current's, the dock's drift) at most 5 m/s: REMUS-class
+#   vehicles make 2-3 m/s; a faster vehicle, or a current it cannot stem, is not the
+#   docking this project models;
+SPEED = Bound(5.0, " m/s", "speeds")
+# - angles (headings, directions) within one turn either way: past that a heading is a
+#   typo, and one of 1e300 deg even loses its angle in the conversion to radians;
+ANGLE = Bound(360.0, " deg", "angles")
+# - any other number at most a million of its unit: 1000 km, 11.6 days, far past any
+#   docking, far inside float32 and within time_boot_ms (uint32 ms: 49.7 days).
+ANY = Bound(1.0e6, "", "any number")
+
 
 class TableReader:
     """Reads one TOML table, naming ``file: [section].key`` in every error.
@@ -63,6 +92,7 @@ class TableReader:
         non_negative: bool = False,
         low: float | None = None,
         high: float | None = None,
+        bound: Bound = ANY,
     ) -> float:
         value = self._raw(name, REQUIRED if default is None else default)
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -78,6 +108,10 @@ class TableReader:
             raise self.error(name, f"must be >= {low}, got {value!r}")
         if high is not None and value > high:
             raise self.error(name, f"must be <= {high}, got {value!r}")
+        if abs(value) > bound.limit:
+            side = f"<= {bound.limit:g}" if value > 0.0 else f">= {-bound.limit:g}"
+            raise self.error(name, f"must be {side}{bound.unit} (the bound on {bound.kind}), "
+                                   f"got {value!r}")
         return value
 
     def get_int(self, name: str, default: Any = None, *, low: int | None = None,
@@ -105,7 +139,7 @@ class TableReader:
             raise self.error(name, f"must be one of {', '.join(choices)}, got {value!r}")
         return value
 
-    def get_vec3(self, name: str, default: Any = None) -> Vec3:
+    def get_vec3(self, name: str, default: Any = None, *, bound: Bound = POSITION) -> Vec3:
         value = self._raw(name, REQUIRED if default is None else default)
         if (
             not isinstance(value, list | tuple)
@@ -116,6 +150,9 @@ class TableReader:
         out = (float(value[0]), float(value[1]), float(value[2]))
         if not all(math.isfinite(v) for v in out):
             raise self.error(name, f"must be finite, got {value!r}")
+        if any(abs(v) > bound.limit for v in out):
+            raise self.error(name, f"must be within +-{bound.limit:g}{bound.unit} on each axis "
+                                   f"(the bound on {bound.kind}), got {value!r}")
         return out
 
     def get_table(self, name: str) -> Any:

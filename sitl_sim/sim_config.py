@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.config import Scenario, load_scenario
-from companion.table_reader import TableReader
+from companion.table_reader import ANGLE, POSITION, SPEED, TableReader
 
 ARDUSUB_VERSIONS = ("4.7", "4.8")
 FAILSAFE_ACTIONS = ("disabled", "warn", "disarm", "depth_hold", "surface")
@@ -113,10 +113,11 @@ def _beacon(r: TableReader) -> BeaconConfig:
     b = BeaconConfig(
         enabled=r.get_bool("enabled", d.enabled),
         rate_hz=r.get_float("rate_hz", d.rate_hz, positive=True, high=100.0),
-        noise_m=r.get_float("noise_m", d.noise_m, non_negative=True),
+        noise_m=r.get_float("noise_m", d.noise_m, non_negative=True, bound=POSITION),
         bias_m=r.get_vec3("bias_m", list(d.bias_m)),
         dropout=_probability(r, "dropout", d.dropout),
-        max_range_m=r.get_float("max_range_m", d.max_range_m, non_negative=True),
+        max_range_m=r.get_float("max_range_m", d.max_range_m, non_negative=True,
+                                bound=POSITION),
         component_id=r.get_int("component_id", d.component_id, low=1, high=255),
     )
     r.done()
@@ -128,7 +129,7 @@ def _dock_truth(r: TableReader) -> DockTruthConfig:
     t = DockTruthConfig(
         offset_m=r.get_vec3("offset_m", list(d.offset_m)),
         yaw_offset_rad=math.radians(r.get_float("yaw_offset_deg", 0.0, low=-180.0, high=180.0)),
-        drift_mps=r.get_vec3("drift_mps", list(d.drift_mps)),
+        drift_mps=r.get_vec3("drift_mps", list(d.drift_mps), bound=SPEED),
     )
     r.done()
     return t
@@ -143,7 +144,8 @@ def _faults(r: TableReader) -> FaultConfig:
         blackout_start_s=r.get_float("blackout_start_s", d.blackout_start_s, non_negative=True),
         blackout_duration_s=r.get_float("blackout_duration_s", d.blackout_duration_s,
                                         non_negative=True),
-        position_noise_m=r.get_float("position_noise_m", d.position_noise_m, non_negative=True),
+        position_noise_m=r.get_float("position_noise_m", d.position_noise_m, non_negative=True,
+                                     bound=POSITION),
     )
     r.done()
     return f
@@ -154,15 +156,17 @@ def _current(r: TableReader) -> CurrentVariation:
     c = CurrentVariation(
         speed_mu=r.get_float("speed_mu", d.speed_mu, non_negative=True),
         speed_noise=r.get_float("speed_noise", d.speed_noise, non_negative=True),
-        speed_min_mps=r.get_float("speed_min", d.speed_min_mps, non_negative=True),
-        speed_max_mps=r.get_float("speed_max", d.speed_max_mps, non_negative=True),
+        speed_min_mps=r.get_float("speed_min", d.speed_min_mps, non_negative=True, bound=SPEED),
+        speed_max_mps=r.get_float("speed_max", d.speed_max_mps, non_negative=True, bound=SPEED),
         direction_mu=r.get_float("direction_mu", d.direction_mu, non_negative=True),
         direction_noise=r.get_float("direction_noise", d.direction_noise, non_negative=True),
         direction_dev_max_rad=math.radians(r.get_float("direction_dev_max_deg", 180.0,
                                                        non_negative=True, high=180.0)),
         change_time_s=r.get_float("change_time_s", d.change_time_s),
-        change_speed_mps=r.get_float("change_speed", d.change_speed_mps, non_negative=True),
-        change_direction_rad=math.radians(r.get_float("change_direction_deg", 0.0)),
+        change_speed_mps=r.get_float("change_speed", d.change_speed_mps, non_negative=True,
+                                     bound=SPEED),
+        change_direction_rad=math.radians(r.get_float("change_direction_deg", 0.0,
+                                                      bound=ANGLE)),
         change_ramp_s=r.get_float("change_ramp_s", d.change_ramp_s, non_negative=True),
     )
     r.done()
@@ -185,16 +189,18 @@ def parse_sim_config(path: str, table: Mapping[str, Any]) -> SimConfig:
         seed=r.get_int("seed", d.seed, low=0),
         ekf_origin_delay_s=r.get_float("ekf_origin_delay_s", d.ekf_origin_delay_s,
                                        non_negative=True),
-        origin_lat_deg=r.get_float("origin_lat_deg", d.origin_lat_deg, low=-90.0, high=90.0),
+        # assumed: not at a pole, where the flat-earth longitude (east / cos(lat)) is
+        # infinite (GLOBAL_POSITION_INT's int32 overflowed there)
+        origin_lat_deg=r.get_float("origin_lat_deg", d.origin_lat_deg, low=-89.0, high=89.0),
         origin_lon_deg=r.get_float("origin_lon_deg", d.origin_lon_deg, low=-180.0, high=180.0),
-        origin_alt_m=r.get_float("origin_alt_m", d.origin_alt_m),
+        origin_alt_m=r.get_float("origin_alt_m", d.origin_alt_m, bound=POSITION),
         signing_key_file=r.get_str("signing_key_file", d.signing_key_file),
         failsafe_gcs=r.get_str("failsafe_gcs", d.failsafe_gcs, choices=FAILSAFE_ACTIONS),
         failsafe_gcs_timeout_s=r.get_float("failsafe_gcs_timeout_s", d.failsafe_gcs_timeout_s,
                                            positive=True),
         gcs_system_id=r.get_int("gcs_system_id", d.gcs_system_id, low=1, high=255),
         max_entry_speed_mps=r.get_float("max_entry_speed", d.max_entry_speed_mps,
-                                        non_negative=True),
+                                        non_negative=True, bound=SPEED),
         beacon=_beacon(TableReader(path, "sim.beacon", r.get_table("beacon"))),
         dock_truth=_dock_truth(TableReader(path, "sim.dock_truth", r.get_table("dock_truth"))),
         faults=_faults(TableReader(path, "sim.faults", r.get_table("faults"))),

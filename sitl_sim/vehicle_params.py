@@ -248,7 +248,7 @@ def _thruster(r: TableReader) -> Thruster:
 
 
 def _control(r: TableReader) -> ControlGains:
-    pos = {"positive": True}
+    pos: dict[str, Any] = {"positive": True}
     g = ControlGains(
         surge_max_mps=r.get_float("surge_max", **pos),
         cruise_speed_mps=r.get_float("cruise_speed", **pos),

@@ -203,3 +203,33 @@ def test_a_nose_ahead_of_the_hull_or_behind_it_is_refused() -> None:
                                            "got 1.7")
     d["companion"] = {"nose_ahead_m": -0.1}
     refused(d, "[companion].nose_ahead_m", "got -0.1")
+
+
+# finite values far beyond anything physical crashed the emulator's msg.pack (MAVLink's
+# float32 fields) or planned nonsense; each is refused naming the bound it breaks
+@pytest.mark.parametrize(("section", "key", "value", "bound"), [
+    ("start", "position", [1e39, 50.0, 5.0], "within +-100000 m on each axis"),
+    ("dock", "position", [1e12, 75.0, 10.0], "within +-100000 m on each axis"),
+    ("current", "speed", 1e300, "<= 5 m/s"),
+    ("start", "speed", 6.0, "<= 5 m/s"),
+    ("vehicle", "surge_max", 6.0, "<= 5 m/s"),
+    ("start", "yaw_deg", 1e300, "<= 360 deg"),
+    ("dock", "yaw_deg", -400.0, ">= -360 deg"),
+    ("current", "direction_deg", 1e300, "<= 360 deg"),
+    ("companion", "replan_period_s", 1e300, "<= 1e+06"),
+    ("vehicle", "length", 1e300, "<= 1e+06"),
+])
+def test_a_number_beyond_its_bound_is_refused_naming_the_bound(
+        section: str, key: str, value: object, bound: str) -> None:
+    d = paper_data()
+    d.setdefault(section, {})[key] = value
+    msg = refused(d, f"[{section}].{key}", f"must be {bound}")
+    assert "bound on" in msg and repr(value) in msg, msg
+
+
+def test_angles_within_a_turn_either_way_are_kept() -> None:
+    d = paper_data()
+    d["start"]["yaw_deg"], d["dock"]["yaw_deg"] = 360.0, -360.0
+    sc = parse_scenario(d, "scn.toml")
+    assert sc.start.yaw_rad == pytest.approx(2.0 * math.pi)
+    assert sc.dock.yaw_rad == pytest.approx(-2.0 * math.pi)

@@ -61,6 +61,23 @@ def test_signing_key_file_missing(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert "signing_key_file" in err
 
 
+@pytest.mark.parametrize(("text", "key"), [
+    (scenario_text(sim="[sim.dock_truth]\noffset_m = [1e308, 0.0, 0.0]"),
+     "[sim.dock_truth].offset_m"),
+    (scenario_text(start=(1e39, 50.0, 5.0)), "[start].position"),
+    (scenario_text().replace("[current]\nspeed = 0.0", "[current]\nspeed = 1e300"),
+     "[current].speed"),
+])
+def test_a_finite_value_beyond_its_bound_is_one_line_not_a_traceback(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, key: str) -> None:
+    # the validator took them and msg.pack crashed on MAVLink's float32 fields
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(text)
+    err = one_line_error(capsys, [str(cfg), "--mavlink", f"udpout:127.0.0.1:{free_udp_port()}",
+                                  "--free-run", "--max-time", "1"])
+    assert f"{cfg}: {key}: must be" in err and "bound on" in err, err
+
+
 def test_signing_key_file_is_read_beside_the_config(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # as the companion reads [companion].signing_key_file and the emulator [sim].vehicle_file:

@@ -1,0 +1,43 @@
+"""The [sim] table's numbers within what an emulated vehicle and dock can be."""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.errors import ConfigError
+from sitl_sim.sim_config import parse_sim_config
+
+
+def refused(table: dict, key: str, fragment: str) -> str:
+    with pytest.raises(ConfigError) as info:
+        parse_sim_config("s.toml", table)
+    msg = str(info.value)
+    assert msg.startswith(f"s.toml: {key}: ") and fragment in msg and "\n" not in msg, msg
+    return msg
+
+
+# finite values the validator took, which crashed the emulator's msg.pack (MAVLink's
+# float32 and int32 fields) with a traceback
+@pytest.mark.parametrize(("table", "key", "fragment"), [
+    ({"dock_truth": {"offset_m": [1e308, 0, 0]}}, "[sim.dock_truth].offset_m",
+     "must be within +-100000 m on each axis (the bound on positions), got [1e+308, 0, 0]"),
+    ({"dock_truth": {"drift_mps": [1e300, 0, 0]}}, "[sim.dock_truth].drift_mps",
+     "must be within +-5 m/s on each axis (the bound on speeds)"),
+    ({"beacon": {"bias_m": [0, 1e300, 0]}}, "[sim.beacon].bias_m", "bound on positions"),
+    ({"beacon": {"noise_m": 1e300}}, "[sim.beacon].noise_m", "must be <= 100000 m"),
+    ({"faults": {"position_noise_m": 1e6}}, "[sim.faults].position_noise_m",
+     "must be <= 100000 m (the bound on positions), got 1000000.0"),
+    ({"faults": {"latency_s": 1e300}}, "[sim.faults].latency_s", "must be <= 60.0"),
+    ({"faults": {"blackout_start_s": 1e300}}, "[sim.faults].blackout_start_s",
+     "must be <= 1e+06 (the bound on any number)"),
+    ({"current": {"speed_max": 1e300}}, "[sim.current].speed_max", "must be <= 5 m/s"),
+    ({"current": {"change_speed": 6.0}}, "[sim.current].change_speed", "must be <= 5 m/s"),
+    ({"current": {"change_direction_deg": 1e300}}, "[sim.current].change_direction_deg",
+     "must be <= 360 deg"),
+    ({"origin_alt_m": 1e300}, "[sim].origin_alt_m", "must be <= 100000 m"),
+    ({"origin_lat_deg": 90.0}, "[sim].origin_lat_deg", "must be <= 89"),
+    ({"origin_lat_deg": -90.0}, "[sim].origin_lat_deg", "must be >= -89"),
+])
+def test_a_number_beyond_its_bound_is_refused(table: dict, key: str, fragment: str) -> None:
+    refused(table, key, fragment)
+
