@@ -162,7 +162,8 @@ def _current(r: TableReader) -> CurrentVariation:
         direction_noise=r.get_float("direction_noise", d.direction_noise, non_negative=True),
         direction_dev_max_rad=math.radians(r.get_float("direction_dev_max_deg", 180.0,
                                                        non_negative=True, high=180.0)),
-        change_time_s=r.get_float("change_time_s", d.change_time_s),
+        change_time_s=(r.get_float("change_time_s", non_negative=True)
+                       if r.has("change_time_s") else d.change_time_s),
         change_speed_mps=r.get_float("change_speed", d.change_speed_mps, non_negative=True,
                                      bound=SPEED),
         change_direction_rad=math.radians(r.get_float("change_direction_deg", 0.0,
@@ -199,8 +200,8 @@ def parse_sim_config(path: str, table: Mapping[str, Any]) -> SimConfig:
         failsafe_gcs_timeout_s=r.get_float("failsafe_gcs_timeout_s", d.failsafe_gcs_timeout_s,
                                            positive=True),
         gcs_system_id=r.get_int("gcs_system_id", d.gcs_system_id, low=1, high=255),
-        max_entry_speed_mps=r.get_float("max_entry_speed", d.max_entry_speed_mps,
-                                        non_negative=True, bound=SPEED),
+        max_entry_speed_mps=(r.get_float("max_entry_speed", positive=True, bound=SPEED)
+                             if r.has("max_entry_speed") else d.max_entry_speed_mps),
         beacon=_beacon(TableReader(path, "sim.beacon", r.get_table("beacon"))),
         dock_truth=_dock_truth(TableReader(path, "sim.dock_truth", r.get_table("dock_truth"))),
         faults=_faults(TableReader(path, "sim.faults", r.get_table("faults"))),

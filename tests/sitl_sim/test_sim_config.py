@@ -41,3 +41,17 @@ def refused(table: dict, key: str, fragment: str) -> str:
 def test_a_number_beyond_its_bound_is_refused(table: dict, key: str, fragment: str) -> None:
     refused(table, key, fragment)
 
+
+def test_a_zero_entry_speed_limit_is_refused() -> None:
+    # every entry would have been judged a collision
+    refused({"max_entry_speed": 0}, "[sim].max_entry_speed", "must be > 0, got 0.0")
+    assert parse_sim_config("s.toml", {}).max_entry_speed_mps == 0.0  # unset: [dock]'s
+    assert parse_sim_config("s.toml", {"max_entry_speed": 1.2}).max_entry_speed_mps == 1.2
+
+
+def test_a_negative_change_time_is_refused() -> None:
+    refused({"current": {"change_time_s": -5}}, "[sim.current].change_time_s",
+            "must be >= 0, got -5.0")
+    assert parse_sim_config("s.toml", {}).current.change_time_s < 0.0  # unset: no change
+    t = parse_sim_config("s.toml", {"current": {"change_time_s": 0.0}}).current.change_time_s
+    assert t == 0.0
