@@ -65,7 +65,7 @@ class CurrentVariation:
     speed_mu: float = 0.0  # 1/s, 0: constant speed
     speed_noise: float = 0.0  # white-noise amplitude of the speed process
     speed_min_mps: float = 0.0
-    speed_max_mps: float = 0.0  # 0: no upper limit
+    speed_max_mps: float = 0.0  # 0: the bound on speeds (SPEED, 5 m/s)
     direction_mu: float = 0.0
     direction_noise: float = 0.0  # rad amplitude
     direction_dev_max_rad: float = math.pi

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from companion.config import parse_scenario
+from companion.table_reader import SPEED
+from sitl_sim.app import ocean_params
 from sitl_sim.ocean import Ocean, OceanParams
+from sitl_sim.sim_config import sim_config_of
 
 
 def _series(params: OceanParams, seed: int, seconds: float, dt: float = 0.01) -> np.ndarray:
@@ -80,3 +86,13 @@ def test_going_back_in_time_is_refused() -> None:
     ocean.current_ned(10.0)
     with pytest.raises(ValueError, match="before"):
         ocean.current_ned(1.0)
+
+
+def test_a_noisy_current_without_speed_max_stays_within_the_bound_on_speeds() -> None:
+    # speed_max = 0 ("no upper limit") let speed_noise = 1000 drive the current to
+    # thousands of m/s, and the emulator crashed packing GLOBAL_POSITION_INT's int16 speeds
+    data = tomllib.loads((Path(__file__).parents[2] / "configs" / "paper.toml").read_text())
+    data["sim"] = {"current": {"speed_noise": 1000.0}}
+    sc = parse_scenario(data, "s.toml")
+    speeds = np.hypot(*_series(ocean_params(sc, sim_config_of(sc)), 0, 10.0)[:, :2].T)
+    assert speeds.max() == pytest.approx(SPEED.limit)
