@@ -34,6 +34,7 @@ from typing import Any
 from companion import __version__
 from companion.config import Scenario
 from companion.connection import check_link_settings, connect
+from companion.errors import LinkSettingError
 from companion.guidance import Guidance
 from companion.guidance_types import (
     FINAL_STATES,
@@ -60,6 +61,7 @@ from companion.planner import PlanResult
 from companion.scenario_files import beside_config
 from companion.session_log import SessionLog
 from companion.setpoint import Setpoint
+from companion.signing import SigningKeyError
 from companion.telemetry import LandingTarget, StatusText, VehicleState
 
 log = logging.getLogger(__name__)
@@ -149,11 +151,18 @@ class Daemon:
 
     def check_settings(self) -> None:
         """What :meth:`run` refuses before it opens or writes anything: the link's URL and
-        system id, the signing key (read). Raises ``LinkSettingError``."""
+        system id, the signing key (read). Raises ``LinkSettingError``, naming the config
+        file and ``[companion].signing_key_file`` for a bad key file the config names."""
         c = self.scenario.companion
-        check_link_settings(self.options.url, system_id=c.system_id,
-                            signing_key_path=self._signing_key_path(),
-                            signing_required=c.signing_required)
+        try:
+            check_link_settings(self.options.url, system_id=c.system_id,
+                                signing_key_path=self._signing_key_path(),
+                                signing_required=c.signing_required)
+        except SigningKeyError as exc:
+            if exc.path is None or self.options.signing_key_file:  # not the config's
+                raise
+            raise LinkSettingError(f"{self.scenario.source_path}: [companion].signing_key_file: "
+                                   f"{exc.path}: {exc.problem}") from None
 
     def _open(self) -> tuple[Link, SessionLog | None]:
         c = self.scenario.companion

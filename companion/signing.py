@@ -30,7 +30,16 @@ SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
 
 
 class SigningKeyError(LinkSettingError):
-    """A signing key file that cannot be used (one-line message naming the file)."""
+    """A signing key file that cannot be used (one-line message naming the file).
+
+    ``path`` is the file (``None`` for a key given in memory) and ``problem`` what is wrong
+    with it, for a caller that names the file otherwise (a config's key)."""
+
+    def __init__(self, problem: str, path: Path | None = None) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"signing key {path}: {problem}" if path is not None
+                         else f"signing key {problem}")
 
 
 def key_from_passphrase(passphrase: str) -> bytes:
@@ -44,7 +53,7 @@ def load_signing_key(path: str | os.PathLike[str]) -> bytes:
     try:
         data = p.read_bytes()
     except OSError as exc:
-        raise SigningKeyError(f"signing key {p}: cannot read: {exc.strerror or exc}") from None
+        raise SigningKeyError(f"cannot read: {exc.strerror or exc}", p) from None
     if len(data) == KEY_LENGTH:
         logger.info("signing key %s: 32 raw bytes", p)
         return data
@@ -52,11 +61,10 @@ def load_signing_key(path: str | os.PathLike[str]) -> bytes:
         passphrase = data.decode("utf-8").strip()
     except UnicodeDecodeError:
         raise SigningKeyError(
-            f"signing key {p}: neither 32 raw bytes nor UTF-8 passphrase text "
-            f"({len(data)} bytes)"
+            f"neither 32 raw bytes nor UTF-8 passphrase text ({len(data)} bytes)", p
         ) from None
     if not passphrase:
-        raise SigningKeyError(f"signing key {p}: empty passphrase")
+        raise SigningKeyError("empty passphrase", p)
     logger.info("signing key %s: SHA-256 of a passphrase", p)
     return key_from_passphrase(passphrase)
 
@@ -82,9 +90,9 @@ class SigningConfig:
 
     def __post_init__(self) -> None:
         if len(self.key) != KEY_LENGTH:
-            raise SigningKeyError(f"signing key must be {KEY_LENGTH} bytes, got {len(self.key)}")
+            raise SigningKeyError(f"must be {KEY_LENGTH} bytes, got {len(self.key)}")
         if not 0 <= self.link_id <= 255:
-            raise SigningKeyError(f"signing link_id must be 0..255, got {self.link_id}")
+            raise LinkSettingError(f"signing link_id must be 0..255, got {self.link_id}")
 
 
 def apply_signing(connection: Any, config: SigningConfig) -> None:

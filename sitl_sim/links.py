@@ -59,7 +59,7 @@ def load_signing_key(path: str) -> bytes:
     try:
         return companion_signing.load_signing_key(path)
     except companion_signing.SigningKeyError as exc:
-        raise ConfigError(path, "signing_key_file", str(exc).split(": ", 1)[-1]) from exc
+        raise ConfigError(path, "signing_key_file", exc.problem) from exc
 
 
 def _probe_bind(url: str) -> None:

@@ -69,5 +69,7 @@ def test_a_file_the_config_names_that_cannot_be_read_is_refused_before_anything_
                    encoding="utf-8")
     assert main(["demo", str(cfg), "--out", str(tmp_path / "demo")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and value in err, err
+    assert err.count("\n") == 1, err
+    # the config, the key, the path and why (the companion's key named only the path)
+    assert err.startswith(f"companion demo: {cfg}: [{section}].{key}: {tmp_path / value}: "), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"], "nothing started"

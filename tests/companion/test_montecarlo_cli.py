@@ -148,7 +148,9 @@ def test_a_two_process_campaign_reads_the_companions_key_before_the_first_run(
                  "--closed-loop", "--udp", "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert code == 2, err
-    assert len(err.splitlines()) == 1 and "nokey.bin" in err, err
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(f"companion montecarlo: {fast_config}: [companion].signing_key_file: "
+                          f"{fast_config.parent / 'nokey.bin'}: cannot read: "), err
     assert not out.exists(), "no output folder"
 
 

@@ -16,6 +16,7 @@ import pytest
 from companion.review.reader import open_recording
 from tests.sitl.daemon_harness import read_topics
 from tests.sitl.emulator_harness import free_udp_port
+from tests.toml_text import with_keys
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "configs" / "paper.toml"
@@ -107,6 +108,19 @@ def test_a_missing_signing_key_file_is_bad_input(tmp_path: Path) -> None:
     assert proc.returncode == 2, proc.stderr
     err = one_line(proc)
     assert str(key) in err and "cannot read" in err
+
+
+def test_a_missing_signing_key_file_of_the_config_names_the_config_and_the_key(
+        tmp_path: Path) -> None:
+    # it said only "signing key .../sub/nokey.bin: cannot read: ...", as if an option
+    (tmp_path / "sub").mkdir()
+    cfg = tmp_path / "sub" / "c3.toml"
+    cfg.write_text(with_keys(PAPER.read_text(), "companion", 'signing_key_file = "nokey.bin"'))
+    proc = run("sub/c3.toml", "--connect", "udpin:127.0.0.1:14999", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    err = one_line(proc)
+    assert err == ("companion run: sub/c3.toml: [companion].signing_key_file: sub/nokey.bin: "
+                   "cannot read: No such file or directory\n"), err
 
 
 def test_a_relative_signing_key_is_read_from_the_current_folder(tmp_path: Path) -> None:
