@@ -100,18 +100,17 @@ def ocean_params(scenario: Scenario, sim: SimConfig) -> OceanParams:
 
 def vehicle_params_of(scenario: Scenario, sim: SimConfig) -> VehicleParams:
     """The vehicle of ``[sim].vehicle_file`` (the packaged REMUS 100 without one); raises
-    ``ConfigError`` naming the scenario file and the key when the file cannot be read or
-    parsed, the vehicle file and its key for a bad value in it."""
+    ``ConfigError`` naming the scenario file, the key and the vehicle file, and for a bad
+    value in it (or a file that is no vehicle file) its key there too."""
     if not sim.vehicle_file:
         return load_vehicle_params(None)
     path = beside_config(scenario, sim.vehicle_file)
     try:
         return load_vehicle_params(path)
     except ConfigError as exc:
-        if exc.key != "file":  # a bad value inside it: its own file and key say it
-            raise
+        inside = "" if exc.key == "file" else f"{exc.key}: "
         raise ConfigError(scenario.source_path, "[sim].vehicle_file",
-                          f"{path}: {exc.problem}") from exc
+                          f"{path}: {inside}{exc.problem}") from exc
 
 
 def signing_key_of(scenario: Scenario, sim: SimConfig) -> bytes | None:

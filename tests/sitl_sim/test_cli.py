@@ -78,6 +78,16 @@ def test_a_finite_value_beyond_its_bound_is_one_line_not_a_traceback(
     assert f"{cfg}: {key}: must be" in err and "bound on" in err, err
 
 
+def test_a_vehicle_file_that_is_not_one_is_named_by_the_config_and_key(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # "p.toml: step_s: is required" named neither the config nor [sim].vehicle_file
+    (tmp_path / "p.toml").write_text(scenario_text())
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text(sim="vehicle_file = 'p.toml'"))
+    err = one_line_error(capsys, [str(cfg), "--mavlink", "udpin:127.0.0.1:14550"])
+    assert f"{cfg}: [sim].vehicle_file: {tmp_path / 'p.toml'}: step_s: is required" in err, err
+
+
 def test_signing_key_file_is_read_beside_the_config(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # as the companion reads [companion].signing_key_file and the emulator [sim].vehicle_file:
