@@ -41,6 +41,9 @@ class SigningKeyError(LinkSettingError):
         super().__init__(f"signing key {path}: {problem}" if path is not None
                          else f"signing key {problem}")
 
+    def __reduce__(self) -> tuple[type[SigningKeyError], tuple[str, Path | None]]:
+        return type(self), (self.problem, self.path)  # pickled whole, across processes
+
 
 def key_from_passphrase(passphrase: str) -> bytes:
     """SHA-256 of the passphrase's UTF-8 bytes."""

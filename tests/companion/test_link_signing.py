@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import pickle
+from pathlib import Path
 
 import pytest
 
@@ -70,3 +72,12 @@ def test_signing_not_required_accepts_and_counts_unsigned(make_link, make_autopi
     pump(link, lambda ev: bool(of_type(ev, Attitude)), what="unsigned attitude")
     stats = link.stats()
     assert (stats.unsigned_accepted, stats.rejected_signatures) == (2, 0)
+
+
+def test_a_key_error_crosses_a_process_boundary_unchanged(tmp_path: Path) -> None:
+    # a campaign's worker sends its errors back pickled: the message came back prefixed twice
+    with pytest.raises(SigningKeyError) as info:
+        load_signing_key(tmp_path / "missing")
+    back = pickle.loads(pickle.dumps(info.value))
+    assert str(back) == str(info.value) and back.path == info.value.path
+    assert back.problem == "cannot read: No such file or directory"
