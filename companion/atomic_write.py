@@ -1,18 +1,45 @@
 """Output files: whether a path can take one (checked before any work), and writing it
 whole or not at all, through a temporary file beside it renamed over it.
 
+A symlink is written through: the temporary file goes beside the file it points to and
+is renamed over that one, so the link stays. An existing path that is neither a regular
+file nor a folder (a FIFO, a device) is refused, never replaced: the rename would put a
+regular file where ``/dev/full`` was.
+
 The temporary file is created with mode 0o666 less the umask, as ``open`` would create the
 file itself (``tempfile.mkstemp`` makes it owner-only, and the rename kept that).
 """
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
+import stat
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
+
+NOT_REGULAR = "is not a regular file"
+
+
+def _is_special(path: Path) -> bool:
+    """Whether ``path`` (through links) exists and is neither a regular file nor a folder."""
+    try:
+        mode = path.stat().st_mode
+    except (FileNotFoundError, NotADirectoryError):  # nothing there (a dangling link
+        return False  # too: the file it names is made), or a folder that is a file
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
+def _replaced(path: str | Path) -> Path:
+    """The file that an output to ``path`` replaces: ``path``, or the file a link points
+    to. OSError when that is a FIFO, a device or a socket."""
+    target = Path(os.path.realpath(path))
+    if _is_special(target):
+        raise OSError(errno.EINVAL, NOT_REGULAR, str(path))
+    return target
 
 
 def _temp_beside(target: Path) -> Path:
@@ -24,8 +51,8 @@ def _temp_beside(target: Path) -> Path:
 def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
     """A binary file that becomes ``path`` when the ``with`` block ends without an error:
     a reader sees the old file or the new one, never a part; nothing is left behind when
-    the block fails."""
-    target = Path(path)
+    the block fails. A link is written through (see the module docstring)."""
+    target = _replaced(path)
     tmp = _temp_beside(target)
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
@@ -66,9 +93,10 @@ def _write_then_rename(files: list[tuple[str, Path, Content]]) -> None:
     temporary renamed over its target (see :func:`write_all_atomic`)."""
     temps: list[tuple[Path, Path]] = []
     try:
-        for name, target, data in files:
-            tmp = _temp_beside(target)
+        for name, path, data in files:
             try:
+                target = _replaced(path)
+                tmp = _temp_beside(target)
                 fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
                 temps.append((tmp, target))
                 with os.fdopen(fd, "wb") as f:
@@ -79,7 +107,7 @@ def _write_then_rename(files: list[tuple[str, Path, Content]]) -> None:
             except OSError as exc:
                 raise OSError(exc.errno, f"{name}: cannot write "
                                          f"({exc.strerror or exc})") from exc
-        for (tmp, target), (name, _target, _data) in zip(temps, files, strict=True):
+        for (tmp, target), (name, _path, _data) in zip(temps, files, strict=True):
             try:
                 tmp.replace(target)
             except OSError as exc:
@@ -103,14 +131,17 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 
 
 def unusable_output_file(path: str | Path, config: str | Path | None = None) -> str:
-    """Why ``path`` cannot take an output file, or '': a folder, a missing or read-only
-    folder, or the config file the run reads (``config``)."""
+    """Why ``path`` cannot take an output file, or '': a folder, a FIFO or a device, a
+    missing or read-only folder, or the config file the run reads (``config``). A link is
+    checked as the file it points to."""
     if not str(path):
         return "is empty, want a file name"
     p = Path(path)
     try:
         if p.is_dir():
             return "is a folder, want a file"
+        if _is_special(p):
+            return NOT_REGULAR
         folder = p.resolve().parent
         if folder.exists() and not folder.is_dir():
             return f"its folder {folder} is a file"

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import signal
 import threading
 import time
@@ -23,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.atomic_write import write_text_atomic
 from companion.config import Scenario
 from companion.errors import ConfigError
 from companion.scenario_files import beside_config
@@ -73,10 +73,8 @@ class RunOptions:
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """Write to a temporary file in the same directory, then rename over ``path``."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    """Write whole or not at all, as every output is (``companion.atomic_write``)."""
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def ocean_params(scenario: Scenario, sim: SimConfig) -> OceanParams:

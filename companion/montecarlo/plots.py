@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from companion.atomic_write import atomic_output
 from companion.montecarlo.draws import EXPERIMENTS
 from companion.montecarlo.summary import in_population
 
@@ -103,14 +104,8 @@ def _success_panel(ax: Any, rows: list[dict[str, Any]], exps: list[str]) -> None
 
 
 def save_fig6(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> Figure:
-    """Render to ``path`` (PNG) through a temporary file in the same folder."""
-    target = Path(path)
-    tmp = target.with_name(f".{target.stem}.tmp{target.suffix or '.png'}")
+    """Render to ``path`` (PNG), whole or not at all (``companion.atomic_write``)."""
     fig = fig6(rows, title)
-    try:
-        fig.savefig(tmp, dpi=110)
-        tmp.replace(target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as f:
+        fig.savefig(f, format="png", dpi=110)
     return fig

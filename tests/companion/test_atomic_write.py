@@ -12,6 +12,8 @@ from companion.atomic_write import (
     atomic_output,
     unusable_output_file,
     unusable_output_folder,
+    write_all_atomic,
+    write_set_atomic,
     write_text_atomic,
 )
 
@@ -67,3 +69,62 @@ def test_output_folder_checks_name_what_is_wrong(tmp_path: Path) -> None:
         f"cannot be created: {a_file} is a file")
     assert unusable_output_folder(tmp_path / "new" / "deeper") == ""
     assert unusable_output_folder(tmp_path) == ""
+
+
+def _special_files(folder: Path) -> list[Path]:
+    """A FIFO, and as root a character device (the numbers of /dev/null, made in
+    ``folder``: nothing under /dev is touched)."""
+    fifo = folder / "fifo"
+    os.mkfifo(fifo)
+    found = [fifo]
+    if os.geteuid() == 0:
+        device = folder / "chardev"
+        try:
+            os.mknod(device, stat.S_IFCHR | 0o600, os.makedev(1, 3))
+            found.append(device)
+        except OSError:  # a container without the capability: the FIFO case only
+            pass
+    return found
+
+
+def test_a_symlink_is_written_through_and_kept(tmp_path: Path) -> None:
+    # the rename replaced the link itself with a regular file
+    target = tmp_path / "real" / "rows.csv"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    write_text_atomic(link, "new")
+    write_all_atomic({"--csv": (link, b"newer")})
+    assert link.is_symlink() and link.readlink() == target
+    assert target.read_text() == "newer"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["rows.csv"]
+    assert unusable_output_file(link) == ""
+
+
+def test_a_dangling_symlink_makes_its_target(tmp_path: Path) -> None:
+    link = tmp_path / "link.json"
+    link.symlink_to(tmp_path / "result.json")
+    write_text_atomic(link, "{}")
+    assert link.is_symlink() and (tmp_path / "result.json").read_text() == "{}"
+
+
+def test_a_fifo_or_device_is_refused_and_left_as_it_is(tmp_path: Path) -> None:
+    # /dev/full became a regular file: every writer renamed its temporary file over it
+    for special in _special_files(tmp_path):
+        kind = stat.S_IFMT(special.lstat().st_mode)
+        assert unusable_output_file(special) == "is not a regular file"
+        with pytest.raises(OSError, match="is not a regular file"):
+            write_text_atomic(special, "x")
+        with pytest.raises(OSError, match=f"--csv {special}: cannot write "
+                                          r"\(is not a regular file\)"):
+            write_all_atomic({"--csv": (special, b"x")})
+        with pytest.raises(OSError, match="is not a regular file"):
+            write_set_atomic({special: b"x"})
+        link = tmp_path / f"link-to-{special.name}"
+        link.symlink_to(special)
+        assert unusable_output_file(link) == "is not a regular file"
+        with pytest.raises(OSError, match="is not a regular file"):
+            write_text_atomic(link, "x")
+        assert stat.S_IFMT(special.lstat().st_mode) == kind and link.is_symlink()
+    assert not list(tmp_path.glob(".*")), "no temporary file left"

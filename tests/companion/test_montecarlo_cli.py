@@ -215,3 +215,19 @@ def test_figure_panels_hold_the_rows_values() -> None:
     want = sorted(float(np.median(panel_values(rows, "flight_time_s", e)))
                   for e in ("standard", "1", "3"))
     np.testing.assert_allclose(got, want)
+
+
+def test_every_campaign_file_is_written_through_a_symlink(fast_config: Path,
+                                                          tmp_path: Path) -> None:
+    # the figure and the rows replaced the links with regular files
+    out, real = tmp_path / "m", tmp_path / "real"
+    out.mkdir()
+    real.mkdir()
+    names = ["rows.csv", "rows.json", "summary.json", "summary.md", "fig6.png"]
+    for name in names:
+        (out / name).symlink_to(real / name)
+    assert main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "1",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert all((out / name).is_symlink() for name in names)
+    assert sorted(p.name for p in real.iterdir()) == sorted(names)
+    assert (real / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

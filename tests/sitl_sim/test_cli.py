@@ -232,3 +232,41 @@ def test_seed_overrides_the_config_and_makes_the_run_repeatable(tmp_path: Path) 
     assert a["seed"] == b["seed"] == 3 and c["seed"] == 4  # not the config's 1
     assert a["final_position_ned_m"] == b["final_position_ned_m"]  # the same current drawn
     assert a["final_position_ned_m"] != c["final_position_ned_m"]
+
+
+@pytest.mark.parametrize("option", ["--result", "--log"])
+def test_a_fifo_output_is_refused_before_the_run(tmp_path: Path, option: str) -> None:
+    # the verdict's temporary file was renamed over it, and the truth log waited for ever
+    # for a reader to open the FIFO (a subprocess, so that a wait ends at the timeout)
+    import os  # noqa: PLC0415
+    import stat  # noqa: PLC0415
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    fifo = tmp_path / "out"
+    os.mkfifo(fifo)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl_sim", str(cfg), "--mavlink",
+         f"udpin:127.0.0.1:{free_udp_port()}", "--free-run", "--max-time", "1", option,
+         str(fifo)], cwd=ROOT, capture_output=True, text=True, timeout=30, check=False)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert f"{fifo}: {option}: is not a regular file" in proc.stderr, proc.stderr
+    assert stat.S_ISFIFO(fifo.lstat().st_mode)
+
+
+def test_the_result_is_written_through_a_symlink(tmp_path: Path) -> None:
+    import json  # noqa: PLC0415
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    (tmp_path / "real").mkdir()
+    target, link = tmp_path / "real" / "r.json", tmp_path / "r.json"
+    link.symlink_to(target)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl_sim", str(cfg), "--mavlink",
+         f"udpin:127.0.0.1:{free_udp_port()}", "--free-run", "--max-time", "2",
+         "--result", str(link)], cwd=ROOT, capture_output=True, text=True, timeout=60,
+        check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert link.is_symlink() and json.loads(target.read_text())["outcome"] == "timeout"
+    assert [p.name for p in (tmp_path / "real").iterdir()] == ["r.json"]
