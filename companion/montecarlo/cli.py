@@ -22,7 +22,12 @@ from companion.daemon import check_companion_files
 from companion.errors import CompanionError
 from companion.montecarlo.campaign import CampaignSpec, run_campaign
 from companion.montecarlo.draws import EXPERIMENTS
-from companion.montecarlo.output import FIGURE_PNG, CampaignWriteError, write_campaign
+from companion.montecarlo.output import (
+    FIGURE_PNG,
+    CampaignWriteError,
+    unusable_campaign_folder,
+    write_campaign,
+)
 from companion.montecarlo.progress import ProgressBar
 from companion.montecarlo.summary import render_markdown, render_table, summarise
 from sitl_sim.app import check_emulator_files
@@ -85,10 +90,8 @@ def _check(ns: argparse.Namespace) -> str:
             return why
     if ns.dask and importlib.util.find_spec("distributed") is None:
         return "--dask needs the optional extra: pip install 'idvd-companion[dask]'"
-    out = Path(ns.out)
-    if out.exists() and not out.is_dir():
-        return f"--out {ns.out}: exists and is not a folder"
-    return ""
+    why = unusable_campaign_folder(ns.out, ns.config)
+    return f"--out {ns.out}: {why}" if why else ""
 
 
 def run(ns: argparse.Namespace) -> int:

@@ -12,13 +12,29 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from companion.atomic_write import write_text_atomic
+from companion.atomic_write import unusable_output_file, unusable_output_folder, write_text_atomic
 
 ROWS_CSV = "rows.csv"
 ROWS_JSON = "rows.json"
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 FIGURE_PNG = "fig6.png"
+CAMPAIGN_FILES = (ROWS_CSV, ROWS_JSON, SUMMARY_JSON, SUMMARY_MD, FIGURE_PNG)
+
+
+def unusable_campaign_folder(out_dir: str | Path, config: str | Path) -> str:
+    """Why the campaign's files cannot be written into ``out_dir`` (made if missing), or
+    '': checked before the first run, so that hours of runs are not lost to a folder left
+    where a file goes."""
+    why = unusable_output_folder(out_dir)
+    if why or not Path(out_dir).is_dir():  # a folder yet to be made holds no file
+        return why
+    for name in CAMPAIGN_FILES:
+        path = Path(out_dir) / name
+        why = unusable_output_file(path, config)
+        if why:
+            return f"{path}: {why}"
+    return ""
 
 
 def jsonable(value: Any) -> Any:

@@ -8,13 +8,16 @@ import errno
 import importlib.util
 import json
 import math
+import os
 import socket
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from companion.cli import main
+from companion.montecarlo import cli as montecarlo_cli
 from companion.montecarlo import output
 from companion.montecarlo.plots import PANELS, fig6, panel_values
 from tests.toml_text import with_keys
@@ -103,7 +106,7 @@ def test_bad_config_and_out_exit_2(tmp_path: Path, fast_config: Path, capsys) ->
     blocker.write_text("x", encoding="utf-8")
     assert main(["montecarlo", str(fast_config), "--out", str(blocker)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "not a folder" in err
+    assert len(err.splitlines()) == 1 and f"--out {blocker}: is a file, want a folder" in err
 
 
 @pytest.mark.parametrize("closed_loop", [True, False])
@@ -231,3 +234,41 @@ def test_every_campaign_file_is_written_through_a_symlink(fast_config: Path,
     assert all((out / name).is_symlink() for name in names)
     assert sorted(p.name for p in real.iterdir()) == sorted(names)
     assert (real / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(("make", "named"), [
+    (lambda out: (out / "rows.csv").mkdir(parents=True), "rows.csv: is a folder, want a file"),
+    (lambda out: (out / "summary.md").mkdir(parents=True), "summary.md: is a folder"),
+    (lambda out: (out / "fig6.png").mkdir(parents=True), "fig6.png: is a folder, want a file"),
+    (lambda out: (out.mkdir(), os.mkfifo(out / "rows.json")), "rows.json: is not a regular"),
+    (lambda out: out.write_text("mine"), "is a file, want a folder"),
+], ids=["rows.csv", "summary.md", "fig6.png", "rows.json", "out"])
+def test_every_campaign_output_is_checked_before_the_first_run(
+        fast_config: Path, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch,
+        *, make: Callable[[Path], object], named: str) -> None:
+    # the whole campaign ran (hours at 10,000 runs) before a file it could not write was
+    # found, and a folder where fig6.png goes lost the figure after the rows were written
+    def no_run(*_args: object, **_kwargs: object) -> list[dict]:
+        raise AssertionError("the campaign ran before its outputs were checked")
+
+    monkeypatch.setattr(montecarlo_cli, "run_campaign", no_run)
+    out = tmp_path / "m"
+    make(out)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "3",
+                 "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and f"--out {out}: " in err and named in err, err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before, "nothing written"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a read-only folder")
+def test_a_read_only_out_folder_is_refused_before_the_first_run(
+        fast_config: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "m"
+    out.mkdir(mode=0o555)
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "3",
+                 "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "is not writable" in err and str(out) in err, err
