@@ -25,6 +25,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from companion.atomic_write import unusable_output_folder
 from companion.daemon import Daemon, DaemonOptions, check_companion_files
 from companion.errors import CompanionError
 from sitl_sim.app import check_emulator_files
@@ -39,7 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="scenario TOML file (default: the paper's scenario)")
     p.add_argument("--speedup", type=float, default=20.0, metavar="K",
                    help="emulator speed-up (default 20)")
-    p.add_argument("--out", type=Path, metavar="DIR",
+    p.add_argument("--out", metavar="DIR",
                    help="folder for the logs, the review and the plots "
                         "(default ./companion-demo-<UTC time>)")
 
@@ -152,11 +153,16 @@ def run(ns: argparse.Namespace) -> int:
         _say(f"companion demo: {exc}", err=True)
         return 2
     stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    out_dir = (ns.out or Path(f"companion-demo-{stamp}")).resolve()
+    out = f"companion-demo-{stamp}" if ns.out is None else ns.out
+    why = unusable_output_folder(out)  # before the banner: a folder the daemon cannot use
+    if why:
+        _say(f"companion demo: --out {out}: {why}", err=True)
+        return 2
+    out_dir = Path(out).resolve()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        _say(f"companion demo: --out {out_dir}: {exc.strerror or exc}", err=True)
+        _say(f"companion demo: --out {out}: cannot create ({exc.strerror or exc})", err=True)
         return 2
     port = _free_port()
     result_path, truth_path = out_dir / "result.json", out_dir / "truth.mcap"

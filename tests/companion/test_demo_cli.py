@@ -73,3 +73,30 @@ def test_a_file_the_config_names_that_cannot_be_read_is_refused_before_anything_
     # the config, the key, the path and why (the companion's key named only the path)
     assert err.startswith(f"companion demo: {cfg}: [{section}].{key}: {tmp_path / value}: "), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"], "nothing started"
+
+
+@pytest.mark.parametrize(("out", "named"), [
+    ("taken", "--out {tmp}/taken: is a file, want a folder"),  # it said "File exists"
+    ("taken/sub", "--out {tmp}/taken/sub: cannot be created: {tmp}/taken is a file"),
+])
+def test_an_out_folder_that_cannot_be_used_names_why(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str],
+                                                     out: str, named: str) -> None:
+    (tmp_path / "taken").write_text("mine")
+    assert main(["demo", "--out", str(tmp_path / out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1, captured
+    assert named.format(tmp=tmp_path) in captured.err, captured.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"], "nothing started"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a read-only folder")
+def test_a_read_only_out_folder_is_refused_before_anything_starts(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the banner was printed and the daemon failed to make its log: exit 1
+    out = tmp_path / "ro"
+    out.mkdir(mode=0o555)
+    assert main(["demo", "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1, captured
+    assert f"--out {out}: is not writable" in captured.err, captured.err
