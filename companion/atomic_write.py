@@ -158,6 +158,8 @@ def unusable_output_file(path: str | Path, config: str | Path | None = None) -> 
 
 def unusable_output_folder(path: str | Path) -> str:
     """Why ``path`` cannot be (or be created as) a folder of output files, or ''."""
+    if not str(path):  # not the current folder, which is what Path makes of it
+        return "is empty, want a folder name"
     p = Path(path).absolute()
     try:
         if p.exists():

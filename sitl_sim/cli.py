@@ -47,6 +47,10 @@ def _url(text: str) -> str:
                                          ) from None
 
 
+def _path(text: str | None) -> Path | None:
+    return None if text is None else Path(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="sitl-sim", description="ArduSub-compatible AUV emulator over MAVLink.")
     p.add_argument("config", help="scenario TOML file ([sim] table optional)")
@@ -58,9 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="simulated seconds per wall second (default 1)")
     pace.add_argument("--free-run", action="store_true",
                       help="run as fast as possible (instead of --speedup)")
-    p.add_argument("--result", type=Path, metavar="FILE.json",
+    p.add_argument("--result", metavar="FILE.json",
                    help="write the dock outcome here (atomically) when it is decided")
-    p.add_argument("--log", type=Path, metavar="FILE.mcap",
+    p.add_argument("--log", metavar="FILE.mcap",
                    help="record the ground truth (state, current, dock, outcome) to MCAP")
     p.add_argument("--exit-on-dock", action="store_true",
                    help="exit once the dock outcome is decided")
@@ -84,13 +88,13 @@ def main(argv: list[str] | None = None) -> int:
         for option, path in (("--result", args.result), ("--log", args.log)):
             why = "" if path is None else unusable_output_file(path, args.config)
             if why:  # refused before the run: nothing is written
-                raise ConfigError(str(path), option, why)
+                raise ConfigError(path or "''", option, why)
         if args.result is not None and args.log is not None and same_file(args.result,
                                                                           args.log):
             raise ConfigError(str(args.log), "--log", "is the --result file too: want two files")
         options = RunOptions(speedup=None if args.free_run else args.speedup,
                              max_time_s=args.max_time, exit_on_dock=args.exit_on_dock,
-                             result_path=args.result, truth_log_path=args.log)
+                             result_path=_path(args.result), truth_log_path=_path(args.log))
         emulator = Emulator(scenario, sim, args.mavlink, options)
     except ConfigError as exc:
         print(f"sitl-sim: error: {exc}", file=sys.stderr)

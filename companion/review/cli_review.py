@@ -36,13 +36,17 @@ def add_review_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the emulator's ground-truth log (outcome, mouth offset)")
 
 
-def _unusable_outputs(ns: argparse.Namespace) -> str:
-    """Why an output option cannot be written, checked before anything is: '' if none.
-    No output may be a log this review reads, or another output."""
+def _unusable_paths(ns: argparse.Namespace) -> str:
+    """Why a log cannot be read or an output option written, checked before anything is:
+    '' if none. No output may be a log this review reads, or another output."""
+    if not ns.log:  # an empty name is the current folder to Path
+        return "LOG.mcap: is empty, want a file name"
+    if ns.truth == "":
+        return "--truth : is empty, want a file name"
     reads = [("the log being read", ns.log)] + (
         [("the truth log being read", ns.truth)] if ns.truth else [])
     files = [(opt, path) for opt, path in (("--tlog", ns.tlog), ("--repair", ns.repair))
-             if path]
+             if path is not None]
     for opt, path in files:
         why = unusable_output_file(path) or next(
             (f"is {what}" for what, log in reads if same_file(path, log)), "")
@@ -51,7 +55,8 @@ def _unusable_outputs(ns: argparse.Namespace) -> str:
     if len(files) == 2 and same_file(files[0][1], files[1][1]):
         return f"--tlog and --repair name the same file, {ns.tlog}"
     folders = [(opt, path, kind) for opt, path, kind in (("--csv", ns.csv, ".csv"),
-                                                         ("--plots", ns.plots, ".png")) if path]
+                                                         ("--plots", ns.plots, ".png"))
+               if path is not None]
     for opt, path, _kind in folders:
         why = unusable_output_folder(path)
         if why:
@@ -161,7 +166,7 @@ def _open_truth(path: str) -> Recording:
 def run_review(ns: argparse.Namespace) -> int:
     """Run a parsed review command; returns the exit code."""
     out, err = sys.stdout, sys.stderr
-    why = _unusable_outputs(ns)
+    why = _unusable_paths(ns)
     if why:
         err.write(f"companion review: {why}\n")
         return 2

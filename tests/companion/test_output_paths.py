@@ -73,3 +73,53 @@ def test_review_writes_through_a_symlink_and_keeps_it(tmp_path: Path, option: st
     assert main(["review", str(SESSION), option, str(link)]) == 0
     assert link.is_symlink() and target.stat().st_size > 1000
     assert sorted(p.name for p in target.parent.iterdir()) == ["out"]
+
+
+@pytest.mark.parametrize(("option", "want"), [
+    ("--tlog", "a file name"), ("--repair", "a file name"), ("--csv", "a folder name"),
+    ("--plots", "a folder name"), ("--truth", "a file name")])
+def test_review_refuses_an_empty_option_value(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str],
+                                              monkeypatch: pytest.MonkeyPatch, option: str,
+                                              want: str) -> None:
+    # each was ignored, exit 0 (an empty name is the current folder to Path)
+    monkeypatch.chdir(tmp_path)
+    err = one_line_error(capsys, ["review", str(SESSION), option, ""])
+    assert f"{option} : is empty, want {want}" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_review_refuses_an_empty_log_name(capsys: pytest.CaptureFixture[str]) -> None:
+    # it said ".: cannot open the log (Is a directory)"
+    err = one_line_error(capsys, ["review", ""])
+    assert "LOG.mcap: is empty, want a file name" in err, err
+
+
+def test_montecarlo_refuses_an_empty_out(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    # the campaign wrote its files into the current folder
+    from companion.montecarlo import cli as montecarlo_cli  # noqa: PLC0415
+
+    def no_run(*_args: object, **_kwargs: object) -> list[dict[str, object]]:
+        raise AssertionError("the campaign ran")
+
+    monkeypatch.setattr(montecarlo_cli, "run_campaign", no_run)
+    monkeypatch.chdir(tmp_path)
+    err = one_line_error(capsys, ["montecarlo", str(PAPER), "--runs", "1", "--out", ""])
+    assert "--out : is empty, want a folder name" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_demo_refuses_an_empty_out(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    # the demo ran in the current folder and overwrote ./truth.mcap
+    from companion import demo  # noqa: PLC0415
+
+    def no_daemon(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError("the demo started")
+
+    monkeypatch.setattr(demo, "Daemon", no_daemon)
+    monkeypatch.chdir(tmp_path)
+    err = one_line_error(capsys, ["demo", "--out", ""])
+    assert "--out : is empty, want a folder name" in err, err
+    assert list(tmp_path.iterdir()) == []

@@ -270,3 +270,15 @@ def test_the_result_is_written_through_a_symlink(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     assert link.is_symlink() and json.loads(target.read_text())["outcome"] == "timeout"
     assert [p.name for p in (tmp_path / "real").iterdir()] == ["r.json"]
+
+
+@pytest.mark.parametrize("option", ["--result", "--log"])
+def test_an_empty_output_name_is_named_as_empty(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str],
+                                                option: str) -> None:
+    # it said ".: --result: is a folder, want a file"
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    err = one_line_error(capsys, [str(cfg), "--mavlink", f"udpin:127.0.0.1:{free_udp_port()}",
+                                  "--free-run", "--max-time", "1", option, ""])
+    assert f"'': {option}: is empty, want a file name" in err, err
