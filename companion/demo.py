@@ -16,6 +16,7 @@ import argparse
 import datetime as dt
 import json
 import math
+import signal
 import socket
 import subprocess
 import sys
@@ -23,11 +24,13 @@ import threading
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from companion.atomic_write import unusable_output_folder
 from companion.daemon import Daemon, DaemonOptions, check_companion_files
 from companion.errors import CompanionError
+from companion.review.cli_review import review_main
 from sitl_sim.app import check_emulator_files
 from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 
@@ -132,6 +135,27 @@ class _Progress:
             self._verdict = data["text"]
 
 
+def _stop_on_signals(daemon: Daemon, interrupted: threading.Event) -> dict[signal.Signals, Any]:
+    """SIGTERM stops the daemon, as in ``companion run``; SIGINT (a Ctrl-C) also sets
+    ``interrupted``, which ends the demo after the daemon without its review. Returns the
+    handlers these replace."""
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    daemon.install_signal_handlers()
+
+    def _interrupt(_signum: int, _frame: FrameType | None) -> None:
+        interrupted.set()
+        daemon.request_stop()
+
+    signal.signal(signal.SIGINT, _interrupt)
+    return previous
+
+
+def _restore_signals(previous: dict[signal.Signals, Any]) -> None:
+    for sig, handler in previous.items():
+        if handler is not None:  # None: a handler not set from Python, left as it is
+            signal.signal(sig, handler)
+
+
 def run(ns: argparse.Namespace) -> int:
     if ns.config is None:
         ref = resources.files("companion") / "data" / "paper.toml"
@@ -175,7 +199,8 @@ def run(ns: argparse.Namespace) -> int:
                                       auto_start=True, max_time_s=600.0))
     progress = _Progress(argv, out_dir, sc.dock.position_ned_m, daemon.request_stop)
     daemon.listener = progress
-    daemon.install_signal_handlers()
+    interrupted = threading.Event()
+    previous = _stop_on_signals(daemon, interrupted)
     res = None
     try:
         res = daemon.run()
@@ -183,7 +208,11 @@ def run(ns: argparse.Namespace) -> int:
         _say(f"companion demo: {exc}", err=True)
         return 1
     finally:  # a daemon that did not end well will see no verdict: no grace for the emulator
-        progress.finish(EMULATOR_STOP_S if res is not None and res.exit_code == 0 else 0.0)
+        ended_well = res is not None and res.exit_code == 0 and not interrupted.is_set()
+        progress.finish(EMULATOR_STOP_S if ended_well else 0.0)
+        _restore_signals(previous)
+    if interrupted.is_set():  # the emulator stopped: no verdict to wait for, no review
+        raise KeyboardInterrupt  # companion.cli's: "interrupted", 130
     if progress.failure:
         _say(f"companion demo: {progress.failure}", err=True)
         return 1
@@ -197,14 +226,12 @@ def run(ns: argparse.Namespace) -> int:
         else f"; guidance {res.state.value}: {res.reason}"))
     if res.log_path is None:
         return 1
-    from companion.cli import main  # noqa: PLC0415 (the review's plotting imports are slow)
-
     plots = out_dir / "review"
     _say(f"\nreview of {res.log_path} (plots in {plots}):")
-    args = ["review", str(res.log_path), "--plots", str(plots)]
+    args = [str(res.log_path), "--plots", str(plots)]
     if truth_path.exists():
         args += ["--truth", str(truth_path)]
-    main(args)
+    review_main(args)  # a Ctrl-C in it goes on to companion.cli: "interrupted", 130
     _say(f"\ndemo finished: {outcome}; everything is in {out_dir}")
     if res.exit_code != 0:
         return res.exit_code

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
+import time
+from contextlib import suppress
 from pathlib import Path
 
 import pytest
@@ -65,3 +68,67 @@ def test_demo_of_an_infeasible_scenario_exits_3_like_the_daemon(tmp_path: Path) 
     code, out, err = demo(str(cfg), "--out", str(tmp_path / "demo"), wall_s=90)
     assert code == 3, out + err
     assert "guidance failed" in out and "approach_course" in out, out
+
+
+@pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "demo-only"])
+def test_ctrl_c_ends_the_demo_with_interrupted_and_130_and_no_review(
+        tmp_path: Path, to_group: bool) -> None:
+    # it was exit 1 with no "interrupted", then the review ran anyway: "demo finished: no
+    # verdict". A terminal's Ctrl-C reaches the whole group; a kill -INT only the demo,
+    # which must then stop the emulator itself
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(SHORT)
+    out_dir = tmp_path / "demo"
+    with subprocess.Popen([sys.executable, "-m", "companion", "demo", str(cfg), "--out",
+                           str(out_dir), "--speedup", "2"], cwd=ROOT,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True) as proc:
+        try:
+            deadline = time.monotonic() + 60.0
+            while not (out_dir / "emulator.log").exists():  # made as the emulator starts
+                assert proc.poll() is None and time.monotonic() < deadline, \
+                    "want the emulator started within 60 s"
+                time.sleep(0.05)
+            time.sleep(1.0)  # the loop runs: about 2 s of the 35 s flight at 2x
+            if to_group:
+                os.killpg(proc.pid, signal.SIGINT)
+            else:
+                proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=30)
+        finally:
+            with suppress(ProcessLookupError):  # whatever is left of the demo's session
+                os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, out + err
+    assert err.strip().splitlines()[-1] == "interrupted", err
+    assert "Traceback" not in err, err
+    assert "review of" not in out and "demo finished" not in out, out
+    assert not (out_dir / "review").exists()
+    emulator_pid = int(re.search(r"emulator started \(pid (\d+)\)", out).group(1))
+    with pytest.raises(ProcessLookupError):  # the demo stopped it (and waited for it)
+        os.kill(emulator_pid, 0)
+
+
+def test_ctrl_c_during_the_review_ends_the_demo_with_interrupted_and_130(
+        tmp_path: Path) -> None:
+    # the daemon's handler, left in place after the daemon, swallowed it: the review ran on
+    # and the demo exited 0
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(SHORT)
+    out_dir = tmp_path / "demo"
+    with subprocess.Popen([sys.executable, "-m", "companion", "demo", str(cfg), "--out",
+                           str(out_dir)], cwd=ROOT, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, start_new_session=True) as proc:
+        try:
+            deadline = time.monotonic() + 120.0
+            while not (out_dir / "review").exists():  # made before its first figure
+                assert proc.poll() is None and time.monotonic() < deadline, \
+                    "want the review started within 120 s"
+                time.sleep(0.02)
+            os.killpg(proc.pid, signal.SIGINT)
+            out, err = proc.communicate(timeout=30)
+        finally:
+            with suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, out + err
+    assert err.strip().splitlines()[-1] == "interrupted", err
+    assert "Traceback" not in err and "demo finished" not in out, out + err
