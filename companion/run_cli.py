@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from companion.arguments import positive_float
+from companion.atomic_write import unusable_output_folder
 from companion.daemon import Daemon, DaemonOptions
 from companion.errors import CompanionError, ConfigError, LinkError, LinkSettingError, LogError
 from sitl_sim.sim_config import load_whole_scenario
@@ -24,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="pymavlink connection string (udpin:0.0.0.0:14550, udpout:HOST:PORT, "
                         "tcp:HOST:PORT, a serial device /dev/ttyACM0 or /dev/ttyACM0,BAUD; "
                         "115200 baud when not given)")
-    p.add_argument("--log-dir", type=Path, metavar="DIR",
+    p.add_argument("--log-dir", metavar="DIR",
                    help="write the session log here (without it the session is not logged)")
     p.add_argument("--auto-start", action="store_true",
                    help="switch the vehicle to GUIDED and arm it (else wait for the operator)")
@@ -45,10 +46,12 @@ def run(ns: argparse.Namespace) -> int:
     except ConfigError as exc:
         err.write(f"companion run: {exc}\n")
         return 2
-    if ns.log_dir is not None and ns.log_dir.exists() and not ns.log_dir.is_dir():
-        err.write(f"companion run: --log-dir {ns.log_dir}: not a directory\n")
+    why = "" if ns.log_dir is None else unusable_output_folder(ns.log_dir)
+    if why:  # an empty name is not the current folder, which is what Path makes of it
+        err.write(f"companion run: --log-dir {ns.log_dir}: {why}\n")
         return 2
-    opts = DaemonOptions(url=ns.connect, log_dir=ns.log_dir, auto_start=ns.auto_start,
+    log_dir = None if ns.log_dir is None else Path(ns.log_dir)
+    opts = DaemonOptions(url=ns.connect, log_dir=log_dir, auto_start=ns.auto_start,
                          max_time_s=ns.max_time, signing_key_file=ns.signing_key or "")
     daemon = Daemon(sc, opts)
     daemon.install_signal_handlers()
