@@ -17,7 +17,7 @@ from pathlib import Path
 from companion.atomic_write import same_file, unusable_output_file, unusable_output_folder
 from companion.errors import CompanionError, LogError
 from companion.review.export import export_csv, export_tlog
-from companion.review.reader import Recording, open_recording
+from companion.review.reader import Recording, open_recording, utc_text
 from companion.review.repair import repair
 from companion.review.session_data import SESSION_TOPICS, SessionData, load_session
 from companion.review.summary import render, summarize
@@ -151,15 +151,27 @@ def _run_exports(ns: argparse.Namespace, rec: Recording, data: SessionData) -> l
     return notes
 
 
-def _open_truth(path: str) -> Recording:
-    """The ``--truth`` log; LogError names the option when it cannot be read or is not an
-    emulator truth log."""
+# Assumed: the emulator and the companion log on clocks that agree within this (one host
+# in the demo and the loop tests); a truth log whose messages all lie farther than this
+# outside the session's is another session's
+SAME_SESSION_SLACK_NS = 30_000_000_000
+
+
+def _open_truth(path: str, session: Recording) -> Recording:
+    """The ``--truth`` log; LogError names the option when it cannot be read, is not an
+    emulator truth log, or was logged at another time than ``session``."""
     try:
         truth = open_recording(path)
     except LogError as exc:  # its message names the file
         raise LogError(f"--truth {exc}") from exc
     if not any(t.startswith("/truth/") for t in truth.channels):
         raise LogError(f"--truth {path}: not an emulator truth log (no /truth topic)")
+    slack = SAME_SESSION_SLACK_NS
+    if truth.message_count and session.message_count and (
+            truth.end_ns + slack < session.start_ns or truth.start_ns - slack > session.end_ns):
+        raise LogError(f"--truth {path}: not of this session: logged {utc_text(truth.start_ns)}"
+                       f" to {utc_text(truth.end_ns)}, the session {utc_text(session.start_ns)}"
+                       f" to {utc_text(session.end_ns)}")
     return truth
 
 
@@ -179,7 +191,7 @@ def run_review(ns: argparse.Namespace) -> int:
                                f"({rec.error}): nothing to review")
             raise LogError(f"{ns.log}: not a companion session log (no session record and "
                            "no session topic; an emulator truth log goes after --truth)")
-        truth = _open_truth(ns.truth) if ns.truth else None
+        truth = _open_truth(ns.truth, rec) if ns.truth else None
         data = load_session(rec, truth)
         summary = summarize(data)
         made = _make_folders([(opt, f) for opt, f in (("--csv", ns.csv), ("--plots", ns.plots))

@@ -491,6 +491,25 @@ def test_a_file_too_short_for_a_record_says_so_without_internal_names(tmp_path) 
     assert "file ends inside record 0x01" in err and "Error" not in err, err
 
 
+def test_a_truth_log_of_another_session_is_refused(tmp_path) -> None:
+    # the golden truth log's outcome, logged an hour after the session ended: another run's
+    from sitl_sim.truth_log import TruthLog  # noqa: PLC0415
+
+    session = open_recording(SESSION)
+    outcome = open_recording(TRUTH).json("/truth/outcome")[-1]
+    for name, shift_ns in (("later.mcap", 3_600_000_000_000), ("near.mcap", 20_000_000_000)):
+        log = TruthLog.open(tmp_path / name, "")
+        log.outcome(outcome["result"], time_s=outcome["time_s"],
+                    log_time_ns=session.end_ns + shift_ns)
+        log.close()
+    code, out, err = _run(str(SESSION), "--truth", str(tmp_path / "later.mcap"))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert f"--truth {tmp_path / 'later.mcap'}: not of this session: logged " in err, err
+    # within the clocks' slack of the session: taken as its own
+    code, out, err = _run(str(SESSION), "--truth", str(tmp_path / "near.mcap"))
+    assert code == 0 and "(from truth)" in out, err
+
+
 @pytest.mark.parametrize("content", [None, b"not an mcap file at all"])
 def test_an_unreadable_truth_log_names_truth(tmp_path, content) -> None:
     truth = tmp_path / "missing.mcap"
