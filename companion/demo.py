@@ -42,7 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", nargs="?", metavar="CONFIG",
                    help="scenario TOML file (default: the paper's scenario)")
     p.add_argument("--speedup", type=float, default=20.0, metavar="K",
-                   help="emulator speed-up (default 20)")
+                   help="emulator speed-up, in (0, 100] (default 20)")
     p.add_argument("--out", metavar="DIR",
                    help="folder for the logs, the review and the plots "
                         "(default ./companion-demo-<UTC time>)")
