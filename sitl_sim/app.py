@@ -38,6 +38,7 @@ from sitl_sim.autopilot import (
     CommandLong,
     MavResult,
     PositionTarget,
+    hold_in,
 )
 from sitl_sim.beacon import Beacon
 from sitl_sim.clock import SimClock
@@ -225,8 +226,8 @@ class Emulator:
         t0 = self.clock.now_s
         truth = self.vehicle.state
         target = self.autopilot.update(t0, truth)
-        armed = self.autopilot.status(t0).armed
-        truth = self.vehicle.step(target, armed)
+        before = self.autopilot.status(t0)
+        truth = self.vehicle.step(target, before.armed, hold_in(before.mode))
         now = self.clock.advance()
         status = self.autopilot.status(now)
         verdict = self.judge.update(now, truth.position_ned_m, truth.velocity_ned_mps,

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 from enum import IntEnum
 from typing import TYPE_CHECKING, Any
 
+from sitl_sim.control import Hold
 from sitl_sim.physics import GuidedTarget, TruthState
 
 if TYPE_CHECKING:
@@ -77,6 +78,12 @@ class Mode(IntEnum):
 SUPPORTED_MODES = frozenset({Mode.MANUAL, Mode.STABILIZE, Mode.ALT_HOLD, Mode.GUIDED,
                              Mode.POSHOLD, Mode.SURFACE})
 POSITION_MODES = frozenset({Mode.GUIDED, Mode.POSHOLD})
+HOLDS = {Mode.MANUAL: Hold.NONE, Mode.STABILIZE: Hold.NONE, Mode.ALT_HOLD: Hold.DEPTH}
+
+
+def hold_in(mode: Mode) -> Hold:
+    """What the vehicle does in ``mode`` without a target (see :class:`Hold`)."""
+    return HOLDS.get(mode, Hold.POSITION)
 
 
 class MavResult(IntEnum):

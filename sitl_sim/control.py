@@ -27,11 +27,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 
 from sitl_sim.actuators import ActuatorCommand
 from sitl_sim.vehicle_params import VehicleParams
 
 Vec3 = tuple[float, float, float]
+
+
+class Hold(Enum):
+    """What an armed vehicle with no target does: keep its position, depth and heading
+    (POSHOLD; GUIDED before a setpoint), keep its depth and heading drifting with the
+    current (ALT_HOLD), or nothing (MANUAL, STABILIZE: no pilot, so no thrust)."""
+
+    POSITION = "position"
+    DEPTH = "depth"
+    NONE = "none"
 
 
 @dataclass(frozen=True, slots=True)

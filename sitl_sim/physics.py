@@ -12,7 +12,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from sitl_sim.actuators import ZERO_COMMAND, Actuators
-from sitl_sim.control import GuidedTarget, InnerLoops
+from sitl_sim.control import GuidedTarget, Hold, InnerLoops
 from sitl_sim.dynamics import STATE_SIZE, make_stepper
 from sitl_sim.ocean import Ocean
 from sitl_sim.vehicle_params import VehicleParams
@@ -136,17 +136,20 @@ class VehicleSim:
         return GuidedTarget(position_ned_m=(x[0] + vg[0] * reach, x[1] + vg[1] * reach, x[2]),
                             yaw_rad=x[5])
 
-    def step(self, target: GuidedTarget | None, armed: bool) -> TruthState:
+    def step(self, target: GuidedTarget | None, armed: bool,
+             hold: Hold = Hold.POSITION) -> TruthState:
         """Advance one fixed step.
 
-        ``armed=False``: all actuators commanded to zero (the vehicle drifts with the current
-        and rises slowly: it is positively buoyant). Armed with ``target None``: hold the
-        depth and heading of the moment the hold began and the stopping point ahead of the
-        position then (:meth:`hold_target`): station keeping on the thrusters, surge only to
-        correct the position; in a current the nose turns into it. Otherwise track ``target``.
+        ``armed=False``, or armed with ``target None`` and ``hold`` NONE: all actuators
+        commanded to zero (the vehicle drifts with the current and rises slowly: it is
+        positively buoyant). Armed with ``target None``: hold the depth and heading of the
+        moment the hold began and (POSITION) the stopping point ahead of the position then
+        (:meth:`hold_target`): station keeping on the thrusters, surge only to correct the
+        position, in a current the nose turns into it; or (DEPTH) no water speed, drifting
+        with the current. Otherwise track ``target``.
         """
         x, c = self._x, self._c
-        if not armed:
+        if not armed or (target is None and hold is Hold.NONE):
             cmd = ZERO_COMMAND
             self._hold = None
         else:
@@ -156,6 +159,11 @@ class VehicleSim:
                 if self._hold is None:
                     self._hold = self._stopping_target()
                 target = self._hold
+                if hold is Hold.DEPTH:  # the held depth and heading, here, in the current
+                    depth = target.position_ned_m[2] if target.position_ned_m else x[2]
+                    target = GuidedTarget(position_ned_m=(x[0], x[1], depth),
+                                          velocity_ned_mps=(c[0], c[1], 0.0),
+                                          yaw_rad=target.yaw_rad)
             else:
                 self._hold = None
             cmd = self._loops.update(target, x, c[0], c[1])

@@ -54,6 +54,7 @@ from sitl_sim.autopilot import (
     AutopilotConfig,
     CommandLong,
     PositionTarget,
+    hold_in,
 )
 from sitl_sim.beacon import Beacon
 from sitl_sim.dock_judge import DockJudge, DockResult, Outcome
@@ -213,8 +214,8 @@ class LockstepRun:
                 if memory.state is GuidanceState.FAILED:
                     break
             target = self.autopilot.update(now, truth)
-            armed = self.autopilot.status(now).armed
-            truth = self.vehicle.step(target, armed)
+            status = self.autopilot.status(now)
+            truth = self.vehicle.step(target, status.armed, hold_in(status.mode))
             if self.observe is not None:
                 self.observe(truth, memory.state)
             k += 1

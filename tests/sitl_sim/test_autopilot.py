@@ -15,7 +15,9 @@ from sitl_sim.autopilot import (
     MavResult,
     Mode,
     PositionTarget,
+    hold_in,
 )
+from sitl_sim.control import Hold
 from sitl_sim.physics import TruthState
 
 POS_VEL_YAW = 2496
@@ -245,3 +247,12 @@ def test_nav_controller_output_reports_the_altitude_error_up_positive(
     msg = nav_controller_output(mavlink2.MAVLink(None), snap)  # type: ignore[arg-type]
     assert msg.alt_error == pytest.approx(-1.0)
     assert msg.wp_dist == 5 and msg.target_bearing == 37  # 3 m north, 4 m east
+
+
+def test_what_each_mode_holds_without_a_target() -> None:
+    # ArduSub: MANUAL and STABILIZE pass the pilot's sticks through (none here: no
+    # thrust), ALT_HOLD holds depth and heading, POSHOLD the position; GUIDED holds
+    # where it is until a setpoint comes
+    assert hold_in(Mode.MANUAL) is Hold.NONE and hold_in(Mode.STABILIZE) is Hold.NONE
+    assert hold_in(Mode.ALT_HOLD) is Hold.DEPTH
+    assert hold_in(Mode.POSHOLD) is Hold.POSITION and hold_in(Mode.GUIDED) is Hold.POSITION

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sitl_sim.actuators import Actuators
-from sitl_sim.control import GuidedTarget, InnerLoops
+from sitl_sim.control import GuidedTarget, Hold, InnerLoops
 from sitl_sim.dynamics import make_stepper, steady_speed_mps
 from sitl_sim.ocean import Ocean, OceanParams
 from sitl_sim.physics import TruthState, VehicleSim
@@ -187,6 +187,42 @@ def test_hold_latches_a_stopping_point_and_holds_it(params: VehicleParams) -> No
     assert sim.hold_target() == hold
     assert worst < 1.0, f"want within 1 m of the hold point, got {worst:.2f} m"
     assert abs(math.remainder(s.yaw_rad - 0.3, 2 * math.pi)) < math.radians(10.0)
+
+
+def test_an_armed_vehicle_without_a_pilot_gives_no_thrust(params: VehicleParams) -> None:
+    # MANUAL and STABILIZE: nothing holds the depth or the position; as disarmed, the
+    # vehicle coasts to a stop and rises
+    sim = VehicleSim(params, Ocean(OceanParams()), (0.0, 0.0, 20.0), 0.0, speed_mps=1.5)
+    for _ in range(round(60.0 / sim.dt_s)):
+        s = sim.step(None, armed=True, hold=Hold.NONE)
+    for value in (s.propeller_thrust_n, s.lateral_thrust_n, s.vertical_thrust_n):
+        assert value == pytest.approx(0.0, abs=1e-6)  # spun down
+    assert s.position_ned_m[2] < 20.0 - 1.0, "a positively buoyant vehicle rises"
+    assert s.position_ned_m[0] > 5.0 and s.velocity_body_mps[0] < 0.5  # coasted, slowed
+
+
+def test_a_depth_hold_keeps_depth_and_heading_and_drifts_with_the_current(
+        params: VehicleParams) -> None:
+    # ALT_HOLD: the depth and heading of the moment the hold began, no water speed kept:
+    # in a 0.3 m/s current across the heading the vehicle goes with the water, where a
+    # position hold stays within a metre of its point
+    current = OceanParams.constant(0.3, math.radians(90.0))
+    sim = VehicleSim(params, Ocean(current), (0.0, 0.0, 20.0), 0.0, speed_mps=1.0)
+    deepest = shallowest = 20.0
+    for _ in range(round(120.0 / sim.dt_s)):
+        s = sim.step(None, armed=True, hold=Hold.DEPTH)
+        if s.time_s > 30.0:
+            deepest = max(deepest, s.position_ned_m[2])
+            shallowest = min(shallowest, s.position_ned_m[2])
+    assert deepest - 20.0 < 0.3 and 20.0 - shallowest < 0.3, (shallowest, deepest)
+    assert s.velocity_ned_mps[1] == pytest.approx(0.3, abs=0.05)
+    assert math.hypot(*s.velocity_body_mps[:2]) < 0.1  # no speed through the water
+    assert abs(math.remainder(s.yaw_rad, 2 * math.pi)) < math.radians(10.0)
+    held = VehicleSim(params, Ocean(current), (0.0, 0.0, 20.0), 0.0, speed_mps=1.0)
+    point = held.hold_target().position_ned_m
+    for _ in range(round(120.0 / held.dt_s)):
+        h = held.step(None, armed=True)
+    assert point is not None and s.position_ned_m[1] - h.position_ned_m[1] > 20.0
 
 
 @pytest.mark.parametrize("bad", [{"position_ned_m": (0.0, math.nan, 1.0)},
