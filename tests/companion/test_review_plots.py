@@ -98,8 +98,34 @@ def test_timeline_places_every_event(data) -> None:
     assert all(math.isfinite(t) for t in logs)
     # the last log event ("outcome: docked") is placed on the vehicle clock at docking
     assert logs[-1] == pytest.approx(data.guidance[-1]["t_boot_s"], abs=0.05)
-    texts = [t.get_text() for t in fig.axes[0].texts]
-    assert "terminal -> docked: dock judge: docked" in texts and "outcome: docked" in texts
+    # each event numbered on the plot, in time order, and listed by its number below it
+    events = sorted(data.events, key=lambda e: e.t_boot_s)
+    numbers = [t.get_text() for t in fig.axes[0].texts]
+    assert numbers == [str(n) for n in range(1, len(events) + 1)]
+    (listing,) = fig.axes[1].texts
+    rows = listing.get_text().splitlines()
+    assert len(rows) == len(events)
+    for n, (row, e) in enumerate(zip(rows, events, strict=True), 1):
+        assert row.split()[0] == str(n) and row.endswith(e.text) and e.kind in row
+    assert any(r.endswith("terminal -> docked: dock judge: docked") for r in rows)
+    assert rows[-1].endswith("outcome: docked")
+
+
+def test_the_timeline_lists_copies_once_and_long_sessions_in_part(data) -> None:
+    import dataclasses  # noqa: PLC0415
+
+    from companion.review.plots import TIMELINE_ROWS  # noqa: PLC0415
+    from companion.review.session_data import Event  # noqa: PLC0415
+
+    verdict = [Event(50.0 + 0.1 * k, "log", 6, "autopilot says: Dock: docked") for k in range(3)]
+    many = [Event(float(k), "log", 6, f"event {k}") for k in range(TIMELINE_ROWS + 5)]
+    fig = plot_timeline(dataclasses.replace(data, events=many + verdict))
+    rows = fig.axes[1].texts[0].get_text().splitlines()
+    assert len(rows) == TIMELINE_ROWS + 1
+    assert rows[-1].strip() == "... and 6 more events (in the summary's --csv export)"
+    fig = plot_timeline(dataclasses.replace(data, events=verdict))
+    (row,) = fig.axes[1].texts[0].get_text().splitlines()
+    assert row.endswith("autopilot says: Dock: docked  (x3)")
 
 
 def test_save_plots_writes_every_figure(data, tmp_path) -> None:
