@@ -141,12 +141,15 @@ def outcome(data: SessionData) -> dict[str, Any]:
 
 
 def link(data: SessionData) -> dict[str, Any]:
-    """Link statistics: the last /link/stats (cumulative counters), else counted /log words."""
+    """Link statistics: the last /link/stats (cumulative counters), else counted /log words,
+    else none (n/a: a log with neither topic says nothing of its link)."""
     if data.link_stats:
         last = data.link_stats[-1]
         return {"source": "/link/stats", **{k: int(last[k]) for k in
                                             ("received", "bad_packets", "rejected_signatures",
                                              "blackouts")}}
+    if not any(e.kind == "log" for e in data.events):
+        return {"source": "none", **dict.fromkeys(_LINK_WORDS)}
     counts = dict.fromkeys(_LINK_WORDS, 0)
     for e in data.events:
         text = e.text.lower()
@@ -243,8 +246,9 @@ def render(summary: dict[str, Any]) -> str:
                  f"{_txt(m['approach_angle_deg'], ' deg')}, speed {_txt(m['speed_mps'], ' m/s')}"
                  f" ({m['source']})")
     lk = s["link"]
-    lines.append(f"link: bad packets {lk['bad_packets']}, rejected signatures "
-                 f"{lk['rejected_signatures']}, blackouts {lk['blackouts']} ({lk['source']})")
+    lines.append(f"link: bad packets {_txt(lk['bad_packets'], '')}, rejected signatures "
+                 f"{_txt(lk['rejected_signatures'], '')}, blackouts {_txt(lk['blackouts'], '')}"
+                 f" ({'no link topic or event' if lk['source'] == 'none' else lk['source']})")
     busy = [f"{t} {v['count']}" for t, v in s["topics"].items() if v["count"]]
     lines.append("messages: " + (", ".join(busy) or "none"))
     return "\n".join(lines)

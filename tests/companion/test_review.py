@@ -197,6 +197,21 @@ def test_a_path_that_stops_short_of_the_mouth_never_crossed_it(tmp_path) -> None
     assert stopped["mouth_offset_m"] is None
 
 
+def test_a_log_with_no_link_figures_says_so(tmp_path) -> None:
+    # no /link/stats and no /log event: nothing is known of the link (it said 0 from /log)
+    from companion.review.summary import render  # noqa: PLC0415
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+    log.vehicle_state(10.0, [0.0, 0.0, 5.0], [1.0, 0.0, 0.0], 0, 0, 0, 0, "GUIDED", True)
+    log.close()
+    s = summarize(load_session(open_recording(log.path)))
+    assert s["link"] == {"source": "none", "bad_packets": None, "rejected_signatures": None,
+                         "blackouts": None}
+    assert ("link: bad packets n/a, rejected signatures n/a, blackouts n/a (no link topic or "
+            "event)") in render(s).splitlines()
+
+
 def test_the_crossing_is_the_noses(tmp_path) -> None:
     # the paper's vehicle reports its centre 0.611 m behind the nose, and a docking's log
     # ends when the nose is in the mouth: the centre 0.64 m short of the plane, the nose
