@@ -70,6 +70,32 @@ def test_demo_of_an_infeasible_scenario_exits_3_like_the_daemon(tmp_path: Path) 
     assert "guidance failed" in out and "approach_course" in out, out
 
 
+def _interrupted_demo(argv: list[str], started: Path, wait_s: float, settle_s: float = 0.0,
+                      *, to_group: bool = True) -> tuple[subprocess.Popen[str], str, str]:
+    """Run ``companion demo ARGV`` until ``started`` exists (within ``wait_s``), then
+    ``settle_s`` more, then SIGINT it (its process group, or the demo alone); the process,
+    its stdout and stderr. Whatever is left of its session is killed."""
+    with subprocess.Popen([sys.executable, "-m", "companion", "demo", *argv], cwd=ROOT,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True) as proc:
+        try:
+            deadline = time.monotonic() + wait_s
+            while not started.exists():
+                assert proc.poll() is None and time.monotonic() < deadline, \
+                    f"want {started.name} within {wait_s:g} s"
+                time.sleep(0.02)
+            time.sleep(settle_s)
+            if to_group:
+                os.killpg(proc.pid, signal.SIGINT)
+            else:
+                proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=30)
+        finally:
+            with suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+    return proc, out, err
+
+
 @pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "demo-only"])
 def test_ctrl_c_ends_the_demo_with_interrupted_and_130_and_no_review(
         tmp_path: Path, to_group: bool) -> None:
@@ -79,25 +105,10 @@ def test_ctrl_c_ends_the_demo_with_interrupted_and_130_and_no_review(
     cfg = tmp_path / "c.toml"
     cfg.write_text(SHORT)
     out_dir = tmp_path / "demo"
-    with subprocess.Popen([sys.executable, "-m", "companion", "demo", str(cfg), "--out",
-                           str(out_dir), "--speedup", "2"], cwd=ROOT,
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                          start_new_session=True) as proc:
-        try:
-            deadline = time.monotonic() + 60.0
-            while not (out_dir / "emulator.log").exists():  # made as the emulator starts
-                assert proc.poll() is None and time.monotonic() < deadline, \
-                    "want the emulator started within 60 s"
-                time.sleep(0.05)
-            time.sleep(1.0)  # the loop runs: about 2 s of the 35 s flight at 2x
-            if to_group:
-                os.killpg(proc.pid, signal.SIGINT)
-            else:
-                proc.send_signal(signal.SIGINT)
-            out, err = proc.communicate(timeout=30)
-        finally:
-            with suppress(ProcessLookupError):  # whatever is left of the demo's session
-                os.killpg(proc.pid, signal.SIGKILL)
+    # the emulator's log is made as it starts; 1 s later the loop runs (2 s of the 35 s
+    # flight at 2x)
+    proc, out, err = _interrupted_demo([str(cfg), "--out", str(out_dir), "--speedup", "2"],
+                                       out_dir / "emulator.log", 60.0, 1.0, to_group=to_group)
     assert proc.returncode == 130, out + err
     assert err.strip().splitlines()[-1] == "interrupted", err
     assert "Traceback" not in err, err
@@ -115,20 +126,9 @@ def test_ctrl_c_during_the_review_ends_the_demo_with_interrupted_and_130(
     cfg = tmp_path / "c.toml"
     cfg.write_text(SHORT)
     out_dir = tmp_path / "demo"
-    with subprocess.Popen([sys.executable, "-m", "companion", "demo", str(cfg), "--out",
-                           str(out_dir)], cwd=ROOT, stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, start_new_session=True) as proc:
-        try:
-            deadline = time.monotonic() + 120.0
-            while not (out_dir / "review").exists():  # made before its first figure
-                assert proc.poll() is None and time.monotonic() < deadline, \
-                    "want the review started within 120 s"
-                time.sleep(0.02)
-            os.killpg(proc.pid, signal.SIGINT)
-            out, err = proc.communicate(timeout=30)
-        finally:
-            with suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
+    # the review's folder is made before its first figure
+    proc, out, err = _interrupted_demo([str(cfg), "--out", str(out_dir)], out_dir / "review",
+                                       120.0)
     assert proc.returncode == 130, out + err
     assert err.strip().splitlines()[-1] == "interrupted", err
     assert "Traceback" not in err and "demo finished" not in out, out + err
