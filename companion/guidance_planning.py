@@ -6,11 +6,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from companion.config import Vec3
 from companion.guidance_reference import (
+    COAST_CLEAR_S,
     adopt,
     coast_line,
     is_loiter,
+    line_states,
     loiter_circle,
     nearest,
     nose_aim,
@@ -31,7 +35,11 @@ from companion.planner import PlanResult
 from companion.telemetry import VehicleState
 
 JOIN_HEADING_MAX_RAD = math.radians(30.0)
-AGAIN = " (again)"  # the trigger of a plan asked once more in planning: asked no more
+AGAIN = " (again)"
+# assumed: a loiter circle keeps this share of the stand-off distance before the plan's
+# end along the dock axis (checked on this many samples of it)
+LOITER_DOCK_SHARE = 0.5
+LOITER_DOCK_SAMPLES = 200  # the trigger of a plan asked once more in planning: asked no more
 
 
 def lead_s(cfg: GuidanceConfig, m: Memory) -> float:
@@ -79,17 +87,29 @@ def coast_for(cfg: GuidanceConfig, v: VehicleState) -> Reference:
 
 def retry_line(cfg: GuidanceConfig, v: VehicleState, dock: Vec3) -> Reference:
     """What a retry's plan starts from: a loiter circle turning away from ``dock``
-    (:func:`loiter_circle`), or the coast line when the circle would enter a no-fly zone.
+    (:func:`loiter_circle`), else one turning towards it, each only if it keeps out of the
+    no-fly zones and, for one revolution and ``COAST_CLEAR_S`` more, ``LOITER_DOCK_SHARE``
+    of the stand-off distance or more before the plan's end along the dock axis (a
+    current along the axis carries a circle that way), else the coast line.
     A vehicle back at the stand-off point from the escape point comes in across the axis
     at up to 2 m/s: on the coast line, a plan that took a second or two of wall time at 5x
     speed-up came back 10-40 m behind the vehicle, and the one asked again from there was
     later still; one asked while the vehicle was heading for the dock started by the
     mouth."""
     p = cfg.problem
-    ref = loiter_circle(v, p.current_ned_mps, cfg.cruise_speed_mps, p.limits.surge_max_mps,
-                        yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s, away_from_ned_m=dock,
-                        centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
-    return coast_for(cfg, v) if ref is None else ref
+    end, axis = np.asarray(nose_aim(cfg, dock)), np.asarray(p.dock.axis_ned)
+    for toward in (False, True):
+        ref = loiter_circle(v, p.current_ned_mps, cfg.cruise_speed_mps,
+                            p.limits.surge_max_mps, yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s,
+                            away_from_ned_m=dock, toward=toward,
+                            centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
+        if ref is None:
+            continue
+        span = 2.0 * math.pi / abs(ref.turn_rate_rad_s) + COAST_CLEAR_S
+        path = line_states(ref, np.linspace(0.0, span, LOITER_DOCK_SAMPLES))[0]
+        if float(((path - end) @ axis).max()) <= -LOITER_DOCK_SHARE * cfg.standoff_m:
+            return ref
+    return coast_for(cfg, v)
 
 
 def join_plan(st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,

@@ -204,11 +204,12 @@ def coast_line(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: flo
 
 def loiter_circle(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: float,
                   surge_max_mps: float, *, yaw_rate_max_rad_s: float, away_from_ned_m: Vec3,
-                  centers_ned_m: np.ndarray | None = None, radii_m: np.ndarray | None = None
-                  ) -> Reference | None:
+                  toward: bool = False, centers_ned_m: np.ndarray | None = None,
+                  radii_m: np.ndarray | None = None) -> Reference | None:
     """A circle from the vehicle at its depth and the cruise water speed, turning at
     ``COAST_TURN_SHARE`` of the heading-rate limit to the side away from
-    ``away_from_ned_m`` (a ``line`` whose turn lasts ``LOITER_S``), or None when one
+    ``away_from_ned_m`` (``toward``: to its side) (a ``line`` whose turn lasts
+    ``LOITER_S``), or None when one
     revolution and ``COAST_CLEAR_S`` more of it (drifting with the current) would enter a
     no-fly sphere (``centers_ned_m`` (K, 3), ``radii_m`` grown). Flown while a retry's
     plan is computed: wherever that plan starts on it, the vehicle is still near when
@@ -225,7 +226,7 @@ def loiter_circle(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: 
         return None
     to = np.asarray(away_from_ned_m, dtype=float) - np.asarray(state.position_ned_m)
     side = h0[0] * to[1] - h0[1] * to[0]  # > 0: the point is to starboard
-    rate = -rate if side > 0.0 else rate
+    rate = -rate if (side > 0.0) != toward else rate
     yaw_end = yaw0 + rate * LOITER_S
     c_h = (float(current_ned_mps[0]), float(current_ned_mps[1]), 0.0)
     ground = np.array([math.cos(yaw_end), math.sin(yaw_end), 0.0]) * speed + np.asarray(c_h)

@@ -429,6 +429,40 @@ def test_a_retry_from_across_the_axis_is_planned_on_a_loiter_circle_turning_away
     assert again is not None and again.kind == "line" and again.turn_s == ref.turn_s
 
 
+@pytest.mark.parametrize(("north_m", "current_mps", "zone", "want"), [
+    (85.0, 0.0, False, "away"), (85.0, 0.15, False, "away"), (85.0, 0.6, False, "coast"),
+    (70.0, 0.0, True, "toward"), (85.0, 0.0, True, "coast")])
+def test_the_loiter_circle_keeps_back_from_the_dock_and_out_of_the_zones(
+        north_m: float, current_mps: float, zone: bool, want: str) -> None:
+    # back at the stand-off point (85 m north, the dock at 100) or past it, heading west
+    # with the dock to starboard: in still water the circle turns away (to port); a
+    # current setting north towards the dock carries it that way, and one that would come
+    # nearer the mouth plane than half the stand-off distance is not flown; nor one
+    # through a zone (here one on the circle to port): the other way round if that keeps
+    # back, else the coast line
+    from companion.guidance_planning import LOITER_DOCK_SHARE, retry_line  # noqa: PLC0415
+
+    radius = 1.0 / (0.8 * math.radians(10.0))  # the circle at cruise speed, 7.2 m
+    zones = [{"center": [north_m - radius, 1.0 - radius, 10.0], "radius": 2.0}] if zone else []
+    sc = parse_scenario({**SCENARIO, "no_fly": zones,
+                         "current": {"speed": current_mps, "direction_deg": 0.0}})
+    cfg = GuidanceConfig.from_scenario(sc, auto_start=True)
+    v = VehicleState(10.0, 10.0, 10.0, (north_m, 1.0, 10.0), (current_mps, -1.8, 0.0), 0.0,
+                     0.0, -math.pi / 2, 0.0, 4, "GUIDED", True)
+    ref = retry_line(cfg, v, (100.0, 0.0, 10.0))
+    assert ref.kind == "line"
+    got = "coast" if ref.turn_s < 1000.0 else ("away" if ref.turn_rate_rad_s < 0.0
+                                                 else "toward")
+    assert got == want, ref
+    if want != "coast":
+        span = 2.0 * math.pi / abs(ref.turn_rate_rad_s) + 20.0
+        p = np.array([sample(ref, ref.t0_s + t).position_ned_m
+                      for t in np.linspace(0.0, span, 400)])
+        assert p[:, 0].max() <= 100.0 - LOITER_DOCK_SHARE * cfg.standoff_m, p[:, 0].max()
+        for z in cfg.problem.sphere_centers_ned_m:
+            assert np.linalg.norm(p - z, axis=1).min() > cfg.problem.sphere_radii_m[0]
+
+
 def test_a_plan_ready_far_from_the_vehicle_is_asked_for_once_more() -> None:
     # the first plan comes back 12 m from where the vehicle is (it left the coast line the
     # plan started on): adopted, it would abort at once; it is asked for again, once
