@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+STEP_S = 0.1  # the current's update step (s)
+
 
 @dataclass(frozen=True, slots=True)
 class OceanParams:
@@ -37,7 +39,7 @@ class OceanParams:
     change_speed_mps: float = 0.0
     change_direction_rad: float = 0.0
     change_ramp_s: float = 0.0
-    step_s: float = 0.1
+    step_s: float = STEP_S
 
     def __post_init__(self) -> None:
         for name in ("speed_mps", "direction_rad", "mu_speed", "noise_speed", "speed_min_mps",

@@ -16,7 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from companion.config import Scenario, load_scenario
+from companion.errors import ConfigError
 from companion.table_reader import ANGLE, POSITION, SPEED, TableReader
+from sitl_sim.ocean import STEP_S as OCEAN_STEP_S
 
 ARDUSUB_VERSIONS = ("4.7", "4.8")
 FAILSAFE_ACTIONS = ("disabled", "warn", "disarm", "depth_hold", "surface")
@@ -174,6 +176,13 @@ def _current(r: TableReader) -> CurrentVariation:
     if c.speed_max_mps > 0.0 and c.speed_min_mps > c.speed_max_mps:
         raise r.error("speed_min", f"must not exceed speed_max ({c.speed_max_mps}), "
                                    f"got {c.speed_min_mps}")
+    top = c.speed_max_mps if c.speed_max_mps > 0.0 else SPEED.limit
+    if c.change_time_s >= 0.0 and not c.speed_min_mps <= c.change_speed_mps <= top:
+        raise r.error("change_speed", f"must be within speed_min..speed_max "
+                                      f"[{c.speed_min_mps:g}, {top:g}], got {c.change_speed_mps}")
+    for key, mu in (("speed_mu", c.speed_mu), ("direction_mu", c.direction_mu)):
+        if mu * OCEAN_STEP_S >= 1.0:  # the Gauss-Markov step would overshoot its mean
+            raise r.error(key, f"must be below {1.0 / OCEAN_STEP_S:g} (1/s), got {mu}")
     return c
 
 
@@ -212,8 +221,16 @@ def parse_sim_config(path: str, table: Mapping[str, Any]) -> SimConfig:
 
 
 def sim_config_of(scenario: Scenario) -> SimConfig:
-    """The validated ``[sim]`` table of a loaded scenario."""
-    return parse_sim_config(scenario.source_path, scenario.sim)
+    """The validated ``[sim]`` table of a loaded scenario, and the scenario's current
+    within its ``[sim.current]`` speed limits."""
+    cfg = parse_sim_config(scenario.source_path, scenario.sim)
+    v = cfg.current
+    top = v.speed_max_mps if v.speed_max_mps > 0.0 else SPEED.limit
+    if not v.speed_min_mps <= scenario.current.speed_mps <= top:
+        raise ConfigError(scenario.source_path, "[current].speed",
+                          f"must be within [sim.current] speed_min..speed_max "
+                          f"[{v.speed_min_mps:g}, {top:g}], got {scenario.current.speed_mps}")
+    return cfg
 
 
 def load_whole_scenario(path: str | Path) -> Scenario:

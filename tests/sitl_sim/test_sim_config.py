@@ -55,3 +55,30 @@ def test_a_negative_change_time_is_refused() -> None:
     assert parse_sim_config("s.toml", {}).current.change_time_s < 0.0  # unset: no change
     t = parse_sim_config("s.toml", {"current": {"change_time_s": 0.0}}).current.change_time_s
     assert t == 0.0
+
+
+# the current model's own checks named its internal fields ("OceanParams.change_speed_mps
+# 2.0 is outside [0.0, 0.5]"): the keys as written, checked where they are read
+@pytest.mark.parametrize(("table", "key", "fragment"), [
+    ({"current": {"change_time_s": 10.0, "change_speed": 2.0, "speed_max": 0.5}},
+     "[sim.current].change_speed", "must be within speed_min..speed_max [0, 0.5], got 2.0"),
+    ({"current": {"speed_mu": 10.0}}, "[sim.current].speed_mu", "must be below 10 (1/s)"),
+    ({"current": {"direction_mu": 12.0}}, "[sim.current].direction_mu", "must be below 10"),
+])
+def test_the_current_variation_is_checked_by_its_keys(table: dict, key: str,
+                                                      fragment: str) -> None:
+    refused(table, key, fragment)
+
+
+def test_the_scenario_current_is_checked_against_the_sim_speed_limits(tmp_path) -> None:
+    from pathlib import Path  # noqa: PLC0415
+
+    from sitl_sim.sim_config import load_whole_scenario  # noqa: PLC0415
+
+    paper = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(paper.read_text() + "\n[sim.current]\nspeed_max = 0.2\n")
+    with pytest.raises(ConfigError) as info:
+        load_whole_scenario(cfg)
+    assert str(info.value) == (f"{cfg}: [current].speed: must be within [sim.current] "
+                               "speed_min..speed_max [0, 0.2], got 0.35")
