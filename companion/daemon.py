@@ -170,9 +170,7 @@ class Daemon:
         # bad input is refused before the session log is made: nothing is written for it
         self.check_settings()
         slog = None
-        if self.options.log_dir is None:
-            log.warning("no log folder given (--log-dir): this session is not logged")
-        else:
+        if self.options.log_dir is not None:
             slog = SessionLog.open(self.options.log_dir, self.scenario.name, self.scenario.text,
                                    __version__, {"url": self.options.url,
                                                  "component": "191",

@@ -18,6 +18,10 @@ from companion.daemon import Daemon, DaemonOptions
 from companion.errors import CompanionError, ConfigError, LinkError, LinkSettingError, LogError
 from sitl_sim.sim_config import load_whole_scenario
 
+# every session is logged: without --log-dir, into this folder of the current one (as
+# ArduPilot's SITL writes its logs beside where it runs)
+DEFAULT_LOG_DIR = "logs"
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", metavar="CONFIG", help="scenario TOML file")
@@ -25,8 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="pymavlink connection string (udpin:0.0.0.0:14550, udpout:HOST:PORT, "
                         "tcp:HOST:PORT, a serial device /dev/ttyACM0 or /dev/ttyACM0,BAUD; "
                         "115200 baud when not given)")
-    p.add_argument("--log-dir", metavar="DIR",
-                   help="write the session log here (without it the session is not logged)")
+    p.add_argument("--log-dir", metavar="DIR", default=DEFAULT_LOG_DIR,
+                   help=f"write the session log here (default ./{DEFAULT_LOG_DIR})")
     p.add_argument("--auto-start", action="store_true",
                    help="switch the vehicle to GUIDED and arm it (else wait for the operator)")
     p.add_argument("--max-time", type=positive_float, metavar="S",
@@ -46,12 +50,11 @@ def run(ns: argparse.Namespace) -> int:
     except ConfigError as exc:
         err.write(f"companion run: {exc}\n")
         return 2
-    why = "" if ns.log_dir is None else unusable_output_folder(ns.log_dir)
+    why = unusable_output_folder(ns.log_dir)
     if why:  # an empty name is not the current folder, which is what Path makes of it
         err.write(f"companion run: --log-dir {ns.log_dir}: {why}\n")
         return 2
-    log_dir = None if ns.log_dir is None else Path(ns.log_dir)
-    opts = DaemonOptions(url=ns.connect, log_dir=log_dir, auto_start=ns.auto_start,
+    opts = DaemonOptions(url=ns.connect, log_dir=Path(ns.log_dir), auto_start=ns.auto_start,
                          max_time_s=ns.max_time, signing_key_file=ns.signing_key or "")
     daemon = Daemon(sc, opts)
     daemon.install_signal_handlers()

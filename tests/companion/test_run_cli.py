@@ -67,16 +67,13 @@ def test_a_link_that_cannot_be_opened_is_exit_1_and_logged(tmp_path: Path, url: 
     assert any("cannot open MAVLink connection" in m for m in said), said
 
 
-def test_a_run_without_a_log_folder_says_it_is_not_logged_and_writes_nothing(
-        tmp_path: Path) -> None:
+def test_a_run_without_a_log_folder_logs_into_logs_here(tmp_path: Path) -> None:
+    # every session is logged: without --log-dir, in ./logs
     proc = run(str(PAPER), "--connect", "tcp:127.0.0.1:1", cwd=tmp_path)
     assert proc.returncode == 1
-    assert "Traceback" not in proc.stderr, proc.stderr
-    lines = proc.stderr.splitlines()
-    assert len(lines) == 2, proc.stderr
-    assert "no log folder given (--log-dir): this session is not logged" in lines[0]
-    assert "cannot open MAVLink connection" in lines[1]
-    assert not list(tmp_path.iterdir())
+    assert "cannot open MAVLink connection" in one_line(proc)
+    (log,) = (tmp_path / "logs").glob("*.mcap")
+    assert open_recording(log).clean
 
 
 def test_a_bad_option_value_is_exit_2(tmp_path: Path) -> None:
