@@ -19,6 +19,11 @@ class ConfigError(CompanionError, ValueError):
         self.problem = problem
         super().__init__(f"{path}: {key}: {problem}")
 
+    def __reduce__(self) -> tuple[type[ConfigError], tuple[str, str, str]]:
+        # whole across processes (a campaign's worker): the default pickles the message
+        # alone, which this constructor cannot take
+        return type(self), (self.path, self.key, self.problem)
+
 
 class LinkError(CompanionError, ConnectionError):
     """The MAVLink connection could not be opened or used."""

@@ -233,3 +233,15 @@ def test_angles_within_a_turn_either_way_are_kept() -> None:
     sc = parse_scenario(d, "scn.toml")
     assert sc.start.yaw_rad == pytest.approx(2.0 * math.pi)
     assert sc.dock.yaw_rad == pytest.approx(-2.0 * math.pi)
+
+
+def test_a_config_error_crosses_processes_whole() -> None:
+    # a campaign's worker raises it for a drawn scenario: the parent gets the same error
+    import pickle  # noqa: PLC0415
+
+    from companion.errors import ConfigError  # noqa: PLC0415
+
+    err = ConfigError("c.toml", "[current].speed", "must be within [0, 0.2], got 0.35")
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is ConfigError and str(back) == str(err)
+    assert (back.path, back.key, back.problem) == (err.path, err.key, err.problem)
