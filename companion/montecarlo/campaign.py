@@ -12,6 +12,7 @@ cause: no run is dropped.
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 import traceback
 from collections.abc import Callable, Iterable
@@ -156,17 +157,36 @@ def _run_local(base: Scenario, spec: CampaignSpec, workers: int,
         # with one core idle while another finishes them
         first = sorted(tasks, key=lambda t: -EXPERIMENTS.index(t[0]))
         futures = {pool.submit(run_one, base, spec, e, i): (e, i) for e, i in first}
-        for fut in as_completed(futures):
-            e, i = futures[fut]
-            try:
-                rows.append(fut.result())
-            except Exception as exc:
-                row = _blank(spec, e, i)
-                row["failure"] = f"error: worker: {type(exc).__name__}: {exc}"
-                rows.append(row)
-            if progress:
-                progress(len(rows), len(tasks))
+        try:
+            for fut in as_completed(futures):
+                e, i = futures[fut]
+                try:
+                    rows.append(fut.result())
+                except Exception as exc:
+                    row = _blank(spec, e, i)
+                    row["failure"] = f"error: worker: {type(exc).__name__}: {exc}"
+                    rows.append(row)
+                if progress:
+                    progress(len(rows), len(tasks))
+        except KeyboardInterrupt:
+            stop_workers(pool)
+            raise
     return rows
+
+
+STOP_WAIT_S = 5.0  # for a terminated worker to end
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End a campaign's pool now (a Ctrl-C): the runs not started are cancelled and the
+    workers' processes terminated. A SIGINT to the campaign's process alone left them
+    flying their runs, and the command took 13 s to end."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    workers = multiprocessing.active_children()  # the pool's
+    for child in workers:
+        child.terminate()
+    for child in workers:
+        child.join(timeout=STOP_WAIT_S)
 
 
 def _run_dask(base: Scenario, spec: CampaignSpec, address: str,

@@ -139,3 +139,41 @@ def test_workers_limit_blas_to_one_thread() -> None:
     finally:
         for (lib, name), n in zip(libs, before, strict=True):
             getattr(lib, name.replace("get", "set"))(ctypes.c_int(n))
+
+
+def _long_run(seconds: float) -> float:  # a worker's run that would outlast the test
+    import time  # noqa: PLC0415
+
+    time.sleep(seconds)
+    return seconds
+
+
+def test_stop_workers_ends_the_runs_in_flight_at_once() -> None:
+    # a Ctrl-C to the campaign alone: its pool used to wait for the workers' runs (13 s
+    # for a closed-loop campaign); stopped, the pool ends at once, every worker gone
+    import multiprocessing  # noqa: PLC0415
+    import time  # noqa: PLC0415
+    from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
+
+    from companion.montecarlo.campaign import stop_workers  # noqa: PLC0415
+
+    before = {c.pid for c in multiprocessing.active_children()}
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        futures = [pool.submit(_long_run, 120.0) for _ in range(6)]
+        deadline = time.monotonic() + 60.0
+        while sum(f.running() for f in futures) < 2:  # both workers in a run
+            assert time.monotonic() < deadline, "want two runs started within 60 s"
+            time.sleep(0.05)
+        workers = [c.pid for c in multiprocessing.active_children() if c.pid not in before]
+        assert len(workers) == 2
+        stopped_at = time.monotonic()
+        stop_workers(pool)
+    # out of the pool's block long before the 120 s runs could end, the workers ended
+    # (gone, or a zombie until the pool's manager reaps it)
+    assert time.monotonic() - stopped_at < 60.0
+    for pid in workers:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            state = "gone"
+        assert state in ("gone", "Z", "X"), (pid, state)
