@@ -10,12 +10,11 @@ import numpy as np
 
 from companion.config import Vec3
 from companion.guidance_reference import (
-    COAST_CLEAR_S,
     adopt,
     coast_line,
     is_loiter,
-    line_states,
     loiter_circle,
+    loiter_path,
     nearest,
     nose_aim,
     start_of,
@@ -35,11 +34,10 @@ from companion.planner import PlanResult
 from companion.telemetry import VehicleState
 
 JOIN_HEADING_MAX_RAD = math.radians(30.0)
-AGAIN = " (again)"
+AGAIN = " (again)"  # the trigger of a plan asked once more in planning: asked no more
 # assumed: a loiter circle keeps this share of the stand-off distance before the plan's
-# end along the dock axis (checked on this many samples of it)
+# end along the dock axis
 LOITER_DOCK_SHARE = 0.5
-LOITER_DOCK_SAMPLES = 200  # the trigger of a plan asked once more in planning: asked no more
 
 
 def lead_s(cfg: GuidanceConfig, m: Memory) -> float:
@@ -87,27 +85,29 @@ def coast_for(cfg: GuidanceConfig, v: VehicleState) -> Reference:
 
 def retry_line(cfg: GuidanceConfig, v: VehicleState, dock: Vec3) -> Reference:
     """What a retry's plan starts from: a loiter circle turning away from ``dock``
-    (:func:`loiter_circle`), else one turning towards it, each only if it keeps out of the
-    no-fly zones and, for one revolution and ``COAST_CLEAR_S`` more, ``LOITER_DOCK_SHARE``
-    of the stand-off distance or more before the plan's end along the dock axis (a
-    current along the axis carries a circle that way), else the coast line.
-    A vehicle back at the stand-off point from the escape point comes in across the axis
-    at up to 2 m/s: on the coast line, a plan that took a second or two of wall time at 5x
-    speed-up came back 10-40 m behind the vehicle, and the one asked again from there was
-    later still; one asked while the vehicle was heading for the dock started by the
-    mouth."""
+    (:func:`loiter_circle`), else one turning towards it, each only if for one revolution
+    and ``COAST_CLEAR_S`` more (:func:`loiter_path`) it keeps out of the no-fly zones and
+    ``LOITER_DOCK_SHARE`` of the stand-off distance or more before the plan's end along
+    the dock axis (a current along the axis carries a circle that way), else the coast
+    line. A vehicle back at the stand-off point from the escape point comes in across the
+    axis at up to 2 m/s: on the coast line, a plan that took a second or two of wall time
+    at 5x speed-up came back 10-40 m behind the vehicle, and the one asked again from
+    there was later still; one asked while the vehicle was heading for the dock started
+    by the mouth."""
     p = cfg.problem
     end, axis = np.asarray(nose_aim(cfg, dock)), np.asarray(p.dock.axis_ned)
+    centers, radii = np.asarray(p.sphere_centers_ned_m), np.asarray(p.sphere_radii_m)
     for toward in (False, True):
         ref = loiter_circle(v, p.current_ned_mps, cfg.cruise_speed_mps,
                             p.limits.surge_max_mps, yaw_rate_max_rad_s=p.limits.yaw_rate_max_rad_s,
-                            away_from_ned_m=dock, toward=toward,
-                            centers_ned_m=p.sphere_centers_ned_m, radii_m=p.sphere_radii_m)
+                            away_from_ned_m=dock, toward=toward)
         if ref is None:
-            continue
-        span = 2.0 * math.pi / abs(ref.turn_rate_rad_s) + COAST_CLEAR_S
-        path = line_states(ref, np.linspace(0.0, span, LOITER_DOCK_SAMPLES))[0]
-        if float(((path - end) @ axis).max()) <= -LOITER_DOCK_SHARE * cfg.standoff_m:
+            break  # no heading-rate limit: no circle either way
+        path = loiter_path(ref)
+        back = float(((path - end) @ axis).max()) <= -LOITER_DOCK_SHARE * cfg.standoff_m
+        clear = not radii.size or bool((np.linalg.norm(
+            path[:, None, :] - centers[None], axis=2) >= radii[None]).all())
+        if back and clear:
             return ref
     return coast_for(cfg, v)
 

@@ -204,42 +204,38 @@ def coast_line(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: flo
 
 def loiter_circle(state: VehicleState, current_ned_mps: np.ndarray, cruise_mps: float,
                   surge_max_mps: float, *, yaw_rate_max_rad_s: float, away_from_ned_m: Vec3,
-                  toward: bool = False, centers_ned_m: np.ndarray | None = None,
-                  radii_m: np.ndarray | None = None) -> Reference | None:
-    """A circle from the vehicle at its depth and the cruise water speed, turning at
-    ``COAST_TURN_SHARE`` of the heading-rate limit to the side away from
-    ``away_from_ned_m`` (``toward``: to its side) (a ``line`` whose turn lasts
-    ``LOITER_S``), or None when one
-    revolution and ``COAST_CLEAR_S`` more of it (drifting with the current) would enter a
-    no-fly sphere (``centers_ned_m`` (K, 3), ``radii_m`` grown). Flown while a retry's
-    plan is computed: wherever that plan starts on it, the vehicle is still near when
-    the plan comes back, however late (on a straight coast line it runs on at up to the
-    surge limit, 10-40 m in a slow plan's time). At the cruise speed, not the vehicle's
-    (the point flown back to the stand-off point is flown at up to 2 m/s): the circle is
-    half as wide, and a vehicle faster than it has slowed to it within a few seconds,
-    before a plan starting ``plan_lead_max_s`` along it."""
+                  toward: bool = False) -> Reference | None:
+    """A circle from the vehicle at its depth and the cruise water speed, drifting with the
+    current, turning at ``COAST_TURN_SHARE`` of the heading-rate limit to the side away
+    from ``away_from_ned_m`` (``toward``: to its side): a ``line`` whose turn lasts
+    ``LOITER_S``; None without a finite heading-rate limit. Flown while a retry's plan is
+    computed: wherever that plan starts on it, the vehicle is still near when the plan
+    comes back, however late (on a straight coast line it runs on at up to the surge
+    limit, 10-40 m in a slow plan's time). At the cruise speed, not the vehicle's (the
+    point flown back to the stand-off point is flown at up to 2 m/s): the circle is half
+    as wide, and a vehicle faster than it has slowed to it within a few seconds, before a
+    plan starting ``plan_lead_max_s`` along it."""
     yaw0 = state.yaw_rad
-    h0 = np.array([math.cos(yaw0), math.sin(yaw0), 0.0])
     speed = min(cruise_mps, surge_max_mps)
     rate = COAST_TURN_SHARE * yaw_rate_max_rad_s
     if not (math.isfinite(rate) and rate > 0.0):
         return None
     to = np.asarray(away_from_ned_m, dtype=float) - np.asarray(state.position_ned_m)
-    side = h0[0] * to[1] - h0[1] * to[0]  # > 0: the point is to starboard
+    side = math.cos(yaw0) * to[1] - math.sin(yaw0) * to[0]  # > 0: the point is to starboard
     rate = -rate if (side > 0.0) != toward else rate
     yaw_end = yaw0 + rate * LOITER_S
     c_h = (float(current_ned_mps[0]), float(current_ned_mps[1]), 0.0)
     ground = np.array([math.cos(yaw_end), math.sin(yaw_end), 0.0]) * speed + np.asarray(c_h)
-    ref = Reference("line", state.position_t_boot_s, origin_ned_m=state.position_ned_m,
-                    velocity_ned_mps=vec3(ground), yaw_rad=yaw_end, turn_rate_rad_s=rate,
-                    turn_s=LOITER_S, current_ned_mps=c_h)
-    if radii_m is not None and len(radii_m):
-        tau = np.linspace(0.0, 2.0 * math.pi / abs(rate) + COAST_CLEAR_S, 4 * COAST_SAMPLES)
-        p = line_states(ref, tau)[0]
-        gap = np.linalg.norm(p[:, None, :] - np.asarray(centers_ned_m)[None], axis=2)
-        if (gap < np.asarray(radii_m)[None]).any():
-            return None
-    return ref
+    return Reference("line", state.position_t_boot_s, origin_ned_m=state.position_ned_m,
+                     velocity_ned_mps=vec3(ground), yaw_rad=yaw_end, turn_rate_rad_s=rate,
+                     turn_s=LOITER_S, current_ned_mps=c_h)
+
+
+def loiter_path(ref: Reference) -> np.ndarray:
+    """Positions (T, 3) of a loiter circle over one revolution and ``COAST_CLEAR_S`` more:
+    what must keep clear for it to be flown."""
+    span = 2.0 * math.pi / abs(ref.turn_rate_rad_s) + COAST_CLEAR_S
+    return line_states(ref, np.linspace(0.0, span, 4 * COAST_SAMPLES))[0]
 
 
 def is_loiter(ref: Reference | None) -> bool:

@@ -13,6 +13,7 @@ from companion.guidance_reference import (
     coast_line,
     is_loiter,
     loiter_circle,
+    loiter_path,
     retime,
     sample,
     start_of,
@@ -194,11 +195,10 @@ def test_boxed_in_the_coast_line_turns_for_the_most_room() -> None:
     assert line_gap_m(coast(v), centers, radii, COAST_CLEAR_S) < got < 0.0
 
 
-def loiter(v: VehicleState, away: tuple[float, float, float], centers: np.ndarray | None = None,
-           radii: np.ndarray | None = None, current: np.ndarray = NO_CURRENT
+def loiter(v: VehicleState, away: tuple[float, float, float], *, toward: bool = False
            ) -> Reference | None:
-    return loiter_circle(v, current, 1.0, 2.0, yaw_rate_max_rad_s=YAW_RATE_MAX,
-                         away_from_ned_m=away, centers_ned_m=centers, radii_m=radii)
+    return loiter_circle(v, NO_CURRENT, 1.0, 2.0, yaw_rate_max_rad_s=YAW_RATE_MAX,
+                         away_from_ned_m=away, toward=toward)
 
 
 def test_the_loiter_circle_turns_away_from_the_dock_and_comes_back_round() -> None:
@@ -223,17 +223,24 @@ def test_the_loiter_circle_turns_away_from_the_dock_and_comes_back_round() -> No
     radius = 1.0 / rate
     assert p[:, 1].min() == pytest.approx(-2.0 * radius, rel=1e-3)  # all on the west side
     assert (np.linalg.norm(p - dock, axis=1) >= 15.0 - 1e-6).all()
-    # to port instead when the dock is to port
-    other = loiter(v, (0.0, -15.0, 10.0))
-    assert other is not None and sample(other, other.t0_s).yaw_rate_rad_s == pytest.approx(rate)
+    # to starboard when the dock is to port, and towards the dock when asked
+    for other in (loiter(v, (0.0, -15.0, 10.0)), loiter(v, dock, toward=True)):
+        assert other is not None
+        assert sample(other, other.t0_s).yaw_rate_rad_s == pytest.approx(rate)
 
 
-def test_no_loiter_circle_through_a_no_fly_zone_or_without_a_heading_rate_limit() -> None:
-    v = heading_north(1.0)
-    radius = 1.0 / (0.8 * YAW_RATE_MAX)  # 7.2 m: the circle's centre is (0, -7.2)
-    centers, radii = np.array([[0.0, -2.0 * radius, 10.0]]), np.array([2.0])
-    assert loiter(v, (0.0, 15.0, 10.0), centers, radii) is None
-    assert loiter(v, (0.0, -15.0, 10.0), centers, radii) is not None  # the other side
-    free = loiter_circle(v, NO_CURRENT, 1.0, 2.0, yaw_rate_max_rad_s=math.inf,
+def test_the_loiter_path_is_a_revolution_and_20_s_more() -> None:
+    # what must keep clear (the zones, the dock) for the circle to be flown
+    ref = loiter(heading_north(1.0), (0.0, 15.0, 10.0))
+    assert ref is not None
+    path = loiter_path(ref)
+    span = 2.0 * math.pi / (0.8 * YAW_RATE_MAX) + COAST_CLEAR_S
+    np.testing.assert_allclose(path[-1], sample(ref, ref.t0_s + span).position_ned_m,
+                               atol=1e-9)
+    assert np.linalg.norm(np.diff(path, axis=0), axis=1).max() < 0.5  # dense enough
+
+
+def test_no_loiter_circle_without_a_heading_rate_limit() -> None:
+    free = loiter_circle(heading_north(1.0), NO_CURRENT, 1.0, 2.0, yaw_rate_max_rad_s=math.inf,
                          away_from_ned_m=(0.0, 15.0, 10.0))
     assert free is None
