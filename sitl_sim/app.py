@@ -26,7 +26,6 @@ from companion.atomic_write import write_text_atomic
 from companion.config import Scenario
 from companion.errors import ConfigError
 from companion.scenario_files import beside_config
-from companion.table_reader import SPEED
 from sitl_sim import __version__
 from sitl_sim.autopilot import (
     MAV_CMD_REQUEST_MESSAGE,
@@ -87,7 +86,7 @@ def ocean_params(scenario: Scenario, sim: SimConfig) -> OceanParams:
         return OceanParams(
             speed_mps=scenario.current.speed_mps, direction_rad=scenario.current.direction_rad,
             mu_speed=v.speed_mu, noise_speed=v.speed_noise, speed_min_mps=v.speed_min_mps,
-            speed_max_mps=v.speed_max_mps if v.speed_max_mps > 0.0 else SPEED.limit,
+            speed_max_mps=v.speed_top_mps,
             mu_direction=v.direction_mu, noise_direction=v.direction_noise,
             direction_dev_max_rad=v.direction_dev_max_rad,
             change_time_s=v.change_time_s if v.change_time_s >= 0.0 else None,

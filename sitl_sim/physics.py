@@ -160,8 +160,9 @@ class VehicleSim:
                     self._hold = self._stopping_target()
                 target = self._hold
                 if hold is Hold.DEPTH:  # the held depth and heading, here, in the current
-                    depth = target.position_ned_m[2] if target.position_ned_m else x[2]
-                    target = GuidedTarget(position_ned_m=(x[0], x[1], depth),
+                    held = target.position_ned_m  # a stopping point always has one
+                    assert held is not None
+                    target = GuidedTarget(position_ned_m=(x[0], x[1], held[2]),
                                           velocity_ned_mps=(c[0], c[1], 0.0),
                                           yaw_rad=target.yaw_rad)
             else:

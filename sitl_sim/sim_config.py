@@ -76,6 +76,11 @@ class CurrentVariation:
     change_direction_rad: float = 0.0
     change_ramp_s: float = 0.0
 
+    @property
+    def speed_top_mps(self) -> float:
+        """The current's greatest speed: ``speed_max_mps``, or the bound on speeds."""
+        return self.speed_max_mps if self.speed_max_mps > 0.0 else SPEED.limit
+
 
 @dataclass(frozen=True, slots=True)
 class SimConfig:
@@ -176,7 +181,7 @@ def _current(r: TableReader) -> CurrentVariation:
     if c.speed_max_mps > 0.0 and c.speed_min_mps > c.speed_max_mps:
         raise r.error("speed_min", f"must not exceed speed_max ({c.speed_max_mps}), "
                                    f"got {c.speed_min_mps}")
-    top = c.speed_max_mps if c.speed_max_mps > 0.0 else SPEED.limit
+    top = c.speed_top_mps
     if c.change_time_s >= 0.0 and not c.speed_min_mps <= c.change_speed_mps <= top:
         raise r.error("change_speed", f"must be within speed_min..speed_max "
                                       f"[{c.speed_min_mps:g}, {top:g}], got {c.change_speed_mps}")
@@ -225,7 +230,7 @@ def sim_config_of(scenario: Scenario) -> SimConfig:
     within its ``[sim.current]`` speed limits."""
     cfg = parse_sim_config(scenario.source_path, scenario.sim)
     v = cfg.current
-    top = v.speed_max_mps if v.speed_max_mps > 0.0 else SPEED.limit
+    top = v.speed_top_mps
     if not v.speed_min_mps <= scenario.current.speed_mps <= top:
         raise ConfigError(scenario.source_path, "[current].speed",
                           f"must be within [sim.current] speed_min..speed_max "

@@ -190,8 +190,9 @@ def plot_timeline(data: SessionData) -> Figure:
     neighbours and ran off the figure)."""
     rows = _listed(data.events)
     shown = rows[:TIMELINE_ROWS]
-    fig = Figure(figsize=(10, 3.0 + 0.16 * (len(shown) + 1)))
-    ax, listing = fig.subplots(2, 1, height_ratios=[3.0, 0.16 * (len(shown) + 1)])
+    listed_in = 0.16 * (len(shown) + 1)  # inches: a row each, and one for the rest
+    fig = Figure(figsize=(10, 3.0 + listed_in))
+    ax, listing = fig.subplots(2, 1, height_ratios=[3.0, listed_in])
     _shade_states(ax, data)
     for kind, y, marker in (("state", 1.0, "o"), ("log", 0.0, "^")):
         evs = [e for e in data.events if e.kind == kind]
