@@ -135,18 +135,18 @@ class _Progress:
             self._verdict = data["text"]
 
 
-def _stop_on_signals(daemon: Daemon, interrupted: threading.Event) -> dict[signal.Signals, Any]:
-    """SIGTERM stops the daemon, as in ``companion run``; SIGINT (a Ctrl-C) also sets
-    ``interrupted``, which ends the demo after the daemon without its review. Returns the
+def _stop_on_signals(daemon: Daemon, stopped_by: list[int]) -> dict[signal.Signals, Any]:
+    """SIGINT (a Ctrl-C) and SIGTERM stop the daemon and append their number to
+    ``stopped_by``, which ends the demo after the daemon without its review. Returns the
     handlers these replace."""
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    daemon.install_signal_handlers()
 
-    def _interrupt(_signum: int, _frame: FrameType | None) -> None:
-        interrupted.set()
+    def _stop(signum: int, _frame: FrameType | None) -> None:
+        stopped_by.append(signum)
         daemon.request_stop()
 
-    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
     return previous
 
 
@@ -199,8 +199,8 @@ def run(ns: argparse.Namespace) -> int:
                                       auto_start=True, max_time_s=600.0))
     progress = _Progress(argv, out_dir, sc.dock.position_ned_m, daemon.request_stop)
     daemon.listener = progress
-    interrupted = threading.Event()
-    previous = _stop_on_signals(daemon, interrupted)
+    stopped_by: list[int] = []
+    previous = _stop_on_signals(daemon, stopped_by)
     res = None
     try:
         res = daemon.run()
@@ -208,11 +208,14 @@ def run(ns: argparse.Namespace) -> int:
         _say(f"companion demo: {exc}", err=True)
         return 1
     finally:  # a daemon that did not end well will see no verdict: no grace for the emulator
-        ended_well = res is not None and res.exit_code == 0 and not interrupted.is_set()
+        ended_well = res is not None and res.exit_code == 0 and not stopped_by
         progress.finish(EMULATOR_STOP_S if ended_well else 0.0)
         _restore_signals(previous)
-    if interrupted.is_set():  # the emulator stopped: no verdict to wait for, no review
-        raise KeyboardInterrupt  # companion.cli's: "interrupted", 130
+    if stopped_by:  # the emulator stopped: no verdict to wait for, no review
+        if stopped_by[0] == signal.SIGINT:
+            raise KeyboardInterrupt  # companion.cli's: "interrupted", 130
+        _say("terminated", err=True)
+        return 128 + signal.SIGTERM
     if progress.failure:
         _say(f"companion demo: {progress.failure}", err=True)
         return 1

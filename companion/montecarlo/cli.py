@@ -15,6 +15,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from contextlib import suppress
 from pathlib import Path
 
 from companion.config import SOLVERS
@@ -113,22 +114,28 @@ def run(ns: argparse.Namespace) -> int:
         except CompanionError as exc:
             err.write(f"{PROG}: {exc}\n")
             return 2
+    experiments = EXPERIMENTS if ns.experiment == "all" else (ns.experiment,)
+    spec = CampaignSpec(experiments=experiments, runs=ns.runs, seed=ns.seed,
+                        solver=ns.solver, closed_loop=ns.closed_loop, udp=ns.udp)
+    bar = None if ns.no_progress else ProgressBar(err)
     out = Path(ns.out)
+    made = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         err.write(f"{PROG}: --out {ns.out}: cannot create the folder ({exc.strerror})\n")
         return 2
-    experiments = EXPERIMENTS if ns.experiment == "all" else (ns.experiment,)
-    spec = CampaignSpec(experiments=experiments, runs=ns.runs, seed=ns.seed,
-                        solver=ns.solver, closed_loop=ns.closed_loop, udp=ns.udp)
-    bar = None if ns.no_progress else ProgressBar(err)
     t0 = time.perf_counter()
     try:
         rows = run_campaign(sc, spec, workers=ns.workers, dask_address=ns.dask, progress=bar)
-    except CompanionError as exc:
+    except (CompanionError, KeyboardInterrupt) as exc:
         if bar:
             bar.close()
+        if made:  # nothing was written into it: leave no empty folder behind
+            with suppress(OSError):
+                out.rmdir()
+        if isinstance(exc, KeyboardInterrupt):
+            raise  # companion.cli's: "interrupted", 130
         err.write(f"{PROG}: {exc}\n")
         return 2
     if bar:

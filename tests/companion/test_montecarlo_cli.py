@@ -272,3 +272,25 @@ def test_a_read_only_out_folder_is_refused_before_the_first_run(
                  "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "is not writable" in err and str(out) in err, err
+
+
+@pytest.mark.parametrize("existed", [False, True], ids=["made-by-the-campaign", "existed"])
+def test_a_ctrl_c_during_the_runs_leaves_no_folder_the_campaign_made(
+        fast_config: Path, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch,
+        existed: bool) -> None:
+    # a Ctrl-C'd campaign left the empty --out folder it had made before its first run
+    seen: list[bool] = []
+
+    def interrupted_run(*_args: object, **_kwargs: object) -> list[dict]:
+        seen.append(out.is_dir())
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(montecarlo_cli, "run_campaign", interrupted_run)
+    out = tmp_path / "a" / "m"
+    if existed:
+        out.mkdir(parents=True)
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "3",
+                 "--out", str(out), "--no-progress"])
+    assert code == 130 and capsys.readouterr().err.strip() == "interrupted"
+    assert seen == [True], "the folder is made before the first run"
+    assert out.is_dir() == existed

@@ -71,10 +71,11 @@ def test_demo_of_an_infeasible_scenario_exits_3_like_the_daemon(tmp_path: Path) 
 
 
 def _interrupted_demo(argv: list[str], started: Path, wait_s: float, settle_s: float = 0.0,
-                      *, to_group: bool = True) -> tuple[subprocess.Popen[str], str, str]:
+                      *, to_group: bool = True, sig: int = signal.SIGINT,
+                      ) -> tuple[subprocess.Popen[str], str, str]:
     """Run ``companion demo ARGV`` until ``started`` exists (within ``wait_s``), then
-    ``settle_s`` more, then SIGINT it (its process group, or the demo alone); the process,
-    its stdout and stderr. Whatever is left of its session is killed."""
+    ``settle_s`` more, then send it ``sig`` (its process group, or the demo alone); the
+    process, its stdout and stderr. Whatever is left of its session is killed."""
     with subprocess.Popen([sys.executable, "-m", "companion", "demo", *argv], cwd=ROOT,
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                           start_new_session=True) as proc:
@@ -86,9 +87,9 @@ def _interrupted_demo(argv: list[str], started: Path, wait_s: float, settle_s: f
                 time.sleep(0.02)
             time.sleep(settle_s)
             if to_group:
-                os.killpg(proc.pid, signal.SIGINT)
+                os.killpg(proc.pid, sig)
             else:
-                proc.send_signal(signal.SIGINT)
+                proc.send_signal(sig)
             out, err = proc.communicate(timeout=30)
         finally:
             with suppress(ProcessLookupError):
@@ -116,6 +117,25 @@ def test_ctrl_c_ends_the_demo_with_interrupted_and_130_and_no_review(
     assert not (out_dir / "review").exists()
     emulator_pid = int(re.search(r"emulator started \(pid (\d+)\)", out).group(1))
     with pytest.raises(ProcessLookupError):  # the demo stopped it (and waited for it)
+        os.kill(emulator_pid, 0)
+
+
+def test_sigterm_ends_the_demo_with_terminated_and_143_and_no_review(tmp_path: Path) -> None:
+    # it stopped the daemon and then ran the review of the cut session: "demo finished: no
+    # verdict", exit 1. A process manager's SIGTERM reaches the demo alone
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(SHORT)
+    out_dir = tmp_path / "demo"
+    proc, out, err = _interrupted_demo([str(cfg), "--out", str(out_dir), "--speedup", "2"],
+                                       out_dir / "emulator.log", 60.0, 1.0, to_group=False,
+                                       sig=signal.SIGTERM)
+    assert proc.returncode == 143, out + err
+    assert err.strip().splitlines()[-1] == "terminated", err
+    assert "Traceback" not in err, err
+    assert "review of" not in out and "demo finished" not in out, out
+    assert not (out_dir / "review").exists()
+    emulator_pid = int(re.search(r"emulator started \(pid (\d+)\)", out).group(1))
+    with pytest.raises(ProcessLookupError):
         os.kill(emulator_pid, 0)
 
 
