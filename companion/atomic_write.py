@@ -6,7 +6,8 @@ is renamed over that one, so the link stays. An existing path that is neither a 
 file nor a folder (a FIFO, a device) is refused, never replaced: the rename would put a
 regular file where ``/dev/full`` was.
 
-The temporary file is created with mode 0o666 less the umask, as ``open`` would create the
+The temporary file is synced to disk before the rename (a power loss leaves the old file
+or the new one). It is created with mode 0o666 less the umask, as ``open`` would create the
 file itself (``tempfile.mkstemp`` makes it owner-only, and the rename kept that).
 """
 
@@ -47,6 +48,13 @@ def _temp_beside(target: Path) -> Path:
     return target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
 
 
+def _to_disk(f: BinaryIO) -> None:
+    """Flush and fsync a temporary file before its rename: after a power loss the rename
+    may be on disk while the data is not, and the output would come back empty."""
+    f.flush()
+    os.fsync(f.fileno())
+
+
 @contextmanager
 def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
     """A binary file that becomes ``path`` when the ``with`` block ends without an error:
@@ -58,6 +66,7 @@ def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
     try:
         with os.fdopen(fd, "wb") as f:
             yield f
+            _to_disk(f)
         tmp.replace(target)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -104,6 +113,7 @@ def _write_then_rename(files: list[tuple[str, Path, Content]]) -> None:
                         f.write(data)
                     else:
                         data(f)
+                    _to_disk(f)
             except OSError as exc:
                 raise OSError(exc.errno, f"{name}: cannot write "
                                          f"({exc.strerror or exc})") from exc

@@ -292,7 +292,7 @@ class Daemon:
                 out.append(DockSeen(ev.t_boot_s, ev.position_ned_m))
             elif isinstance(ev, StatusText):
                 out.append(StatusSeen(ev.text))
-                self._event("info", f"autopilot says: {ev.text}")
+                self._event(ev.level, f"autopilot says: {ev.text}")
                 self._tell("statustext", text=ev.text)
         return out
 
@@ -343,7 +343,8 @@ class Daemon:
             self._tell("setpoint", t_boot_s=sp.t_boot_s, position_ned_m=v.position_ned_m)
 
     def _event(self, level: str, message: str, t_boot_s: float | None = None) -> None:
-        getattr(log, {"warning": "warning", "error": "error"}.get(level, "info"))(message)
+        getattr(log, {"debug": "debug", "warning": "warning", "error": "error",
+                      "fatal": "critical"}.get(level, "info"))(message)
         if self._slog is not None:
             self._slog.event(self._last_t if t_boot_s is None else t_boot_s, level, message)
 

@@ -4,7 +4,8 @@ Used by the companion's session log and by the emulator's truth log. Callers nev
 the disk: every write is a ``deque.append`` of a small tuple; a writer thread drains the queue,
 serialises JSON (``allow_nan=False``, NaN and infinities become ``null``), and feeds the
 ``mcap`` writer. If the queue ever holds ``queue_limit`` items, new writes are dropped and
-counted (:meth:`McapJsonWriter.dropped`), never blocked.
+counted (:meth:`McapJsonWriter.dropped`), never blocked; a finished file holds the counts in
+a ``dropped`` metadata record.
 
 Crash policy: chunks of ``chunk_size`` bytes (128 KiB by default), a ``flush()`` (which closes
 the open chunk and hands it to the OS) about every ``flush_period_s`` (1 s) and an ``os.fsync``
@@ -64,6 +65,10 @@ def dumps_json(message: Any) -> bytes:
                           separators=(",", ":")).encode()
 
 
+# the metadata record a finished file holds when messages were dropped: topic -> count
+DROPPED_METADATA = "dropped"
+
+
 class McapJsonWriter:
     """One MCAP file written by a background thread; see the module docstring.
 
@@ -82,10 +87,13 @@ class McapJsonWriter:
         queue_limit: int = 200_000,
         profile: str = "",
         compression: CompressionType = CompressionType.ZSTD,
+        exclusive: bool = False,
     ) -> None:
         self.path = Path(path)
         try:
-            self._file = self.path.open("wb")
+            self._file = self.path.open("xb" if exclusive else "wb")
+        except FileExistsError:
+            raise  # exclusive, and the file exists: the caller picks another name
         except OSError as exc:
             raise LogError(f"{self.path}: cannot create the log ({exc.strerror or exc})") from exc
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
@@ -180,8 +188,12 @@ class McapJsonWriter:
         self._finished = True
         self._stop.set()
         self._thread.join()
+        lost = self.dropped()
         if self._error is None:
             try:
+                if lost:  # in the file too, for whoever reads it: a log with gaps says so
+                    self._writer.add_metadata(DROPPED_METADATA,
+                                              {t: str(n) for t, n in lost.items()})
                 self._writer.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
@@ -189,9 +201,8 @@ class McapJsonWriter:
                 self._error = exc
                 _LOG.error("%s: cannot finish the log: %s", self.path, exc)
         self._file.close()
-        lost = sum(self._dropped)
         if lost:
-            _LOG.warning("%s: %d messages dropped (queue full)", self.path, lost)
+            _LOG.warning("%s: %d messages dropped (queue full)", self.path, sum(lost.values()))
 
     def __enter__(self) -> McapJsonWriter:
         return self

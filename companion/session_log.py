@@ -71,6 +71,8 @@ class SessionLog(JsonLogFile):
         super().__init__(writer, TOPICS)
         self._clock_ns = clock_ns
         self._raw = {t: writer.register_raw(t, "mavlink") for t in RAW_TOPICS}
+        self._dock_scene: dict[str, Any] | None = None  # foxglove.dock_scene's keywords
+        self._path_ned_m: np.ndarray | None = None  # the latest plan's positions (N, 3)
 
     @classmethod
     def open(cls, log_dir: str | Path, scenario_name: str, config_text: str, version: str,
@@ -89,12 +91,16 @@ class SessionLog(JsonLogFile):
         except OSError as exc:
             raise LogError(f"{folder}: cannot create the log directory "
                            f"({exc.strerror or exc})") from exc
-        path = folder / session_file_name(scenario_name, utc)
-        n = 1
-        while path.exists():
-            path = folder / session_file_name(f"{scenario_name}-{n}", utc)
-            n += 1
-        log = cls(McapJsonWriter(path, profile=PROFILE, **writer_options), clock_ns)
+        n = 0
+        while True:  # created exclusively: two sessions started in one second keep both
+            path = folder / session_file_name(f"{scenario_name}-{n}" if n else scenario_name,
+                                              utc)
+            try:
+                writer = McapJsonWriter(path, profile=PROFILE, exclusive=True, **writer_options)
+                break
+            except FileExistsError:
+                n += 1
+        log = cls(writer, clock_ns)
         log._w.add_metadata("session", {
             "scenario": scenario_name, "config_text": config_text, "version": version,
             "start_utc": utc.isoformat(), "identities": json.dumps(dict(identities)),
@@ -164,20 +170,30 @@ class SessionLog(JsonLogFile):
             "wall_time_s": float(wall_time_s),
             "violations": {str(k): float(v) for k, v in violations.items()},
             "trajectory": traj}, now)
-        positions = np.asarray(traj["position_ned_m"], dtype=float).reshape(-1, 3)
-        self._w.write_json(self._h["/scene"], foxglove.scene_update(
-            [foxglove.path_entity(now, positions)]), now)
+        self._path_ned_m = np.asarray(traj["position_ned_m"], dtype=float).reshape(-1, 3)
+        self._write_scene(now)
 
     def scene(  # noqa: PLR0917 (positional: the daemon's call contract)
             self, dock: Sequence[float], yaw_rad: float, pitch_rad: float, length_m: float,
             mouth_radius_m: float, throat_radius_m: float,
             no_fly: Sequence[tuple[Sequence[float], float]]) -> None:
         """The dock cone (mouth centre ``dock``, NED) and the no-fly spheres on ``/scene``."""
-        now = self._clock_ns()
         zones = [(_v3(c), float(r)) for c, r in no_fly]
-        self._w.write_json(self._h["/scene"], foxglove.dock_scene(
-            now, _v3(dock), yaw_rad=yaw_rad, pitch_rad=pitch_rad, length_m=length_m,
-            mouth_radius_m=mouth_radius_m, throat_radius_m=throat_radius_m, no_fly=zones), now)
+        self._dock_scene = {"position_ned_m": _v3(dock), "yaw_rad": yaw_rad,
+                            "pitch_rad": pitch_rad, "length_m": length_m,
+                            "mouth_radius_m": mouth_radius_m,
+                            "throat_radius_m": throat_radius_m, "no_fly": zones}
+        self._write_scene(self._clock_ns())
+
+    def _write_scene(self, now: int) -> None:
+        """The whole scene in one ``/scene`` message: the dock and the spheres (when given)
+        and the latest planned path. A viewer that seeks shows the last message of a topic
+        before that time alone, so no message leaves out what an earlier one drew."""
+        entities = (foxglove.dock_scene(now, **self._dock_scene)["entities"]
+                    if self._dock_scene is not None else [])
+        if self._path_ned_m is not None:
+            entities.append(foxglove.path_entity(now, self._path_ned_m))
+        self._w.write_json(self._h["/scene"], foxglove.scene_update(entities), now)
 
     def setpoint(  # noqa: PLR0917 (positional: the daemon's call contract)
             self, t_boot_s: float, position_ned_m: Sequence[float],

@@ -149,6 +149,17 @@ class StatusText:
     chunk_id: int
     chunk_seq: int
 
+    @property
+    def level(self) -> str:
+        """The log level of the severity (MAV_SEVERITY): emergency and alert are fatal,
+        critical and error error, warning warning, notice and info info, debug debug (an
+        unknown severity is info)."""
+        return SEVERITY_LEVELS.get(self.severity, "info")
+
+
+SEVERITY_LEVELS = {0: "fatal", 1: "fatal", 2: "error", 3: "error", 4: "warning", 5: "info",
+                   6: "info", 7: "debug"}
+
 
 @dataclass(frozen=True, slots=True)
 class CommandAck:

@@ -30,6 +30,7 @@ from mcap.records import Channel, Header, Metadata, Schema
 from mcap.summary import Summary
 
 from companion.errors import LogError
+from companion.mcap_json import DROPPED_METADATA
 
 _LOG = logging.getLogger(__name__)
 
@@ -96,8 +97,8 @@ class Recording:
     def banner(self) -> str:
         """Empty for a clean, undamaged file, else what was lost: the 'not closed cleanly'
         line, the damaged chunks skipped (with the messages lost, which a clean file's summary
-        counts) and the messages whose channel only a damaged chunk declared (a file cut
-        before its summary)."""
+        counts), the messages whose channel only a damaged chunk declared (a file cut
+        before its summary) and the messages its writer dropped (its ``dropped`` record)."""
         parts = []
         if not self.clean:
             end = utc_text(self.end_ns) if self.message_count else "the start"
@@ -114,6 +115,11 @@ class Recording:
                          "no intact record")
         elif self.damaged_chunks:
             parts.append("the rest read")
+        dropped = self.metadata.get(DROPPED_METADATA, {})
+        if dropped:
+            topics = ", ".join(f"{t} {n}" for t, n in sorted(dropped.items()))
+            total = sum(int(n) for n in dropped.values() if n.isdigit())
+            parts.append(f"the writer dropped {total} messages, its queue full ({topics})")
         return "; ".join(parts)
 
     def count(self, topic: str) -> int:

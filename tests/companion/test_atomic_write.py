@@ -128,3 +128,25 @@ def test_a_fifo_or_device_is_refused_and_left_as_it_is(tmp_path: Path) -> None:
             write_text_atomic(link, "x")
         assert stat.S_IFMT(special.lstat().st_mode) == kind and link.is_symlink()
     assert not list(tmp_path.glob(".*")), "no temporary file left"
+
+
+@pytest.mark.parametrize("writer", ["text", "set"])
+def test_the_data_is_synced_to_disk_before_the_rename(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, writer: str) -> None:
+    # renamed unsynced, a power loss could keep the rename and lose the data: an empty file
+    target = tmp_path / "out.csv"
+    target.write_text("old")
+    seen: list[tuple[int, str]] = []
+    real_fsync = os.fsync
+
+    def fsync(fd: int) -> None:
+        seen.append((os.fstat(fd).st_size, target.read_text()))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    if writer == "text":
+        write_text_atomic(target, "new data")
+    else:
+        write_set_atomic({target: b"new data"})
+    assert seen == [(8, "old")], "synced whole, before it replaced the old file"
+    assert target.read_text() == "new data"

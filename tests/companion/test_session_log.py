@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import jsonschema
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -100,6 +101,43 @@ def test_file_is_named_by_utc_time_and_scenario(tmp_path: Path) -> None:
     assert again.path != log.path and again.path.exists()
 
 
+def test_a_session_log_never_opens_a_name_already_taken(tmp_path: Path) -> None:
+    # the name was checked with exists(), then opened for writing: a name taken between the
+    # two (another session in the same second), or a dangling link, which exists() calls
+    # free, was written over or through. Now the file is created exclusively
+    utc = dt.datetime(2026, 3, 4, 5, 6, 7, tzinfo=dt.UTC)
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    elsewhere = tmp_path / "elsewhere.mcap"
+    (logs / session_file_name("paper", utc)).symlink_to(elsewhere)  # dangling
+    log = SessionLog.open(logs, "paper", "", "v", {}, now_utc=utc)
+    log.close()
+    assert log.path.name == session_file_name("paper-1", utc)
+    assert not elsewhere.exists()
+
+
+def test_every_scene_message_holds_the_whole_scene(tmp_path: Path) -> None:
+    # a plan's /scene held its path alone: Foxglove, seeking past the first plan, shows the
+    # last /scene message before that time and lost the dock and the spheres
+    log = SessionLog.open(tmp_path, "scene", "", "v", {})
+    log.scene([75.0, 8.0, 10.0], 0.0, 0.0, 1.5, 0.5, 0.3, [([20.0, 12.0, 8.0], 3.0)])
+    for shift in (0.0, 1.0):
+        ts = np.linspace(0.0, 10.0, 5)
+        pos = np.stack([ts * 7.5, ts * 0.8 + shift, ts * 0.0 + 10.0], axis=1)
+        log.plan(0.0, "initial", "feasible", "route-refine", 10.0, 75.0, 10.0, 1, 1, 0.01,
+                 {}, {"t_s": ts, "position_ned_m": pos, "velocity_ned_mps": 0 * pos,
+                      "yaw_rad": 0 * ts, "pitch_rad": 0 * ts, "yaw_rate_rad_s": 0 * ts,
+                      "body_velocity_mps": 0 * pos})
+    log.close()
+    scenes = open_recording(log.path).json("/scene")
+    ids = [[e["id"] for e in m["entities"]] for m in scenes]
+    assert ids == [["dock", "no_fly_0"], ["dock", "no_fly_0", "planned_path"],
+                   ["dock", "no_fly_0", "planned_path"]]
+    last_path = scenes[-1]["entities"][-1]["lines"][0]["points"]
+    assert last_path[0] == {"x": 1.0, "y": 0.0, "z": -10.0}  # the second plan's (ENU)
+    assert validate_all(log.path) == 5  # 3 scenes, 2 plans
+
+
 def test_nan_is_written_as_null_and_close_is_idempotent(tmp_path: Path) -> None:
     log = SessionLog.open(tmp_path, "nan", "", "v", {})
     log.vehicle_state(1.0, [1.0, math.nan, 3.0], [0, 0, math.inf], 0, 0, 0, 0, "GUIDED", True)
@@ -130,6 +168,27 @@ def test_every_write_is_either_written_or_counted_as_dropped(tmp_path: Path) -> 
     w.finish()
     assert w.counters()["/raw"] + w.dropped().get("/raw", 0) == 5000
     assert open_recording(tmp_path / "q.mcap").count("/raw") == w.counters()["/raw"]
+
+
+def test_a_file_that_lost_messages_says_so_in_itself_and_in_the_review(
+        tmp_path: Path) -> None:
+    # the drops reached only the writing process's logger: the file, and so the review and
+    # Foxglove, showed a log with gaps as whole
+    w = McapJsonWriter(tmp_path / "d.mcap", queue_limit=0)  # every message dropped
+    raw, log = w.register_raw("/raw"), w.register_raw("/other")
+    for i in range(3):
+        w.write_raw(raw, bytes([i]))
+    w.write_raw(log, b"x")
+    w.finish()
+    rec = open_recording(tmp_path / "d.mcap")
+    assert rec.clean and rec.message_count == 0
+    assert rec.metadata["dropped"] == {"/raw": "3", "/other": "1"}
+    assert rec.banner == "the writer dropped 4 messages, its queue full (/other 1, /raw 3)"
+    kept = McapJsonWriter(tmp_path / "k.mcap")
+    kept.write_raw(kept.register_raw("/raw"), b"x")
+    kept.finish()
+    whole = open_recording(tmp_path / "k.mcap")
+    assert "dropped" not in whole.metadata and whole.banner == ""
 
 
 def test_pose_and_transform_are_enu() -> None:

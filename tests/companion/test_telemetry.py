@@ -140,3 +140,15 @@ def test_fuser_builds_state_once_position_attitude_and_heartbeat_are_known():
     assert fuser.update(LocalPosition(0.5, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))) is None
     fuser.reset()
     assert fuser.snapshot() is None
+
+
+@pytest.mark.parametrize(("severity", "level"), [
+    (mavlink.MAV_SEVERITY_EMERGENCY, "fatal"), (mavlink.MAV_SEVERITY_ALERT, "fatal"),
+    (mavlink.MAV_SEVERITY_CRITICAL, "error"), (mavlink.MAV_SEVERITY_ERROR, "error"),
+    (mavlink.MAV_SEVERITY_WARNING, "warning"), (mavlink.MAV_SEVERITY_NOTICE, "info"),
+    (mavlink.MAV_SEVERITY_INFO, "info"), (mavlink.MAV_SEVERITY_DEBUG, "debug")])
+def test_a_status_text_keeps_its_severity_as_a_log_level(severity, level):
+    # every autopilot text went to /log as info: a failsafe looked routine in Foxglove
+    text = TelemetryDecoder().decode(wire(_SENDER.statustext_encode(severity, b"Leak!")))
+    assert text.text == "Leak!" and text.severity == severity
+    assert text.level == level
