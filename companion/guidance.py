@@ -57,6 +57,7 @@ from companion.guidance_checks import (
     off_reports,
     plan_overdue,
     replan_trigger,
+    telemetry_gap,
 )
 from companion.guidance_clock import clock_at, clock_on_telemetry, clock_resync, run_time_s
 from companion.guidance_planning import (
@@ -158,10 +159,9 @@ class Guidance:
         if mt is not None and run_time_s(st.m.clock, wall_s) >= mt:
             max_time_reached(st, mt)
             return st.m, st.actions
-        silent_s = st.m.clock.now_t_boot_s - st.m.clock.last_t_boot_s
-        if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and silent_s > cfg.link_timeout_s:
-            st.go(S.LINK_LOST, f"no telemetry for {silent_s:.1f} s of vehicle time: stop "
-                               "streaming, the autopilot holds")
+        gap = telemetry_gap(cfg, st.m.clock, st.m.vehicle)
+        if st.m.state not in (S.WAITING_LINK, S.LINK_LOST) and gap:
+            st.go(S.LINK_LOST, gap)
         if plan_overdue(cfg, st.m, st.now):
             plan_timed_out(st, cfg)
         p = st.m.pending
@@ -186,7 +186,7 @@ class Guidance:
         if state == S.WAITING_LINK:
             st.go(S.WAITING_GUIDED, f"telemetry received (mode {v.mode_name}, "
                                     f"{'armed' if v.armed else 'disarmed'})")
-        elif state == S.LINK_LOST:
+        elif state == S.LINK_LOST and not telemetry_gap(self.config, st.m.clock, v):
             if st.m.preflight_ok and guided(v):
                 self._start_planning(st, "link return", "telemetry back in GUIDED")
             elif st.m.reference is None:

@@ -17,7 +17,7 @@ from companion.guidance_reference import (
     dock_frame,
     nose_aim,
 )
-from companion.guidance_types import GuidanceConfig, Memory
+from companion.guidance_types import GuidanceConfig, Memory, VehicleClock
 from companion.telemetry import VehicleState
 
 ARRIVED_M = 3.0  # the stand-off point is reached within this
@@ -31,6 +31,29 @@ class Verdict:
 
     outcome: str
     reason: str = ""
+
+
+def telemetry_gap(cfg: GuidanceConfig, clock: VehicleClock,
+                  v: VehicleState | None) -> str | None:
+    """Why the link counts as lost at the clock's vehicle time, or None: no telemetry for
+    over ``link_timeout_s``, or no position (or no attitude) for that long while the other
+    still comes. Every attitude sample makes a snapshot with the last position in it, and
+    ArduSub stops LOCAL_POSITION_NED when its EKF loses the position or the origin (a
+    ground station can turn that stream off too): on the attitude alone the companion
+    would stream on against a position that no longer moves."""
+    now = clock.now_t_boot_s
+    silent_s = now - clock.last_t_boot_s
+    if silent_s > cfg.link_timeout_s:
+        return (f"no telemetry for {silent_s:.1f} s of vehicle time: stop streaming, the "
+                "autopilot holds")
+    if v is None:
+        return None
+    for part, other, t in (("position", "attitude", v.position_t_boot_s),
+                           ("attitude", "position", v.attitude_t_boot_s)):
+        if now - t > cfg.link_timeout_s:
+            return (f"no {part} for {now - t:.1f} s of vehicle time (the {other} still "
+                    "comes): stop streaming, the autopilot holds")
+    return None
 
 
 def zone_crossed(cfg: GuidanceConfig, legs: list[tuple[Vec3, Vec3]]) -> int | None:

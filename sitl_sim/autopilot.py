@@ -149,6 +149,7 @@ class PositionTarget:
 class AutopilotConfig:
     accel_with_posvel: bool = False  # ArduSub 4.8: acceleration with position + velocity
     ekf_origin_delay_s: float = 0.0
+    position_lost_s: tuple[float, float] = (0.0, 0.0)  # [from, to): no position estimate
     failsafe_action: FailsafeAction = FailsafeAction.DISARM
     failsafe_timeout_s: float = 5.0
     gcs_system_id: int = 255
@@ -158,6 +159,7 @@ class AutopilotConfig:
         """The autopilot ``[sim]`` describes."""
         return cls(accel_with_posvel=sim.accel_with_posvel,
                    ekf_origin_delay_s=sim.ekf_origin_delay_s,
+                   position_lost_s=sim.faults.position_lost_s,
                    failsafe_action=FailsafeAction.from_name(sim.failsafe_gcs),
                    failsafe_timeout_s=sim.failsafe_gcs_timeout_s,
                    gcs_system_id=sim.gcs_system_id)
@@ -191,8 +193,7 @@ def _rotate_heading(v: Vec3, yaw_rad: float) -> Vec3:
 
 
 def _finite(*vs: Vec3 | float) -> bool:
-    flat = [x for v in vs for x in (v if isinstance(v, tuple) else (v,))]
-    return all(math.isfinite(x) for x in flat)
+    return all(math.isfinite(x) for v in vs for x in (v if isinstance(v, tuple) else (v,)))
 
 
 class Autopilot:
@@ -214,7 +215,8 @@ class Autopilot:
 
     # ------------------------------------------------------------------ state
     def position_ok(self, now_s: float) -> bool:
-        return now_s >= self.config.ekf_origin_delay_s
+        lost_from, lost_to = self.config.position_lost_s
+        return self.config.ekf_origin_delay_s <= now_s and not lost_from <= now_s < lost_to
 
     def status(self, now_s: float) -> AutopilotStatus:
         return AutopilotStatus(self._mode, self._armed, self._failsafe, self.position_ok(now_s),

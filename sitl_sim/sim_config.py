@@ -57,6 +57,16 @@ class FaultConfig:
     blackout_start_s: float = 0.0
     blackout_duration_s: float = 0.0  # 0: no blackout; nothing is sent inside the window
     position_noise_m: float = 0.0  # white noise on reported positions, per axis
+    # a window without a position estimate (an EKF that lost it): no LOCAL_POSITION_NED nor
+    # GLOBAL_POSITION_INT, the attitude still sent; 0: none
+    position_loss_start_s: float = 0.0
+    position_loss_duration_s: float = 0.0
+
+    @property
+    def position_lost_s(self) -> tuple[float, float]:
+        """The window without a position, [from, to) in simulated seconds."""
+        return (self.position_loss_start_s,
+                self.position_loss_start_s + self.position_loss_duration_s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,6 +163,10 @@ def _faults(r: TableReader) -> FaultConfig:
                                         non_negative=True),
         position_noise_m=r.get_float("position_noise_m", d.position_noise_m, non_negative=True,
                                      bound=POSITION),
+        position_loss_start_s=r.get_float("position_loss_start_s", d.position_loss_start_s,
+                                          non_negative=True),
+        position_loss_duration_s=r.get_float("position_loss_duration_s",
+                                             d.position_loss_duration_s, non_negative=True),
     )
     r.done()
     return f

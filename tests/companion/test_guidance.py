@@ -83,9 +83,12 @@ class Rig:
     velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)
     yaw: float = 0.0
     log: list[Action] = field(default_factory=list)
+    # (time, north) of the last position sample when positions stop and attitudes go on
+    position_frozen: tuple[float, float] | None = None
 
     def state(self) -> VehicleState:
-        return VehicleState(self.t, self.t, self.t, (self.north, self.east, 10.0), self.velocity,
+        pos_t, north = self.position_frozen or (self.t, self.north)
+        return VehicleState(self.t, pos_t, self.t, (north, self.east, 10.0), self.velocity,
                             0.0, 0.0, self.yaw, 0.0, self.mode, "GUIDED" if self.mode == 4
                             else f"MODE_{self.mode}", self.armed)
 
@@ -278,6 +281,26 @@ def test_stale_telemetry_is_link_loss_then_replan_when_it_returns() -> None:
     assert not setpoints(rig.log[lost_at:]), "nothing streamed once the link is lost"
     acts = rig.step()
     assert changes(acts)[0][1].startswith("telemetry back in GUIDED, on the last plan")
+    assert rig.request().trigger == "link return"
+
+
+def test_a_position_that_stops_while_the_attitude_comes_is_link_loss() -> None:
+    # each ATTITUDE made a new snapshot holding the last position: with LOCAL_POSITION_NED
+    # stopped (an EKF that lost its position) the companion streamed on against it
+    rig = tracking_rig(link_timeout_s=1.0)
+    rig.advance(1.0)
+    rig.log.clear()
+    rig.position_frozen = (rig.t, rig.north)
+    rig.advance(3.0)  # attitudes only, the vehicle moving on
+    got = changes(rig.log)
+    assert [c[0] for c in got] == [S.LINK_LOST], got
+    assert got[0][1].startswith("no position for 1.0 s of vehicle time (the attitude still "
+                                "comes)"), got
+    lost_at = next(i for i, a in enumerate(rig.log) if isinstance(a, StateChanged))
+    assert not setpoints(rig.log[lost_at:]), "nothing streamed against a frozen position"
+    rig.position_frozen = None
+    acts = rig.step()
+    assert changes(acts)[0][1].startswith("telemetry back in GUIDED"), changes(acts)
     assert rig.request().trigger == "link return"
 
 

@@ -61,9 +61,16 @@ def test_docks_with_5_percent_packet_loss_each_way(tmp_path: Path) -> None:
         assert abs(lost / n - 0.05) < 4.0 * math.sqrt(0.05 * 0.95 / n), faults
 
 
-def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(tmp_path: Path) -> None:
-    text = with_sections(companion="link_timeout_s = 1.0",
-                         sim="[sim.faults]\nblackout_start_s = 15.0\nblackout_duration_s = 3.0")
+@pytest.mark.parametrize(("fault", "lost_why"), [
+    ("blackout_start_s = 15.0\nblackout_duration_s = 3.0", "no telemetry for"),
+    # LOCAL_POSITION_NED stops, ATTITUDE goes on: each attitude made a fresh-looking
+    # snapshot with the last position in it, and the stream went on against it
+    ("position_loss_start_s = 15.0\nposition_loss_duration_s = 3.0",
+     "no position for"),
+], ids=["blackout", "position-lost"])
+def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(
+        tmp_path: Path, fault: str, lost_why: str) -> None:
+    text = with_sections(companion="link_timeout_s = 1.0", sim=f"[sim.faults]\n{fault}")
     with loop(tmp_path, text) as lp:
         # one link loss is asserted: at 20x the 1 s timeout is 50 ms of wall time, a stall
         # a busy machine can give a process and a second, spurious loss; at 5x it is 200 ms
@@ -75,6 +82,7 @@ def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(tmp_path: Pa
     st = [m for _lt, m in states(log)]
     lost = [m for m in st if m["state"] == "link_lost"]
     assert len(lost) == 1, st
+    assert lost[0]["reason"].startswith(lost_why), lost[0]
     i = st.index(lost[0])
     back = st[i + 1]
     assert back["state"] in ("tracking", "planning") and "telemetry back" in back["reason"], st

@@ -61,6 +61,13 @@ def test_guided_needs_a_position_estimate() -> None:
     assert ap.status(10.0).base_mode & 8
 
 
+def test_a_position_loss_window_has_no_position_and_no_guided() -> None:
+    ap = Autopilot(AutopilotConfig(position_lost_s=(20.0, 23.0)))
+    assert [ap.position_ok(t) for t in (19.9, 20.0, 22.9, 23.0)] == [True, False, False, True]
+    assert ap.handle_command(cmd(176, 1, 4), 21.0, truth()) == MavResult.FAILED
+    assert ap.handle_command(cmd(176, 1, 4), 23.0, truth()) == MavResult.ACCEPTED
+
+
 @pytest.mark.parametrize("mode", [1, 3, 7, 20, 21, 99])
 def test_modes_not_emulated_are_refused(mode: int) -> None:
     ap = Autopilot(AutopilotConfig())

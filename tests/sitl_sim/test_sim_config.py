@@ -82,3 +82,14 @@ def test_the_scenario_current_is_checked_against_the_sim_speed_limits(tmp_path) 
         load_whole_scenario(cfg)
     assert str(info.value) == (f"{cfg}: [current].speed: must be within [sim.current] "
                                "speed_min..speed_max [0, 0.2], got 0.35")
+
+
+def test_the_position_loss_window_reaches_the_autopilot() -> None:
+    from sitl_sim.autopilot import AutopilotConfig  # noqa: PLC0415
+
+    sim = parse_sim_config("s.toml", {"faults": {"position_loss_start_s": 15.0,
+                                                 "position_loss_duration_s": 3.0}})
+    assert AutopilotConfig.from_sim(sim).position_lost_s == (15.0, 18.0)
+    assert AutopilotConfig.from_sim(parse_sim_config("s.toml", {})).position_lost_s == (0, 0)
+    refused({"faults": {"position_loss_duration_s": -1.0}},
+            "[sim.faults].position_loss_duration_s", "must be >= 0, got -1.0")
