@@ -8,7 +8,8 @@ newline would read as a raw key: end passphrase files with a newline.
 
 Policy: everything sent is signed. With ``required`` the link accepts only frames whose
 signature checks; unsigned or badly signed frames arrive as BAD_DATA and are counted as
-rejected. Without ``required`` unsigned frames are accepted and counted.
+rejected. Without ``required`` unsigned frames are accepted and counted; a frame whose
+signature fails is rejected either way.
 """
 
 from __future__ import annotations
@@ -102,11 +103,19 @@ def apply_signing(connection: Any, config: SigningConfig) -> None:
     """Sign everything ``connection`` sends; accept unsigned frames only as the policy says.
 
     pymavlink asks ``allow_unsigned_callback`` about unsigned frames and about frames whose
-    signature fails; refused ones come back from the parser as BAD_DATA.
+    signature fails (a wrong key, a replayed timestamp), with nothing to tell the two apart
+    but its count of bad signatures, raised just before it asks: a frame that raised it is
+    refused whatever the policy (the policy is for frames without a signature). Refused
+    frames come back from the parser as BAD_DATA.
     """
     allowed, required = config.unsigned_allowed_ids, config.required
+    bad_seen = [0]  # the parser's count of bad signatures at the last question
 
-    def allow_unsigned(_mav: Any, msg_id: int) -> bool:
+    def allow_unsigned(mav: Any, msg_id: int) -> bool:
+        bad = int(mav.signing.badsig_count)
+        if bad != bad_seen[0]:
+            bad_seen[0] = bad
+            return False
         return not required or msg_id in allowed
 
     connection.setup_signing(config.key, sign_outgoing=True,

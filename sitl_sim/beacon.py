@@ -18,7 +18,7 @@ from sitl_sim.dock_judge import DockPose
 from sitl_sim.sim_config import BeaconConfig
 
 MAV_FRAME_LOCAL_NED = 1
-LANDING_TARGET_TYPE_RADIO_BEACON = 0
+LANDING_TARGET_TYPE_RADIO_BEACON = 1  # MAVLink LANDING_TARGET_TYPE (0 is a light beacon)
 
 
 @dataclass(frozen=True, slots=True)

@@ -74,6 +74,27 @@ def test_signing_not_required_accepts_and_counts_unsigned(make_link, make_autopi
     assert (stats.unsigned_accepted, stats.rejected_signatures) == (2, 0)
 
 
+def test_a_bad_signature_is_rejected_even_when_signing_is_not_required(
+        make_link, make_autopilot, tmp_path):
+    # pymavlink asks the unsigned-frame policy about badly signed frames too, and the
+    # policy said yes: frames signed with a wrong key were taken (as "unsigned accepted")
+    key_file = tmp_path / "link.key"
+    key_file.write_bytes(KEY)
+    link = make_link(signing_key_path=key_file)
+    forger = make_autopilot(link, signing_key=bytes(32))
+    forger.heartbeat()
+    forger.attitude(1000)
+    pump(link, lambda _ev: link.stats().rejected_signatures >= 2, what="2 rejected frames")
+    assert not link.identified
+    unsigned = make_autopilot(link)
+    unsigned.heartbeat()
+    unsigned.attitude(2000)
+    events = pump(link, lambda ev: bool(of_type(ev, Attitude)), what="unsigned attitude")
+    assert of_type(events, Attitude)[0].t_boot_s == pytest.approx(2.0)
+    stats = link.stats()
+    assert (stats.unsigned_accepted, stats.rejected_signatures) == (2, 2)
+
+
 def test_a_key_error_crosses_a_process_boundary_unchanged(tmp_path: Path) -> None:
     # a campaign's worker sends its errors back pickled: the message came back prefixed twice
     with pytest.raises(SigningKeyError) as info:

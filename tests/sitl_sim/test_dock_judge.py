@@ -230,3 +230,14 @@ def test_time_running_out_after_a_miss_gives_the_miss_and_without_it_the_miss_is
     once = DockJudge(DOCK, DockTruthConfig(), HULL, max_entry_speed_mps=1.5)
     first = fly(once, start, axis, 30.0)
     assert first is not None and first.outcome == Outcome.MISSED and once.result is first
+
+
+def test_a_beacon_report_is_a_radio_beacon_in_local_ned() -> None:
+    # its type was 0, which MAVLink calls a light beacon
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: PLC0415
+
+    pose = true_dock_pose(DOCK, DockTruthConfig(), 0.0)
+    r = Beacon(BeaconConfig(), np.random.default_rng(0)).report(1.0, pose, (90.0, 50.0, 10.0))
+    msg = r.encode(mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
+    assert msg.type == mavlink.LANDING_TARGET_TYPE_RADIO_BEACON
+    assert msg.frame == mavlink.MAV_FRAME_LOCAL_NED and msg.position_valid == 1
