@@ -132,8 +132,10 @@ def max_time_reached(st: Step, max_time_s: float) -> None:
     """The run's time is up: give up (exit 4). One hold setpoint first when anything was
     streamed and the vehicle was last seen in GUIDED and armed (streaming, or the link lost
     while it was); none to a vehicle the operator has taken over or was never handed."""
-    why = f"max time {max_time_s:g} s of vehicle time reached"
-    v = st.m.vehicle
+    v = st.m.vehicle  # the run's time is on the wall clock until telemetry has come
+    why = (f"max time {max_time_s:g} s of vehicle time reached"
+           if not math.isnan(st.m.clock.run_origin_t_boot_s) else
+           f"max time {max_time_s:g} s reached on the wall clock: no telemetry received")
     if st.m.setpoints > 0 and v is not None and guided(v):
         fail_holding(st, f"{why}: holding", EXIT_GAVE_UP)
     else:

@@ -247,8 +247,7 @@ class Emulator:
         if self.result is not None:
             return
         severity = 6 if verdict.outcome == Outcome.DOCKED else 4
-        text = (f"Dock: {verdict.outcome} off {verdict.mouth_offset_m:.2f}m "
-                f"ang {verdict.approach_angle_deg:.1f}deg v {verdict.speed_mps:.2f}")
+        text = verdict.status_text()
         log.info("%s (%s)", text, verdict.reason)
         if self.links:
             for _ in range(OUTCOME_REPORTS):

@@ -69,6 +69,14 @@ class DockResult:
     hull_yaw_deg: float = math.nan  # heading against the dock's yaw at the crossing
     nose_m: float = 0.0  # the judged point, this far ahead of the position on the hull axis
 
+    def status_text(self) -> str:
+        """The STATUSTEXT of the verdict (at most 50 characters): the crossing's figures,
+        or for a timeout, which has no crossing, how near the vehicle came."""
+        if not math.isfinite(self.mouth_offset_m):
+            return f"Dock: {self.outcome} closest {self.closest_approach_m:.2f}m"
+        return (f"Dock: {self.outcome} off {self.mouth_offset_m:.2f}m "
+                f"ang {self.approach_angle_deg:.1f}deg v {self.speed_mps:.2f}")
+
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["outcome"] = str(self.outcome)

@@ -740,8 +740,8 @@ def test_max_time_without_any_telemetry_counts_the_wall_clock() -> None:
     rig.step(telemetry=False)
     assert rig.memory.state == S.WAITING_LINK
     rig.wall += 0.2
-    assert changes(rig.step(telemetry=False)) == [
-        (S.FAILED, "max time 5 s of vehicle time reached")]
+    assert changes(rig.step(telemetry=False)) == [  # it said "of vehicle time": none came
+        (S.FAILED, "max time 5 s reached on the wall clock: no telemetry received")]
     assert not setpoints(rig.log) and rig.memory.exit_code == 4
 
 

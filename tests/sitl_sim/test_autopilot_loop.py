@@ -63,3 +63,16 @@ def test_pacing_starts_with_the_run_not_with_the_set_up(tmp_path: Path) -> None:
     emu.on_step.append(hook)
     assert emu.run() is not None
     assert max(ahead) < 0.25 and emu.clock.lag_events == 0, max(ahead)
+
+
+def test_a_timeouts_text_says_how_near_it_came_not_nan(tmp_path: Path) -> None:
+    # it was "Dock: timeout off nanm ang nandeg v nan", sent three times
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    sc = load_scenario(cfg)
+    emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=None, max_time_s=1.0))
+    out = emu.run()
+    assert out is not None and out.outcome == "timeout"
+    text = out.status_text()
+    assert text == f"Dock: timeout closest {out.closest_approach_m:.2f}m", text
+    assert "nan" not in text and len(text) <= 50
