@@ -19,7 +19,8 @@ from matplotlib.patches import Circle
 from companion.atomic_write import write_set_atomic
 from companion.errors import LogError
 from companion.geometry import ned_to_body
-from companion.review.session_data import Event, SessionData
+from companion.review.events import collapse_copies, shortened
+from companion.review.session_data import SessionData
 from companion.review.summary import tracking_error
 
 _STATE_COLORS = ("#dde8f5", "#f5e6dd", "#e0f5dd", "#f5f0dd", "#eddff5", "#ddf5f2")
@@ -172,47 +173,38 @@ TIMELINE_ROWS = 40  # events listed under the timeline; the rest are counted
 TIMELINE_TEXT = 120  # characters of an event's text listed
 
 
-def _listed(events: list[Event]) -> list[tuple[Event, int]]:
-    """The events in time order, each with how many copies of it came within a second
-    in a row (the dock's verdict is sent three times): one row per run of copies."""
-    rows: list[tuple[Event, int]] = []
-    for e in sorted(events, key=lambda e: e.t_boot_s):
-        if rows and rows[-1][0].text == e.text and e.t_boot_s - rows[-1][0].t_boot_s < 1.0:
-            rows[-1] = (rows[-1][0], rows[-1][1] + 1)
-        else:
-            rows.append((e, 1))
-    return rows
+_TIMELINE_LANES = (("log", 0.0, "^", "log event"), ("state", 1.0, "o", "guidance state"),
+                   ("mode", 2.0, "s", "autopilot mode"), ("arming", 2.0, "D", "arming"))
+_LANE_Y = {kind: y for kind, y, _marker, _label in _TIMELINE_LANES}
 
 
 def plot_timeline(data: SessionData) -> Figure:
-    """Events (``/log``) and guidance state changes against vehicle time, numbered, and
-    listed by number under the plot (a label beside each marker overlapped its
-    neighbours and ran off the figure)."""
-    rows = _listed(data.events)
+    """Events (``/log``), guidance state changes and the autopilot's mode and arming against
+    vehicle time, numbered, and listed by number under the plot (a label beside each marker
+    overlapped its neighbours and ran off the figure)."""
+    rows = collapse_copies(data.events)
     shown = rows[:TIMELINE_ROWS]
     listed_in = 0.16 * (len(shown) + 1)  # inches: a row each, and one for the rest
     fig = Figure(figsize=(10, 3.0 + listed_in))
     ax, listing = fig.subplots(2, 1, height_ratios=[3.0, listed_in])
     _shade_states(ax, data)
-    for kind, y, marker in (("state", 1.0, "o"), ("log", 0.0, "^")):
+    for kind, y, marker, label in _TIMELINE_LANES:
         evs = [e for e in data.events if e.kind == kind]
-        ax.plot([e.t_boot_s for e in evs], [y] * len(evs), marker, ls="none",
-                label="guidance state" if kind == "state" else "log event")
+        ax.plot([e.t_boot_s for e in evs], [y] * len(evs), marker, ls="none", label=label)
     for n, (e, _copies) in enumerate(shown, 1):
-        ax.annotate(str(n), (e.t_boot_s, 1.0 if e.kind == "state" else 0.0), fontsize=7,
+        ax.annotate(str(n), (e.t_boot_s, _LANE_Y.get(e.kind, 0.0)), fontsize=7,
                     xytext=(0, 6), textcoords="offset points", ha="center")
-    ax.set_yticks([0.0, 1.0], ["log", "state"])
-    ax.set_ylim(-0.5, 2.0)
+    ax.set_yticks([0.0, 1.0, 2.0], ["log", "state", "autopilot"])
+    ax.set_ylim(-0.5, 3.0)
     ax.set_xlabel("vehicle time [s]")
-    ax.legend(fontsize=7, loc="upper left", ncols=3)
+    ax.legend(fontsize=7, loc="upper left", ncols=4)
     listing.axis("off")
-    lines = [f"{n:>3}  {e.t_boot_s:8.1f} s  {e.kind:<5}  "
-             + (e.text if len(e.text) <= TIMELINE_TEXT else e.text[:TIMELINE_TEXT - 3] + "...")
+    lines = [f"{n:>3}  {e.t_boot_s:8.1f} s  {e.kind:<6}  {shortened(e.text, TIMELINE_TEXT)}"
              + (f"  (x{copies})" if copies > 1 else "")
              for n, (e, copies) in enumerate(shown, 1)]
     if len(rows) > len(shown):
-        lines.append(f"     ... and {len(rows) - len(shown)} more events (in the summary's "
-                     "--csv export)")
+        lines.append(f"     ... and {len(rows) - len(shown)} more events (all in the summary's "
+                     "--json)")
     listing.text(0.0, 1.0, "\n".join(lines), family="monospace", fontsize=6.5, va="top",
                  ha="left", transform=listing.transAxes)
     return fig

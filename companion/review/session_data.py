@@ -1,7 +1,8 @@
 """A session log decoded into numpy arrays on the vehicle clock (for summary, plots, exports).
 
 Events on ``/log`` carry host-clock times only; they are placed on the vehicle clock by
-interpolating the (log time, ``t_boot_s``) pairs of ``/vehicle/state``.
+interpolating the (log time, ``t_boot_s``) pairs of ``/vehicle/state``. The autopilot's mode
+changes and arming come from the ``mode`` and ``armed`` fields of ``/vehicle/state``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 
 from companion.config import Scenario, parse_scenario
 from companion.errors import CompanionError
+from companion.review.events import INFO_LEVEL, Event, vehicle_events
 from companion.review.reader import Recording
 
 _LOG = logging.getLogger(__name__)
@@ -81,14 +83,6 @@ class Setpoints:
     position_ned_m: np.ndarray
     velocity_ned_mps: np.ndarray
     yaw_rad: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class Event:
-    t_boot_s: float
-    kind: str  # "log" or "state"
-    level: int
-    text: str
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,8 +161,9 @@ def load_session(rec: Recording, truth: Recording | None = None) -> SessionData:
     log_t = vehicle_clock(states.log_time_ns, states.t_boot_s, rec.raw("/log").log_time_ns)
     events = [Event(float(t), "log", int(m["level"]), str(m["message"]))
               for t, m in zip(log_t, logs, strict=True)]
-    events += [Event(float(g["t_boot_s"]), "state", 2,
+    events += [Event(float(g["t_boot_s"]), "state", INFO_LEVEL,
                      f"{g['previous']} -> {g['state']}: {g['reason']}") for g in guidance]
+    events += vehicle_events(states.t_boot_s, states.mode, states.armed)
     events.sort(key=lambda e: (np.nan_to_num(e.t_boot_s), e.kind))
     scenario, error = _scenario(rec)
     return SessionData(recording=rec, scenario=scenario, scenario_error=error, states=states,

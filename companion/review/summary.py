@@ -10,11 +10,15 @@ from typing import Any
 import numpy as np
 
 from companion.geometry import body_to_ned
+from companion.review.events import Event, collapse_copies, shortened
 from companion.review.reader import Recording, utc_text
 from companion.review.session_data import SessionData
 
 OUTCOMES = ("docked", "missed", "collision", "timeout", "aborted", "failed")
 EXTRAPOLATE_PERIODS = 2.0
+SUMMARY_EVENT_ROWS = 14  # event rows the text lists (13 and a count of the rest past it)
+SUMMARY_EVENT_TEXT = 80  # characters of an event's text listed
+SCREEN_COLUMNS = 100  # the messages line wraps here
 _LINK_WORDS = {"bad_packets": ("bad packet", "crc"), "rejected_signatures": ("signature",),
                "blackouts": ("blackout", "link lost")}
 
@@ -159,6 +163,10 @@ def link(data: SessionData) -> dict[str, Any]:
     return {"source": "/log", **counts}
 
 
+def _event_json(e: Event) -> dict[str, Any]:
+    return {"t_boot_s": _r(e.t_boot_s), "kind": e.kind, "level": e.level, "text": e.text}
+
+
 def summarize(data: SessionData) -> dict[str, Any]:
     """The summary as plain data (what ``--json`` prints)."""
     rec: Recording = data.recording
@@ -175,6 +183,7 @@ def summarize(data: SessionData) -> dict[str, Any]:
         "clean": rec.clean,
         "banner": rec.banner,
         "start_utc": utc_text(rec.start_ns) if rec.message_count else None,
+        "end_utc": utc_text(rec.end_ns) if rec.message_count else None,
         "duration_s": _r(duration),
         "scenario": meta.get("scenario", ""),
         "version": meta.get("version", ""),
@@ -202,6 +211,7 @@ def summarize(data: SessionData) -> dict[str, Any]:
         "link": link(data),
         "guidance_states": [{"t_boot_s": _r(g["t_boot_s"]), "state": g["state"],
                              "reason": g["reason"]} for g in data.guidance],
+        "events": [_event_json(e) for e in data.events],
         "topics": topics,
     }
 
@@ -222,8 +232,10 @@ def render(summary: dict[str, Any]) -> str:
     if s["banner"]:
         lines.append(f"!! {s['banner']}")
     lines.append(f"{s['file']}  scenario {s['scenario']!r}  version {s['version']}")
-    lines.append(f"start {_txt(s['start_utc'])}  duration {_txt(s['duration_s'], ' s')}  "
-                 f"vehicle time {_txt(s['vehicle_time_s'], ' s')}")
+    lines.append(f"start {_txt(s['start_utc'])}  end {_txt(s['end_utc'])}  duration "
+                 f"{_txt(s['duration_s'], ' s')}  vehicle time {_txt(s['vehicle_time_s'], ' s')}")
+    if s["identities"]:
+        lines.append("identities: " + ", ".join(f"{k} {v}" for k, v in s["identities"].items()))
     o = s["outcome"]
     lines.append(f"outcome: {o['outcome']} (from {o['source']}); final guidance state "
                  f"{_txt(s['final_guidance_state'])}")
@@ -249,6 +261,44 @@ def render(summary: dict[str, Any]) -> str:
     lines.append(f"link: bad packets {_txt(lk['bad_packets'], '')}, rejected signatures "
                  f"{_txt(lk['rejected_signatures'], '')}, blackouts {_txt(lk['blackouts'], '')}"
                  f" ({'no link topic or event' if lk['source'] == 'none' else lk['source']})")
-    busy = [f"{t} {v['count']}" for t, v in s["topics"].items() if v["count"]]
-    lines.append("messages: " + (", ".join(busy) or "none"))
+    lines += _message_lines(s["topics"])
+    lines += _event_lines(s["events"])
     return "\n".join(lines)
+
+
+def _packed(head: str, items: list[str], width: int) -> list[str]:
+    """``head`` and the ``items`` joined by commas, in lines of up to ``width`` characters
+    (an item is never split; an item longer than ``width`` gets a line of its own)."""
+    lines = [head + (items[0] if items else "none")]
+    for item in items[1:]:
+        if len(lines[-1]) + 2 + len(item) <= width:
+            lines[-1] += ", " + item
+        else:
+            lines[-1] += ","
+            lines.append("  " + item)
+    return lines
+
+
+def _message_lines(topics: dict[str, dict[str, Any]]) -> list[str]:
+    """Count and rate of each topic with messages: rates are per second of the host clock
+    (the log's), which is wall time, also in an emulator run faster than real time."""
+    busy = [f"{t} {v['count']} ({_txt(v['rate_hz'], '/s')})" for t, v in topics.items()
+            if v["count"]]
+    return _packed("messages (count, rate per host second): ", busy, SCREEN_COLUMNS)
+
+
+def _event_lines(events: list[dict[str, Any]]) -> list[str]:
+    """The events, copies in a row listed once, under a heading: at most
+    ``SUMMARY_EVENT_ROWS`` rows, the last a count of those left out when there are more."""
+    rows = collapse_copies([Event.from_json(e) for e in events])
+    if not rows:
+        return []
+    shown = rows if len(rows) <= SUMMARY_EVENT_ROWS else rows[:SUMMARY_EVENT_ROWS - 1]
+    lines = [f"events ({len(events)}, on the vehicle clock):"]
+    for e, copies in shown:
+        t = f"{e.t_boot_s:7.1f} s" if math.isfinite(e.t_boot_s) else "    n/a  "
+        lines.append(f"  {t}  {e.kind:<6}  {shortened(e.text, SUMMARY_EVENT_TEXT)}"
+                     + (f"  (x{copies})" if copies > 1 else ""))
+    if len(shown) < len(rows):
+        lines.append(f"  ... and {len(rows) - len(shown)} more (all in --json)")
+    return lines

@@ -298,10 +298,15 @@ def test_cli_json_matches_the_summary_and_does_the_exports(data, tmp_path) -> No
     assert repaired.clean and repaired.message_count == data.recording.message_count
 
 
+SCREEN_LINES, SCREEN_COLUMNS = 32, 110  # one screen: the text with its event listing
+
+
 def test_cli_text_summary_is_one_screen(tmp_path) -> None:
     code, out, _ = _run(str(SESSION))
     assert code == 0
-    assert "outcome: docked" in out and len(out.splitlines()) <= 24
+    lines = out.splitlines()
+    assert "outcome: docked" in out and len(lines) <= SCREEN_LINES
+    assert max(map(len, lines)) <= SCREEN_COLUMNS
 
 
 @pytest.mark.parametrize("content", [None, b"", b"not an mcap file at all"])

@@ -95,6 +95,10 @@ def test_timeline_places_every_event(data) -> None:
     logs = got["log event"].get_xdata()
     states = got["guidance state"].get_xdata()
     assert len(logs) == 5 and len(states) == 7
+    # the autopilot's lane: its mode at the start and its change to GUIDED, its arming
+    assert list(got["autopilot mode"].get_xdata()) == pytest.approx([100.0, 101.0])
+    assert list(got["arming"].get_xdata()) == pytest.approx([100.5])
+    assert set(got["autopilot mode"].get_ydata()) == set(got["arming"].get_ydata()) == {2.0}
     assert all(math.isfinite(t) for t in logs)
     # the last log event ("outcome: docked") is placed on the vehicle clock at docking
     assert logs[-1] == pytest.approx(data.guidance[-1]["t_boot_s"], abs=0.05)
@@ -108,21 +112,22 @@ def test_timeline_places_every_event(data) -> None:
     for n, (row, e) in enumerate(zip(rows, events, strict=True), 1):
         assert row.split()[0] == str(n) and row.endswith(e.text) and e.kind in row
     assert any(r.endswith("terminal -> docked: dock judge: docked") for r in rows)
+    assert any(r.endswith("mode    mode GUIDED (was MANUAL)") for r in rows)
     assert rows[-1].endswith("outcome: docked")
 
 
 def test_the_timeline_lists_copies_once_and_long_sessions_in_part(data) -> None:
     import dataclasses  # noqa: PLC0415
 
+    from companion.review.events import Event  # noqa: PLC0415
     from companion.review.plots import TIMELINE_ROWS  # noqa: PLC0415
-    from companion.review.session_data import Event  # noqa: PLC0415
 
     verdict = [Event(50.0 + 0.1 * k, "log", 6, "autopilot says: Dock: docked") for k in range(3)]
     many = [Event(float(k), "log", 6, f"event {k}") for k in range(TIMELINE_ROWS + 5)]
     fig = plot_timeline(dataclasses.replace(data, events=many + verdict))
     rows = fig.axes[1].texts[0].get_text().splitlines()
     assert len(rows) == TIMELINE_ROWS + 1
-    assert rows[-1].strip() == "... and 6 more events (in the summary's --csv export)"
+    assert rows[-1].strip() == "... and 6 more events (all in the summary's --json)"
     fig = plot_timeline(dataclasses.replace(data, events=verdict))
     (row,) = fig.axes[1].texts[0].get_text().splitlines()
     assert row.endswith("autopilot says: Dock: docked  (x3)")
