@@ -17,6 +17,7 @@ from companion.review.session_data import SessionData
 OUTCOMES = ("docked", "missed", "collision", "timeout", "aborted", "failed")
 EXTRAPOLATE_PERIODS = 2.0
 SUMMARY_EVENT_ROWS = 14  # event rows the text lists (13 and a count of the rest past it)
+SUMMARY_EVENT_HEAD = 6  # of those, from the start; the rest from the end
 SUMMARY_EVENT_TEXT = 80  # characters of an event's text listed
 SCREEN_COLUMNS = 100  # the messages line wraps here
 _LINK_WORDS = {"bad_packets": ("bad packet", "crc"), "rejected_signatures": ("signature",),
@@ -287,18 +288,24 @@ def _message_lines(topics: dict[str, dict[str, Any]]) -> list[str]:
     return _packed("messages (count, rate per host second): ", busy, SCREEN_COLUMNS)
 
 
+def _event_line(e: Event, copies: int) -> str:
+    t = f"{e.t_boot_s:7.1f} s" if math.isfinite(e.t_boot_s) else "    n/a  "
+    return (f"  {t}  {e.kind:<6}  {shortened(e.text, SUMMARY_EVENT_TEXT)}"
+            + (f"  (x{copies})" if copies > 1 else ""))
+
+
 def _event_lines(events: list[dict[str, Any]]) -> list[str]:
     """The events, copies in a row listed once, under a heading: at most
-    ``SUMMARY_EVENT_ROWS`` rows, the last a count of those left out when there are more."""
+    ``SUMMARY_EVENT_ROWS`` rows; when there are more, the first ``SUMMARY_EVENT_HEAD`` (the
+    start) and the last ones (how it ended) around a count of those left out."""
     rows = collapse_copies([Event.from_json(e) for e in events])
     if not rows:
         return []
-    shown = rows if len(rows) <= SUMMARY_EVENT_ROWS else rows[:SUMMARY_EVENT_ROWS - 1]
     lines = [f"events ({len(events)}, on the vehicle clock):"]
-    for e, copies in shown:
-        t = f"{e.t_boot_s:7.1f} s" if math.isfinite(e.t_boot_s) else "    n/a  "
-        lines.append(f"  {t}  {e.kind:<6}  {shortened(e.text, SUMMARY_EVENT_TEXT)}"
-                     + (f"  (x{copies})" if copies > 1 else ""))
-    if len(shown) < len(rows):
-        lines.append(f"  ... and {len(rows) - len(shown)} more (all in --json)")
-    return lines
+    if len(rows) <= SUMMARY_EVENT_ROWS:
+        return lines + [_event_line(e, n) for e, n in rows]
+    tail = SUMMARY_EVENT_ROWS - 1 - SUMMARY_EVENT_HEAD
+    left_out = len(rows) - SUMMARY_EVENT_HEAD - tail
+    return (lines + [_event_line(e, n) for e, n in rows[:SUMMARY_EVENT_HEAD]]
+            + [f"  ... {left_out} more (all in --json)"]
+            + [_event_line(e, n) for e, n in rows[-tail:]])

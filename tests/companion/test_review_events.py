@@ -12,7 +12,12 @@ import pytest
 from companion.review.events import Event, collapse_copies, vehicle_events
 from companion.review.reader import open_recording
 from companion.review.session_data import load_session
-from companion.review.summary import SUMMARY_EVENT_ROWS, render, summarize
+from companion.review.summary import (
+    SUMMARY_EVENT_HEAD,
+    SUMMARY_EVENT_ROWS,
+    render,
+    summarize,
+)
 
 GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 SESSION, TRUTH = GOLDEN / "session.mcap", GOLDEN / "session.truth.mcap"
@@ -103,9 +108,12 @@ def test_the_text_lists_the_events_on_the_vehicle_clock(summary) -> None:
                           "    100.0 s  state   idle -> waiting: session start",
                           "    100.5 s  arming  armed"]
     assert "    101.0 s  mode    mode GUIDED (was MANUAL)" in listed
-    # 15 events, one row each: past the rows listed, 13 and a count of the other 2
+    # 15 events, one row each: past the rows listed, the first 6 and the last 7 around a
+    # count of the other 2 (the end, how the session ended, was cut off)
     assert len(listed) == SUMMARY_EVENT_ROWS
-    assert listed[-1] == "  ... and 2 more (all in --json)"
+    assert listed[SUMMARY_EVENT_HEAD] == "  ... 2 more (all in --json)"
+    last = summary["events"][-1]
+    assert listed[-1].endswith(f"{last['kind']:<6}  {last['text']}"), listed[-1]
 
 
 def test_a_long_event_list_is_cut_to_a_screen_with_copies_once(summary) -> None:
@@ -119,7 +127,9 @@ def test_a_long_event_list_is_cut_to_a_screen_with_copies_once(summary) -> None:
     listed = lines[at + 1:]
     assert len(listed) == SUMMARY_EVENT_ROWS
     assert listed[1] == "      0.5 s  log     Dock: docked  (x3)"
-    assert listed[-1] == f"  ... and {41 - (SUMMARY_EVENT_ROWS - 1)} more (all in --json)"
+    left_out = 41 - (SUMMARY_EVENT_ROWS - 1)
+    assert listed[SUMMARY_EVENT_HEAD] == f"  ... {left_out} more (all in --json)"
+    assert listed[-1] == "     39.0 s  log     event 39"
 
 
 def test_an_event_off_the_vehicle_clock_lists_as_n_a(summary) -> None:
