@@ -134,18 +134,19 @@ def dock_scene(stamp_ns: int, position_ned_m: Sequence[float], *, yaw_rad: float
 
 
 def frame_transform(stamp_ns: int, position_ned_m: Sequence[float], yaw_rad: float,
-                    pitch_rad: float) -> dict[str, Any]:
-    """``foxglove.FrameTransform`` world -> vehicle (roll ignored, as in the planner)."""
+                    pitch_rad: float, roll_rad: float = 0.0) -> dict[str, Any]:
+    """``foxglove.FrameTransform`` world -> vehicle."""
     return {"timestamp": time_of(stamp_ns), "parent_frame_id": WORLD_FRAME,
             "child_frame_id": VEHICLE_FRAME, "translation": vector3(_enu(position_ned_m)),
-            "rotation": quaternion(yaw_pitch_to_quaternion_enu(yaw_rad, pitch_rad))}
+            "rotation": quaternion(yaw_pitch_to_quaternion_enu(yaw_rad, pitch_rad, roll_rad))}
 
 
 def pose_in_frame(stamp_ns: int, position_ned_m: Sequence[float], yaw_rad: float,
-                  pitch_rad: float) -> dict[str, Any]:
+                  pitch_rad: float, roll_rad: float = 0.0) -> dict[str, Any]:
     """``foxglove.PoseInFrame`` of the vehicle in ``world``."""
     return {"timestamp": time_of(stamp_ns), "frame_id": WORLD_FRAME,
-            "pose": pose(_enu(position_ned_m), yaw_pitch_to_quaternion_enu(yaw_rad, pitch_rad))}
+            "pose": pose(_enu(position_ned_m),
+                         yaw_pitch_to_quaternion_enu(yaw_rad, pitch_rad, roll_rad))}
 
 
 def log_message(stamp_ns: int, level: str, message: str, *, name: str = "companion",

@@ -57,16 +57,19 @@ def ned_to_enu(ned: np.ndarray) -> np.ndarray:
     return np.stack([ned[..., 1], ned[..., 0], -ned[..., 2]], axis=-1)
 
 
-def yaw_pitch_to_quaternion_enu(yaw_ned_rad: float, pitch_ned_rad: float) -> tuple[
-        float, float, float, float]:
-    """Orientation of a body with NED yaw and pitch, as an ENU quaternion (x, y, z, w).
+def yaw_pitch_to_quaternion_enu(yaw_ned_rad: float, pitch_ned_rad: float,
+                                roll_ned_rad: float = 0.0) -> tuple[float, float, float, float]:
+    """Orientation of a body with NED yaw, pitch and roll, as an ENU quaternion (x, y, z, w)
+    of the body's forward-left-up axes.
 
     In ENU the body's forward axis has heading ``pi/2 - yaw`` (counter-clockwise from east)
     and elevation ``pitch``; a rotation about z by that heading, then about the new y by
-    ``-pitch``.
+    ``-pitch``, then about the new x by ``roll`` (starboard down: the left side up).
     """
     heading = math.pi / 2.0 - yaw_ned_rad
-    hz, hp = 0.5 * heading, -0.5 * pitch_ned_rad
+    hz, hp, hr = 0.5 * heading, -0.5 * pitch_ned_rad, 0.5 * roll_ned_rad
     cz, sz, cp, sp = math.cos(hz), math.sin(hz), math.cos(hp), math.sin(hp)
-    # q = qz(heading) * qy(-pitch)
-    return (-sz * sp, cz * sp, sz * cp, cz * cp)
+    cr, sr = math.cos(hr), math.sin(hr)
+    # q = qz(heading) * qy(-pitch) * qx(roll)
+    return (cz * cp * sr - sz * sp * cr, cz * sp * cr + sz * cp * sr,
+            sz * cp * cr - cz * sp * sr, cz * cp * cr + sz * sp * sr)

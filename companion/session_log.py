@@ -143,12 +143,12 @@ class SessionLog(JsonLogFile):
             "pitch_rad": float(pitch_rad), "yaw_rad": float(yaw_rad),
             "yaw_rate_rad_s": float(yaw_rate_rad_s), "mode": str(mode), "armed": bool(armed)},
             now)
-        if not all(math.isfinite(x) for x in (*p, yaw_rad, pitch_rad)):
+        if not all(math.isfinite(x) for x in (*p, yaw_rad, pitch_rad, roll_rad)):
             return  # Foxglove needs numbers: no pose without a position and an attitude
         self._w.write_json(self._h["/vehicle/pose"],
-                           foxglove.pose_in_frame(now, p, yaw_rad, pitch_rad), now)
-        self._w.write_json(self._h["/tf"], foxglove.frame_transform(now, p, yaw_rad, pitch_rad),
-                           now)
+                           foxglove.pose_in_frame(now, p, yaw_rad, pitch_rad, roll_rad), now)
+        self._w.write_json(self._h["/tf"],
+                           foxglove.frame_transform(now, p, yaw_rad, pitch_rad, roll_rad), now)
 
     def plan(  # noqa: PLR0917 (positional: the daemon's call contract)
             self, t_boot_s: float, trigger: str, status: str, solver: str,

@@ -201,6 +201,21 @@ def test_pose_and_transform_are_enu() -> None:
     assert forward == pytest.approx([1.0, 0.0, 0.0], abs=1e-12)  # NED east is ENU x
 
 
+def test_the_pose_keeps_the_roll(tmp_path: Path) -> None:
+    # roll was left out of /tf and /vehicle/pose: in Foxglove the vehicle never rolled
+    log = SessionLog.open(tmp_path, "roll", "", "v", {})
+    log.vehicle_state(1.0, [0, 0, 5], [1, 0, 0], math.radians(30.0), 0.0, 0.0, 0.0,
+                      "GUIDED", True)
+    log.close()
+    rec = open_recording(log.path)
+    for q in (rec.json("/tf")[0]["rotation"], rec.json("/vehicle/pose")[0]["pose"][
+            "orientation"]):
+        starboard = foxglove.rotate((q["x"], q["y"], q["z"], q["w"]), (0.0, -1.0, 0.0))
+        # heading north (ENU y), starboard (east, ENU x) rolled 30 deg down
+        assert starboard == pytest.approx([math.cos(math.radians(30.0)), 0.0, -0.5],
+                                          abs=1e-12)
+
+
 def test_dock_cone_points_along_the_dock_axis_and_narrows_to_the_throat() -> None:
     yaw, pitch = math.radians(30.0), math.radians(10.0)
     ent = foxglove.dock_entity(0, [150.0, 75.0, 10.0], yaw_rad=yaw, pitch_rad=pitch,
