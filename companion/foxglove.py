@@ -23,6 +23,7 @@ LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 
 _IDENTITY: Quaternion = (0.0, 0.0, 0.0, 1.0)
 _DOCK_COLOR = (0.95, 0.75, 0.1, 0.6)
+_ESTIMATE_COLOR = (0.2, 0.8, 0.95, 0.45)  # the dock where the companion believes it is
 _NO_FLY_COLOR = (0.9, 0.15, 0.15, 0.35)
 _PATH_COLOR = (0.1, 0.6, 1.0, 1.0)
 
@@ -82,7 +83,8 @@ def _entity(stamp_ns: int, entity_id: str, **primitives: list[dict[str, Any]]) -
 
 def dock_entity(stamp_ns: int, position_ned_m: Sequence[float], *, yaw_rad: float,
                 pitch_rad: float, length_m: float, mouth_radius_m: float,
-                throat_radius_m: float) -> dict[str, Any]:
+                throat_radius_m: float, entity_id: str = "dock",
+                rgba: tuple[float, float, float, float] = _DOCK_COLOR) -> dict[str, Any]:
     """The funnel as a truncated cone: the mouth face at ``position_ned_m`` (bottom, full
     diameter), narrowing along the entry axis to the throat (top, ``throat/mouth`` scale)."""
     # body x along the dock axis, then turn the cylinder's z onto body x (+90 deg about y)
@@ -94,8 +96,8 @@ def dock_entity(stamp_ns: int, position_ned_m: Sequence[float], *, yaw_rad: floa
     cylinder = {"pose": pose(centre, q),
                 "size": vector3((2 * mouth_radius_m, 2 * mouth_radius_m, length_m)),
                 "bottom_scale": 1.0, "top_scale": throat_radius_m / mouth_radius_m,
-                "color": color(_DOCK_COLOR)}
-    return _entity(stamp_ns, "dock", cylinders=[cylinder])
+                "color": color(rgba)}
+    return _entity(stamp_ns, entity_id, cylinders=[cylinder])
 
 
 def no_fly_entity(stamp_ns: int, index: int, center_ned_m: Sequence[float],
@@ -124,11 +126,20 @@ def scene_update(entities: list[dict[str, Any]]) -> dict[str, Any]:
 def dock_scene(stamp_ns: int, position_ned_m: Sequence[float], *, yaw_rad: float,
                pitch_rad: float,
                length_m: float, mouth_radius_m: float, throat_radius_m: float,
-               no_fly: Sequence[tuple[Sequence[float], float]]) -> dict[str, Any]:
-    """The dock cone and every no-fly sphere in one SceneUpdate."""
-    entities = [dock_entity(stamp_ns, position_ned_m, yaw_rad=yaw_rad, pitch_rad=pitch_rad,
-                            length_m=length_m, mouth_radius_m=mouth_radius_m,
-                            throat_radius_m=throat_radius_m)]
+               no_fly: Sequence[tuple[Sequence[float], float]],
+               estimate_ned_m: Sequence[float] | None = None) -> dict[str, Any]:
+    """The dock cone, the cone at the companion's dock estimate (``estimate_ned_m``, when
+    given: ``dock_estimate``, in another colour) and every no-fly sphere in one
+    SceneUpdate."""
+    def cone(at_ned_m: Sequence[float], entity_id: str,
+             rgba: tuple[float, float, float, float]) -> dict[str, Any]:
+        return dock_entity(stamp_ns, at_ned_m, yaw_rad=yaw_rad, pitch_rad=pitch_rad,
+                           length_m=length_m, mouth_radius_m=mouth_radius_m,
+                           throat_radius_m=throat_radius_m, entity_id=entity_id, rgba=rgba)
+
+    entities = [cone(position_ned_m, "dock", _DOCK_COLOR)]
+    if estimate_ned_m is not None:
+        entities.append(cone(estimate_ned_m, "dock_estimate", _ESTIMATE_COLOR))
     entities += [no_fly_entity(stamp_ns, i, c, r) for i, (c, r) in enumerate(no_fly)]
     return scene_update(entities)
 

@@ -57,6 +57,9 @@ def _opt(x: float | None) -> float | None:
     return None if x is None else float(x)
 
 
+ESTIMATE_DRAWN_M = 0.01  # a dock estimate this far from the configured dock gets its cone
+
+
 def session_file_name(scenario_name: str, utc: dt.datetime) -> str:
     """``<UTC time>_<scenario name>.mcap`` with a file-system-safe name."""
     safe = re.sub(r"[^A-Za-z0-9._-]+", "-", scenario_name).strip("-.") or "scenario"
@@ -73,6 +76,7 @@ class SessionLog(JsonLogFile):
         self._raw = {t: writer.register_raw(t, "mavlink") for t in RAW_TOPICS}
         self._dock_scene: dict[str, Any] | None = None  # foxglove.dock_scene's keywords
         self._path_ned_m: np.ndarray | None = None  # the latest plan's positions (N, 3)
+        self._estimate_ned_m: list[float] | None = None  # the latest dock estimate
 
     @classmethod
     def open(cls, log_dir: str | Path, scenario_name: str, config_text: str, version: str,
@@ -186,11 +190,16 @@ class SessionLog(JsonLogFile):
         self._write_scene(self._clock_ns())
 
     def _write_scene(self, now: int) -> None:
-        """The whole scene in one ``/scene`` message: the dock and the spheres (when given)
-        and the latest planned path. A viewer that seeks shows the last message of a topic
-        before that time alone, so no message leaves out what an earlier one drew."""
-        entities = (foxglove.dock_scene(now, **self._dock_scene)["entities"]
-                    if self._dock_scene is not None else [])
+        """The whole scene in one ``/scene`` message: the dock and the spheres (when given),
+        the latest dock estimate away from the dock and the latest planned path. A viewer
+        that seeks shows the last message of a topic before that time alone, so no message
+        leaves out what an earlier one drew."""
+        d, estimate = self._dock_scene, self._estimate_ned_m
+        if d is not None and estimate is not None and math.dist(
+                estimate, d["position_ned_m"]) < ESTIMATE_DRAWN_M:
+            estimate = None  # on the configured dock: one cone
+        entities = (foxglove.dock_scene(now, **d, estimate_ned_m=estimate)["entities"]
+                    if d is not None else [])
         if self._path_ned_m is not None:
             entities.append(foxglove.path_entity(now, self._path_ned_m))
         self._w.write_json(self._h["/scene"], foxglove.scene_update(entities), now)
@@ -224,7 +233,9 @@ class SessionLog(JsonLogFile):
 
     def dock_estimate(self, t_boot_s: float, position_ned_m: Sequence[float],
                       source: str) -> None:
-        """Where the companion believes the dock is (extension topic)."""
+        """Where the companion believes the dock is (extension topic; drawn on ``/scene``
+        with the next plan, the one made for it)."""
+        self._estimate_ned_m = _v3(position_ned_m)
         self._w.write_json(self._h["/dock/estimate"], {
             "t_boot_s": float(t_boot_s), "position_ned_m": _v3(position_ned_m),
             "source": str(source)}, self._clock_ns())

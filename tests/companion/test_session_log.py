@@ -121,7 +121,10 @@ def test_every_scene_message_holds_the_whole_scene(tmp_path: Path) -> None:
     # last /scene message before that time and lost the dock and the spheres
     log = SessionLog.open(tmp_path, "scene", "", "v", {})
     log.scene([75.0, 8.0, 10.0], 0.0, 0.0, 1.5, 0.5, 0.3, [([20.0, 12.0, 8.0], 3.0)])
+    log.dock_estimate(0.2, [75.0, 8.0, 10.0], "config")  # on the dock: no second cone
     for shift in (0.0, 1.0):
+        if shift:  # the beacon puts the dock 3 m east: the second plan goes there
+            log.dock_estimate(0.5, [75.0, 11.0, 10.0], "landing_target")
         ts = np.linspace(0.0, 10.0, 5)
         pos = np.stack([ts * 7.5, ts * 0.8 + shift, ts * 0.0 + 10.0], axis=1)
         log.plan(0.0, "initial", "feasible", "route-refine", 10.0, 75.0, 10.0, 1, 1, 0.01,
@@ -132,10 +135,13 @@ def test_every_scene_message_holds_the_whole_scene(tmp_path: Path) -> None:
     scenes = open_recording(log.path).json("/scene")
     ids = [[e["id"] for e in m["entities"]] for m in scenes]
     assert ids == [["dock", "no_fly_0"], ["dock", "no_fly_0", "planned_path"],
-                   ["dock", "no_fly_0", "planned_path"]]
+                   ["dock", "dock_estimate", "no_fly_0", "planned_path"]]
     last_path = scenes[-1]["entities"][-1]["lines"][0]["points"]
     assert last_path[0] == {"x": 1.0, "y": 0.0, "z": -10.0}  # the second plan's (ENU)
-    assert validate_all(log.path) == 5  # 3 scenes, 2 plans
+    dock, estimate = (scenes[-1]["entities"][k]["cylinders"][0]["pose"]["position"]
+                      for k in (0, 1))
+    assert (estimate["x"] - dock["x"], estimate["y"] - dock["y"]) == pytest.approx((3.0, 0.0))
+    assert validate_all(log.path) == 7  # 3 scenes, 2 plans, 2 estimates
 
 
 def test_nan_is_written_as_null_and_close_is_idempotent(tmp_path: Path) -> None:

@@ -155,6 +155,12 @@ def test_dock_3_m_off_revealed_by_landing_target_replans_and_docks(tmp_path: Pat
     assert np.allclose(end, [75.0, 11.0, 10.0], atol=0.01), f"want the true dock, got {end}"
     events = [m["message"] for _lt, m in read_topics(log, "/log")["/log"]]
     assert any(e.startswith("replanned (dock moved") for e in events), events
+    # Foxglove draws the dock the last plan went to beside the configured one (ENU)
+    scene = {e["id"]: e for e in read_topics(log, "/scene")["/scene"][-1][1]["entities"]}
+    assert {"dock", "dock_estimate", "planned_path"} <= set(scene), sorted(scene)
+    drawn, told = (scene[k]["cylinders"][0]["pose"]["position"] for k in ("dock_estimate",
+                                                                            "dock"))
+    assert drawn["x"] - told["x"] == pytest.approx(3.0, abs=0.2), (drawn, told)
 
 
 HOLD_TYPE_MASK = 2552  # position and yaw only (Setpoint.hold)
