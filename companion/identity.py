@@ -17,7 +17,12 @@ AUTOPILOT_COMPONENT_ID = 1
 MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8
 MAV_STATE_ACTIVE = 4
-NOT_VEHICLE_TYPES = frozenset({6, 18, 26, 27, 30, 31, 32, 33, 34})  # GCS, onboard, gimbal ...
+# MAV_TYPEs of what is not a vehicle, even with an autopilot field set (an ArduPilot antenna
+# tracker heartbeats as component 1): antenna tracker 5, GCS 6, onboard controller 18,
+# gimbal 26, ADS-B 27, camera 30, charging station 31, FLARM 32, servo 33, ODID 34,
+# battery 36, parachute 37, log 38, OSD 39, IMU 40, GPS 41, winch 42, illuminator 44,
+# gripper 48
+NOT_VEHICLE_TYPES = frozenset({5, 6, 18, 26, 27, 30, 31, 32, 33, 34, *range(36, 43), 44, 48})
 
 
 def is_autopilot_heartbeat(msg: Any, autopilot_component_id: int,

@@ -9,6 +9,7 @@ import pytest
 from companion.identity import MAV_AUTOPILOT_INVALID, is_autopilot_heartbeat
 
 MAV_TYPE_SUBMARINE, MAV_TYPE_GCS, MAV_TYPE_CAMERA = 12, 6, 30
+MAV_TYPE_ANTENNA_TRACKER, MAV_TYPE_BATTERY, MAV_TYPE_WINCH = 5, 36, 42
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 
 
@@ -34,8 +35,11 @@ def test_the_autopilot_of_any_system_until_one_is_learnt_then_only_that_one() ->
 
 @pytest.mark.parametrize("hb", [
     Heartbeat(type=MAV_TYPE_GCS), Heartbeat(type=MAV_TYPE_CAMERA),
+    Heartbeat(type=MAV_TYPE_ANTENNA_TRACKER), Heartbeat(type=MAV_TYPE_BATTERY),
+    Heartbeat(type=MAV_TYPE_WINCH),
     Heartbeat(autopilot=MAV_AUTOPILOT_INVALID), Heartbeat(component=191),
     Heartbeat(system=255), Heartbeat(system=0),
-], ids=["gcs", "camera", "no-autopilot", "other-component", "system-255", "system-0"])
+], ids=["gcs", "camera", "antenna-tracker", "battery", "winch", "no-autopilot",
+        "other-component", "system-255", "system-0"])
 def test_not_the_autopilot(hb: Heartbeat) -> None:
     assert not is_autopilot_heartbeat(hb, 1, None)
