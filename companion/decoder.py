@@ -9,6 +9,7 @@ passed on. A vehicle reboot (time going back and then running forward again for
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -29,6 +30,7 @@ from companion.telemetry import (
     ardusub_mode_name,
 )
 
+_LOG = logging.getLogger(__name__)
 MAV_FRAME_LOCAL_NED = 1
 _BOOT_TIME_USEC_MAX = 10**14  # ~3 years: larger LANDING_TARGET times are UNIX times
 
@@ -99,6 +101,7 @@ class TelemetryDecoder:
         self._latest_t_boot_s: float | None = None
         self._counts: Counter[str] = Counter()
         self._drops_by_type: Counter[str] = Counter()
+        self._frames_warned: set[int] = set()  # LANDING_TARGET frames said to be unusable
 
     @property
     def latest_t_boot_s(self) -> float | None:
@@ -229,12 +232,25 @@ class TelemetryDecoder:
         heading = None if msg.hdg == 65535 else math.radians(msg.hdg * 0.01)
         return GlobalPosition(t, lat, lon, msg.alt * 1e-3, msg.relative_alt * 1e-3, vel, heading)
 
+    def _warn_frame(self, msg: Any) -> None:
+        """Once per frame: a dock sensor that reports positions in a frame this companion
+        does not use (precision-landing sensors often send BODY_FRD) would else be ignored
+        with nothing but a count to show for it."""
+        frame = int(msg.frame)
+        if frame not in self._frames_warned:
+            self._frames_warned.add(frame)
+            _LOG.warning("LANDING_TARGET from %d:%d in frame %d ignored: only MAV_FRAME_LOCAL_NED "
+                         "positions are used (later ones counted as unusable)",
+                         msg.get_srcSystem(), msg.get_srcComponent(), frame)
+
     def _system_time(self, msg: Any) -> SystemTime:
         t = msg.time_boot_ms * 1e-3
         self._check_time("SYSTEM_TIME", t)
         return SystemTime(t, int(msg.time_unix_usec))
 
     def _landing_target(self, msg: Any) -> LandingTarget:
+        if msg.position_valid and msg.frame != MAV_FRAME_LOCAL_NED:
+            self._warn_frame(msg)
         if not msg.position_valid or msg.frame != MAV_FRAME_LOCAL_NED:
             raise _Drop("unusable")
         pos = (float(msg.x), float(msg.y), float(msg.z))

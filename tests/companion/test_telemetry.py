@@ -115,6 +115,20 @@ def test_landing_target_needs_a_valid_local_ned_position():
     assert decoder.stats().dropped_unusable == 1
 
 
+def test_a_dock_report_in_another_frame_is_said_once_then_counted(caplog):
+    # a sensor reporting in BODY_FRD (precision landing's frame) was dropped with a count only
+    decoder = TelemetryDecoder()
+    body = wire(_SENDER.landing_target_encode(0, 0, mavlink.MAV_FRAME_BODY_FRD, 0, 0, 12.0, 0,
+                                              0, 4.0, 0.5, 1.0, (1.0, 0.0, 0.0, 0.0), 0, 1))
+    with caplog.at_level("WARNING", logger="companion.decoder"):
+        assert decoder.decode(body) is None
+        assert decoder.decode(body) is None
+    said = [r.getMessage() for r in caplog.records]
+    assert said == ["LANDING_TARGET from 1:1 in frame 12 ignored: only MAV_FRAME_LOCAL_NED "
+                    "positions are used (later ones counted as unusable)"]
+    assert decoder.stats().dropped_unusable == 2
+
+
 def test_other_messages_are_ignored_and_counted():
     decoder = TelemetryDecoder()
     assert decoder.decode(wire(_SENDER.vfr_hud_encode(0, 0, 0, 0, 0, 0))) is None
