@@ -32,10 +32,11 @@ from types import FrameType
 from typing import Any
 
 from companion import __version__
-from companion.config import Scenario
+from companion.config import Scenario, Vec3
 from companion.connection import check_link_settings, connect
 from companion.errors import LinkSettingError
 from companion.guidance import Guidance
+from companion.guidance_checks import NO_TELEMETRY
 from companion.guidance_types import (
     FINAL_STATES,
     STREAMING_STATES,
@@ -120,6 +121,8 @@ class Daemon:
         self._link: Link | None = None
         self._blackouts = 0
         self._last_t = 0.0
+        self._dock_ned_m: Vec3 | None = None  # the latest dock estimate the guidance logged
+        self._plan_docks: dict[int, Vec3 | None] = {}  # request id -> the estimate then
         self.memory: Memory = self.guidance.initial()
         self.preflight: PlanResult | None = None
         self.latency_ns: list[int] = []  # telemetry-in to setpoint-out, per setpoint
@@ -309,14 +312,15 @@ class Daemon:
                             f"{[round(x, 2) for x in st.position_ned_m]} at "
                             f"{[round(x, 2) for x in st.velocity_ned_mps]} m/s, yaw "
                             f"{math.degrees(st.yaw_rad):.1f} deg, for t = {a.t_start_s:.1f} s")
+                self._plan_docks[a.request_id] = self._dock_ned_m
                 planner.submit(a)
             elif isinstance(a, SetMode):
                 link.request_mode(a.custom_mode)
             elif isinstance(a, Arm):
                 link.request_arm(True)
             elif isinstance(a, StateChanged):
-                if a.state == GuidanceState.LINK_LOST:
-                    self._blackouts += 1
+                if a.state == GuidanceState.LINK_LOST and a.reason.startswith(NO_TELEMETRY):
+                    self._blackouts += 1  # the link's silence, not the position's alone
                 log.info("%s -> %s: %s", a.previous, a.state, a.reason)
                 if self._slog is not None:
                     self._slog.guidance_state(a.t_boot_s, a.state.value, a.previous.value,
@@ -325,8 +329,10 @@ class Daemon:
                            previous=a.previous.value, reason=a.reason)
             elif isinstance(a, LogEvent):
                 self._event(a.level, a.message, a.t_boot_s)
-            elif isinstance(a, DockEstimate) and self._slog is not None:
-                self._slog.dock_estimate(a.t_boot_s, a.position_ned_m, a.source)
+            elif isinstance(a, DockEstimate):
+                self._dock_ned_m = a.position_ned_m
+                if self._slog is not None:
+                    self._slog.dock_estimate(a.t_boot_s, a.position_ned_m, a.source)
 
     def _send_setpoint(self, sp: Setpoint) -> None:
         link = self._link
@@ -364,7 +370,8 @@ class Daemon:
                     "body_velocity_mps": tr.body_velocity_mps}
         self._slog.plan(req.t_start_s, req.trigger, r.status.value, r.solver, r.flight_time_s,
                         r.path_length_m, r.cost, r.evaluations, r.iterations, r.wall_time_s,
-                        r.violations, traj)
+                        r.violations, traj, dock_estimate_ned_m=self._plan_docks.pop(
+                            req.request_id, None))
 
     def _stats(self) -> None:
         link = self._link

@@ -175,7 +175,8 @@ class Guidance:
     def _telemetry(self, st: Step, v: VehicleState, wall_s: float) -> None:
         before = st.m.vehicle
         was, last = st.now, st.m.clock.last_t_boot_s
-        update = clock_resync if st.m.state == S.LINK_LOST else clock_on_telemetry
+        silence_over = st.m.state == S.LINK_LOST and telemetry_gap(self.config, st.m.clock, None)
+        update = clock_resync if silence_over else clock_on_telemetry  # not a position's loss
         st.set(clock=update(st.m.clock, v.t_boot_s, wall_s), vehicle=v)
         if st.now < was:
             clock_went_back(st, "the vehicle's clock restarted (a reboot?)"

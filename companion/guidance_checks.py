@@ -20,6 +20,7 @@ from companion.guidance_reference import (
 from companion.guidance_types import GuidanceConfig, Memory, VehicleClock
 from companion.telemetry import VehicleState
 
+NO_TELEMETRY = "no telemetry"  # how a link loss of every message begins its reason
 ARRIVED_M = 3.0  # the stand-off point is reached within this
 CONE_CHECK_M = 3.0  # the terminal run checks the approach this far before the mouth
 
@@ -44,7 +45,7 @@ def telemetry_gap(cfg: GuidanceConfig, clock: VehicleClock,
     now = clock.now_t_boot_s
     silent_s = now - clock.last_t_boot_s
     if silent_s > cfg.link_timeout_s:
-        return (f"no telemetry for {silent_s:.1f} s of vehicle time: stop streaming, the "
+        return (f"{NO_TELEMETRY} for {silent_s:.1f} s of vehicle time: stop streaming, the "
                 "autopilot holds")
     if v is None:
         return None

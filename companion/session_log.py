@@ -76,7 +76,7 @@ class SessionLog(JsonLogFile):
         self._raw = {t: writer.register_raw(t, "mavlink") for t in RAW_TOPICS}
         self._dock_scene: dict[str, Any] | None = None  # foxglove.dock_scene's keywords
         self._path_ned_m: np.ndarray | None = None  # the latest plan's positions (N, 3)
-        self._estimate_ned_m: list[float] | None = None  # the latest dock estimate
+        self._estimate_ned_m: list[float] | None = None  # the latest plan's dock estimate
 
     @classmethod
     def open(cls, log_dir: str | Path, scenario_name: str, config_text: str, version: str,
@@ -158,9 +158,11 @@ class SessionLog(JsonLogFile):
             self, t_boot_s: float, trigger: str, status: str, solver: str,
             flight_time_s: float, path_length_m: float, cost: float, evaluations: int,
             iterations: int, wall_time_s: float, violations: Mapping[str, float],
-            trajectory: Mapping[str, Any]) -> None:
+            trajectory: Mapping[str, Any], *,
+            dock_estimate_ned_m: Sequence[float] | None = None) -> None:
         """A plan made; ``trajectory`` has the keys of :data:`TRAJECTORY_KEYS` (``t_s`` in
-        vehicle time). Also ``/scene`` with the planned path."""
+        vehicle time). Also ``/scene`` with the planned path and the dock estimate the plan
+        was asked for (None: the configured dock)."""
         missing = [k for k in TRAJECTORY_KEYS if k not in trajectory]
         if missing:
             raise ValueError(f"plan trajectory lacks {', '.join(missing)}")
@@ -175,6 +177,7 @@ class SessionLog(JsonLogFile):
             "violations": {str(k): float(v) for k, v in violations.items()},
             "trajectory": traj}, now)
         self._path_ned_m = np.asarray(traj["position_ned_m"], dtype=float).reshape(-1, 3)
+        self._estimate_ned_m = None if dock_estimate_ned_m is None else _v3(dock_estimate_ned_m)
         self._write_scene(now)
 
     def scene(  # noqa: PLR0917 (positional: the daemon's call contract)
@@ -191,7 +194,7 @@ class SessionLog(JsonLogFile):
 
     def _write_scene(self, now: int) -> None:
         """The whole scene in one ``/scene`` message: the dock and the spheres (when given),
-        the latest dock estimate away from the dock and the latest planned path. A viewer
+        the latest plan's path and the dock estimate it was asked for (when off the dock). A viewer
         that seeks shows the last message of a topic before that time alone, so no message
         leaves out what an earlier one drew."""
         d, estimate = self._dock_scene, self._estimate_ned_m
@@ -233,9 +236,7 @@ class SessionLog(JsonLogFile):
 
     def dock_estimate(self, t_boot_s: float, position_ned_m: Sequence[float],
                       source: str) -> None:
-        """Where the companion believes the dock is (extension topic; drawn on ``/scene``
-        with the next plan, the one made for it)."""
-        self._estimate_ned_m = _v3(position_ned_m)
+        """Where the companion believes the dock is (extension topic)."""
         self._w.write_json(self._h["/dock/estimate"], {
             "t_boot_s": float(t_boot_s), "position_ned_m": _v3(position_ned_m),
             "source": str(source)}, self._clock_ns())

@@ -119,7 +119,7 @@ def run(ns: argparse.Namespace) -> int:
                         solver=ns.solver, closed_loop=ns.closed_loop, udp=ns.udp)
     bar = None if ns.no_progress else ProgressBar(err)
     out = Path(ns.out)
-    made = not out.exists()
+    made = [q for q in (out, *out.parents) if not q.exists()]  # the folders mkdir makes
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -131,9 +131,9 @@ def run(ns: argparse.Namespace) -> int:
     except (CompanionError, KeyboardInterrupt) as exc:
         if bar:
             bar.close()
-        if made:  # nothing was written into it: leave no empty folder behind
-            with suppress(OSError):
-                out.rmdir()
+        with suppress(OSError):  # nothing was written: leave no folder it made behind
+            for q in made:  # the leaf first
+                q.rmdir()
         if isinstance(exc, KeyboardInterrupt):
             raise  # companion.cli's: "interrupted", 130
         err.write(f"{PROG}: {exc}\n")

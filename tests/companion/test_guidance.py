@@ -304,6 +304,26 @@ def test_a_position_that_stops_while_the_attitude_comes_is_link_loss() -> None:
     assert rig.request().trigger == "link return"
 
 
+def test_a_position_loss_never_takes_the_clock_back_on_the_attitudes() -> None:
+    # the clock's resync after a silence ran on every attitude sample through a position's
+    # loss: each one a little behind the estimate took the clock back and said "the
+    # vehicle's clock stood still" (25 times in 10 s at 20x with 0-5 ms of arrival jitter)
+    rig = tracking_rig(speedup=20.0, link_timeout_s=1.0)
+    rig.advance(1.0)
+    rig.position_frozen = (rig.t, rig.north)
+    rng = np.random.default_rng(1)
+    for _ in range(200):  # 10 s of attitudes, late by up to 5 ms of wall time, and a step
+        rig.t += 0.05     # of the loop between them
+        rig.wall += 0.05 / rig.speedup + float(rng.uniform(0.0, 0.005))
+        rig.step()
+        rig.wall += 0.001
+        rig.step(telemetry=False)
+    assert rig.memory.state == S.LINK_LOST
+    went_back = [a.message for a in rig.log if isinstance(a, LogEvent)
+                 and "taken back" in a.message]
+    assert not went_back, went_back[:3]
+
+
 def test_a_paused_vehicle_clock_is_one_link_loss_and_one_replan() -> None:
     # at 10x the emulator is paused for 4 s of wall time: no telemetry, and its clock
     # stands still; the estimate runs 40 s of vehicle time ahead meanwhile. Resumed, its

@@ -294,3 +294,4 @@ def test_a_ctrl_c_during_the_runs_leaves_no_folder_the_campaign_made(
     assert code == 130 and capsys.readouterr().err.strip() == "interrupted"
     assert seen == [True], "the folder is made before the first run"
     assert out.is_dir() == existed
+    assert out.parent.is_dir() == existed, "and the folder made above it (the leaf alone was)"

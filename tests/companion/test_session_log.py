@@ -121,16 +121,18 @@ def test_every_scene_message_holds_the_whole_scene(tmp_path: Path) -> None:
     # last /scene message before that time and lost the dock and the spheres
     log = SessionLog.open(tmp_path, "scene", "", "v", {})
     log.scene([75.0, 8.0, 10.0], 0.0, 0.0, 1.5, 0.5, 0.3, [([20.0, 12.0, 8.0], 3.0)])
-    log.dock_estimate(0.2, [75.0, 8.0, 10.0], "config")  # on the dock: no second cone
-    for shift in (0.0, 1.0):
-        if shift:  # the beacon puts the dock 3 m east: the second plan goes there
-            log.dock_estimate(0.5, [75.0, 11.0, 10.0], "landing_target")
+    # the first plan for an estimate on the dock (no second cone); then the beacon puts the
+    # dock 3 m east (logged before the first plan came back: that plan's scene keeps the
+    # dock it was asked for), and the second plan goes there
+    asked_for = ([75.0, 8.0, 10.0], [75.0, 11.0, 10.0])
+    log.dock_estimate(0.5, asked_for[1], "landing_target")
+    for shift, dock in zip((0.0, 1.0), asked_for, strict=True):
         ts = np.linspace(0.0, 10.0, 5)
         pos = np.stack([ts * 7.5, ts * 0.8 + shift, ts * 0.0 + 10.0], axis=1)
         log.plan(0.0, "initial", "feasible", "route-refine", 10.0, 75.0, 10.0, 1, 1, 0.01,
                  {}, {"t_s": ts, "position_ned_m": pos, "velocity_ned_mps": 0 * pos,
                       "yaw_rad": 0 * ts, "pitch_rad": 0 * ts, "yaw_rate_rad_s": 0 * ts,
-                      "body_velocity_mps": 0 * pos})
+                      "body_velocity_mps": 0 * pos}, dock_estimate_ned_m=dock)
     log.close()
     scenes = open_recording(log.path).json("/scene")
     ids = [[e["id"] for e in m["entities"]] for m in scenes]
@@ -141,7 +143,7 @@ def test_every_scene_message_holds_the_whole_scene(tmp_path: Path) -> None:
     dock, estimate = (scenes[-1]["entities"][k]["cylinders"][0]["pose"]["position"]
                       for k in (0, 1))
     assert (estimate["x"] - dock["x"], estimate["y"] - dock["y"]) == pytest.approx((3.0, 0.0))
-    assert validate_all(log.path) == 7  # 3 scenes, 2 plans, 2 estimates
+    assert validate_all(log.path) == 6  # 3 scenes, 2 plans, 1 estimate
 
 
 def test_nan_is_written_as_null_and_close_is_idempotent(tmp_path: Path) -> None:

@@ -83,6 +83,9 @@ def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(
     lost = [m for m in st if m["state"] == "link_lost"]
     assert len(lost) == 1, st
     assert lost[0]["reason"].startswith(lost_why), lost[0]
+    # a blackout of the link is counted as one; the position's alone is not
+    blackouts = read_topics(log, "/link/stats")["/link/stats"][-1][1]["blackouts"]
+    assert blackouts == (1 if lost_why == "no telemetry for" else 0), blackouts
     i = st.index(lost[0])
     back = st[i + 1]
     assert back["state"] in ("tracking", "planning") and "telemetry back" in back["reason"], st
@@ -155,7 +158,11 @@ def test_dock_3_m_off_revealed_by_landing_target_replans_and_docks(tmp_path: Pat
     assert np.allclose(end, [75.0, 11.0, 10.0], atol=0.01), f"want the true dock, got {end}"
     events = [m["message"] for _lt, m in read_topics(log, "/log")["/log"]]
     assert any(e.startswith("replanned (dock moved") for e in events), events
-    # Foxglove draws the dock the last plan went to beside the configured one (ENU)
+    # Foxglove draws the dock the last plan went to beside the configured one (ENU); the
+    # preflight plan's scene, logged once the vehicle took it up, has the configured one only
+    scenes = [[e["id"] for e in m["entities"]] for _lt, m in read_topics(log, "/scene")[
+        "/scene"]]
+    assert scenes[1] == ["dock", "no_fly_0", "planned_path"], scenes
     scene = {e["id"]: e for e in read_topics(log, "/scene")["/scene"][-1][1]["entities"]}
     assert {"dock", "dock_estimate", "planned_path"} <= set(scene), sorted(scene)
     drawn, told = (scene[k]["cylinders"][0]["pose"]["position"] for k in ("dock_estimate",
