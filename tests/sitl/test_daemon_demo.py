@@ -97,45 +97,31 @@ def _interrupted_demo(argv: list[str], started: Path, wait_s: float, settle_s: f
     return proc, out, err
 
 
-@pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "demo-only"])
-def test_ctrl_c_ends_the_demo_with_interrupted_and_130_and_no_review(
-        tmp_path: Path, to_group: bool) -> None:
-    # it was exit 1 with no "interrupted", then the review ran anyway: "demo finished: no
-    # verdict". A terminal's Ctrl-C reaches the whole group; a kill -INT only the demo,
-    # which must then stop the emulator itself
+@pytest.mark.parametrize(("sig", "to_group", "code", "said"), [
+    (signal.SIGINT, True, 130, "interrupted"), (signal.SIGINT, False, 130, "interrupted"),
+    (signal.SIGTERM, False, 143, "terminated"),
+], ids=["ctrl-c-process-group", "ctrl-c-demo-only", "sigterm"])
+def test_a_signal_ends_the_demo_at_once_with_its_code_and_no_review(
+        tmp_path: Path, sig: int, to_group: bool, code: int, said: str) -> None:
+    # a Ctrl-C was exit 1 with no "interrupted", then the review ran anyway: "demo
+    # finished: no verdict"; a SIGTERM stopped the daemon and then ran that review, exit 1.
+    # A terminal's Ctrl-C reaches the whole group; a kill -INT, or a process manager's
+    # SIGTERM, only the demo, which must then stop the emulator itself
     cfg = tmp_path / "c.toml"
     cfg.write_text(SHORT)
     out_dir = tmp_path / "demo"
     # the emulator's log is made as it starts; 1 s later the loop runs (2 s of the 35 s
     # flight at 2x)
     proc, out, err = _interrupted_demo([str(cfg), "--out", str(out_dir), "--speedup", "2"],
-                                       out_dir / "emulator.log", 60.0, 1.0, to_group=to_group)
-    assert proc.returncode == 130, out + err
-    assert err.strip().splitlines()[-1] == "interrupted", err
+                                       out_dir / "emulator.log", 60.0, 1.0, to_group=to_group,
+                                       sig=sig)
+    assert proc.returncode == code, out + err
+    assert err.strip().splitlines()[-1] == said, err
     assert "Traceback" not in err, err
     assert "review of" not in out and "demo finished" not in out, out
     assert not (out_dir / "review").exists()
     emulator_pid = int(re.search(r"emulator started \(pid (\d+)\)", out).group(1))
     with pytest.raises(ProcessLookupError):  # the demo stopped it (and waited for it)
-        os.kill(emulator_pid, 0)
-
-
-def test_sigterm_ends_the_demo_with_terminated_and_143_and_no_review(tmp_path: Path) -> None:
-    # it stopped the daemon and then ran the review of the cut session: "demo finished: no
-    # verdict", exit 1. A process manager's SIGTERM reaches the demo alone
-    cfg = tmp_path / "c.toml"
-    cfg.write_text(SHORT)
-    out_dir = tmp_path / "demo"
-    proc, out, err = _interrupted_demo([str(cfg), "--out", str(out_dir), "--speedup", "2"],
-                                       out_dir / "emulator.log", 60.0, 1.0, to_group=False,
-                                       sig=signal.SIGTERM)
-    assert proc.returncode == 143, out + err
-    assert err.strip().splitlines()[-1] == "terminated", err
-    assert "Traceback" not in err, err
-    assert "review of" not in out and "demo finished" not in out, out
-    assert not (out_dir / "review").exists()
-    emulator_pid = int(re.search(r"emulator started \(pid (\d+)\)", out).group(1))
-    with pytest.raises(ProcessLookupError):
         os.kill(emulator_pid, 0)
 
 
