@@ -47,6 +47,17 @@ class TableReader:
     """Reads one TOML table, naming ``file: [section].key`` in every error.
 
     Each ``get_*`` consumes a key; :meth:`done` rejects whatever was not consumed.
+
+    A required key a ``get_*`` finds missing is raised by :meth:`done` (or by the next
+    table read), not at once: only when the section's parser has read every key it knows
+    are the given keys not read exactly the unknown ones, the only ones the error may
+    name as the missing key misspelt (raised at once, it named a valid key read later:
+    ``heave_max is required (accel_max is given: misspelt?)``). From the missing key on,
+    a ``get_*`` only marks its key read and returns a placeholder of its type (NaN for
+    numbers), checking nothing: the first error in read order still wins, as when the
+    missing key was raised at once. So a parser calls :meth:`done` before it checks or
+    uses what it read, and reads its own keys before its tables (a table read raises a
+    missing key at once: no section is parsed for a reader whose error is pending).
     """
 
     def __init__(self, path: str, section: str, table: Any) -> None:
@@ -57,6 +68,7 @@ class TableReader:
         self._table: Mapping[str, Any] = table
         self._seen: set[str] = set()
         self._sections: set[str] = set()  # the names read as tables
+        self._missing: str | None = None  # the first required key a get_* found missing
 
     def key(self, name: str) -> str:
         return f"[{self.section}].{name}" if self.section else name
@@ -72,16 +84,44 @@ class TableReader:
         return name in self._table
 
     def _raw(self, name: str, default: Any) -> Any:
+        """A value read at once (a table, parsed as its own section before this one's
+        :meth:`done`): a missing key pending is raised first, a missing required one here."""
+        self._raise_missing()
         self._seen.add(name)
         if name in self._table:
             return self._table[name]
         if default is REQUIRED:
-            # a misspelt key is both unknown and, under its right name, missing: say so
-            # here, where the missing one is found first
+            # the keys not yet read include the valid ones read later: with today's
+            # sections none is near a required table's name ([start], [dock])
             near = difflib.get_close_matches(name, sorted(set(self._table) - self._seen), n=1)
             hint = f" ({self.key(near[0])} is given: misspelt?)" if near else ""
             raise self.error(name, "is required" + hint)
         return default
+
+    def _value(self, name: str, default: Any) -> Any:
+        """The value a ``get_*`` checks, or ``_PENDING`` from a missing required key on."""
+        self._seen.add(name)
+        if self._missing is not None:
+            return _PENDING
+        if name in self._table:
+            return self._table[name]
+        if default is None:
+            self._missing = name
+            return _PENDING
+        return default
+
+    def _raise_missing(self) -> None:
+        if self._missing is None:
+            return
+        # a misspelt key is both unknown and, under its right name, missing: say so here,
+        # where every key the parser knows is read and what is left is unknown (a table is
+        # no misspelt number: the sections a reader of sections reads later are tables)
+        name = self._missing
+        unknown = sorted(k for k in set(self._table) - self._seen
+                         if not _is_table(self._table[k]))
+        near = difflib.get_close_matches(name, unknown, n=1)
+        hint = f" ({self.key(near[0])} is given: misspelt?)" if near else ""
+        raise self.error(name, "is required" + hint)
 
     def get_float(
         self,
@@ -94,7 +134,9 @@ class TableReader:
         high: float | None = None,
         bound: Bound = ANY,
     ) -> float:
-        value = self._raw(name, REQUIRED if default is None else default)
+        value = self._value(name, default)
+        if value is _PENDING:
+            return math.nan
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(name, f"must be a number, got {value!r}")
         value = float(value)
@@ -116,7 +158,9 @@ class TableReader:
 
     def get_int(self, name: str, default: Any = None, *, low: int | None = None,
                 high: int | None = None) -> int:
-        value = self._raw(name, REQUIRED if default is None else default)
+        value = self._value(name, default)
+        if value is _PENDING:
+            return 0
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(name, f"must be an integer, got {value!r}")
         if low is not None and value < low:
@@ -126,13 +170,17 @@ class TableReader:
         return value
 
     def get_bool(self, name: str, default: Any = None) -> bool:
-        value = self._raw(name, REQUIRED if default is None else default)
+        value = self._value(name, default)
+        if value is _PENDING:
+            return False
         if not isinstance(value, bool):
             raise self.error(name, f"must be true or false, got {value!r}")
         return value
 
     def get_str(self, name: str, default: Any = None, *, choices: tuple[str, ...] = ()) -> str:
-        value = self._raw(name, REQUIRED if default is None else default)
+        value = self._value(name, default)
+        if value is _PENDING:
+            return ""
         if not isinstance(value, str):
             raise self.error(name, f"must be a string, got {value!r}")
         if choices and value not in choices:
@@ -140,7 +188,9 @@ class TableReader:
         return value
 
     def get_vec3(self, name: str, default: Any = None, *, bound: Bound = POSITION) -> Vec3:
-        value = self._raw(name, REQUIRED if default is None else default)
+        value = self._value(name, default)
+        if value is _PENDING:
+            return (math.nan, math.nan, math.nan)
         if (
             not isinstance(value, list | tuple)
             or len(value) != 3
@@ -160,6 +210,8 @@ class TableReader:
         return self._raw(name, {})
 
     def done(self) -> None:
+        """Raise a missing required key, else the first key (or table) not read."""
+        self._raise_missing()
         extra = sorted(set(self._table) - self._seen)
         if not extra:
             return
@@ -171,4 +223,11 @@ class TableReader:
         raise self.error(name, f"unknown key (value {value!r})")
 
 
-REQUIRED = object()
+def _is_table(value: Any) -> bool:
+    """A TOML table or array of tables: a section, never a number's misspelling."""
+    return isinstance(value, Mapping) or (
+        isinstance(value, list) and bool(value) and all(isinstance(v, Mapping) for v in value))
+
+
+REQUIRED = object()  # a table ``_raw`` must find (the ``get_*`` take ``None`` for it)
+_PENDING = object()  # what ``_value`` gives from a missing required key on

@@ -159,6 +159,76 @@ def test_missing_required_key_is_named() -> None:
     refused(d, "[dock].mouth_radius", "required")
 
 
+def problem(data: dict) -> str:
+    with pytest.raises(ConfigError) as info:
+        parse_scenario(data, "scn.toml")
+    return str(info.value)
+
+
+@pytest.mark.parametrize("key", ["heave_max", "depth_min", "surge_min"])
+def test_a_missing_key_names_no_valid_key_read_after_it_as_misspelt(key: str) -> None:
+    # raised at once, "heave_max is required" took accel_max, not yet read, for its typo
+    d = paper_data()
+    del d["vehicle"][key]
+    assert problem(d) == f"scn.toml: [vehicle].{key}: is required"
+
+
+OPTIONAL = {("start", "pitch_deg"), ("dock", "pitch_deg")}
+
+
+@pytest.mark.parametrize(("section", "key"), [
+    (section, key) for section in ("vehicle", "start", "dock")
+    for key in tomllib.loads(PAPER.read_text())[section] if (section, key) not in OPTIONAL
+])
+def test_every_missing_key_is_named_alone(section: str, key: str) -> None:
+    # raised by done(): no check between the reads and done() trips on the placeholders
+    d = paper_data()
+    del d[section][key]
+    assert problem(d) == f"scn.toml: [{section}].{key}: is required"
+
+
+@pytest.mark.parametrize("key", ["center", "radius"])
+def test_a_no_fly_zone_missing_a_key_is_named(key: str) -> None:
+    d = paper_data()
+    del d["no_fly"][2][key]
+    assert problem(d) == f"scn.toml: [no_fly[2]].{key}: is required"
+
+
+def test_a_misspelt_key_is_named_beside_the_missing_one() -> None:
+    d = paper_data()
+    d["dock"]["mouth_radiu"] = d["dock"].pop("mouth_radius")
+    assert problem(d) == ("scn.toml: [dock].mouth_radius: is required "
+                          "([dock].mouth_radiu is given: misspelt?)")
+
+
+def test_a_missing_key_wins_over_an_unknown_one_and_a_bad_value_read_after_it() -> None:
+    # as when it was raised at once: the first error in read order, the unknown keys last
+    d = paper_data()
+    del d["vehicle"]["heave_max"]
+    d["vehicle"]["colour"] = "red"
+    assert problem(d) == "scn.toml: [vehicle].heave_max: is required"
+    d["vehicle"]["depth_max"] = "deep"  # read after heave_max
+    assert problem(d) == "scn.toml: [vehicle].heave_max: is required"
+    d["vehicle"]["surge_max"] = "fast"  # read before it
+    refused(d, "[vehicle].surge_max", "'fast'")
+
+
+def test_a_table_is_not_named_as_a_missing_number_misspelt() -> None:
+    d = paper_data()
+    d["vehicle"]["heave_maxx"] = {"value": d["vehicle"].pop("heave_max")}
+    assert problem(d) == "scn.toml: [vehicle].heave_max: is required"
+    d["vehicle"]["heave_max"] = 0.5
+    refused(d, "[vehicle.heave_maxx]", "unknown section")
+
+
+def test_a_missing_section_names_no_section_read_after_it_as_misspelt() -> None:
+    d = paper_data()
+    del d["dock"]
+    assert problem(d) == "scn.toml: dock: is required"
+    d["dokc"] = {}
+    assert problem(d) == "scn.toml: dock: is required (dokc is given: misspelt?)"
+
+
 def test_bad_enum_is_named() -> None:
     d = paper_data()
     d["planner"] = {"solver": "magic"}

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from companion.errors import ConfigError
-from sitl_sim.vehicle_params import coefficient_names, load_vehicle_params
+from sitl_sim.vehicle_params import coefficient_names, load_vehicle_params, parse_vehicle_params
 
 
 def _packaged_text() -> str:
@@ -55,6 +55,38 @@ def test_bad_values_name_file_and_key(tmp_path: Path, old: str, new: str, key: s
     assert info.value.key == key
     assert str(f) in str(info.value)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(("new", "problem"), [
+    # the sections read after step_s are no misspelt number (a scenario given as the
+    # vehicle file has none of them, and the same error)
+    ("", "step_s: is required"),
+    ("step = 0.01", "step_s: is required (step is given: misspelt?)"),
+])
+def test_a_missing_step_names_only_an_unknown_key_as_misspelt(
+        tmp_path: Path, new: str, problem: str) -> None:
+    text = _packaged_text()
+    assert "step_s = 0.01" in text and "mass = 30.48" in text
+    f = tmp_path / "bad.toml"
+    # [hull].mass, read after step_s, is refused only once step_s is given
+    f.write_text(text.replace("step_s = 0.01", new, 1).replace("mass = 30.48", "mass = -1.0"),
+                 encoding="utf-8")
+    with pytest.raises(ConfigError) as info:
+        load_vehicle_params(f)
+    assert str(info.value) == f"{f}: {problem}"
+
+
+@pytest.mark.parametrize(("table", "key"), [
+    (table, key) for table, keys in tomllib.loads(_packaged_text()).items()
+    if isinstance(keys, dict) for key in keys
+])
+def test_every_missing_key_is_named_alone(table: str, key: str) -> None:
+    # raised by done(): no check between the reads and done() trips on the placeholders
+    data = tomllib.loads(_packaged_text())
+    del data[table][key]
+    with pytest.raises(ConfigError) as info:
+        parse_vehicle_params(data, "v.toml")
+    assert str(info.value) == f"v.toml: [{table}].{key}: is required"
 
 
 def test_unreadable_and_malformed_files(tmp_path: Path) -> None:
