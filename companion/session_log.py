@@ -194,9 +194,9 @@ class SessionLog(JsonLogFile):
 
     def _write_scene(self, now: int) -> None:
         """The whole scene in one ``/scene`` message: the dock and the spheres (when given),
-        the latest plan's path and the dock estimate it was asked for (when off the dock). A viewer
-        that seeks shows the last message of a topic before that time alone, so no message
-        leaves out what an earlier one drew."""
+        the latest plan's path and the dock estimate it was asked for (when off the dock).
+        A viewer that seeks shows the last message of a topic before that time alone, so no
+        message leaves out what an earlier one drew."""
         d, estimate = self._dock_scene, self._estimate_ned_m
         if d is not None and estimate is not None and math.dist(
                 estimate, d["position_ned_m"]) < ESTIMATE_DRAWN_M:
