@@ -1,7 +1,7 @@
 """Telemetry rates the guidance needs: request them and re-request them when they fall.
 
 A ground station or router that sends REQUEST_DATA_STREAM resets the autopilot's message
-intervals; so does a reboot. :class:`StreamKeeper` measures each monitored stream's rate
+intervals; so does a reboot. :class:`StreamKeeper` measures each stream's rate
 over the last ``window_s`` of vehicle time and asks for SET_MESSAGE_INTERVAL again when it
 falls below ``min_fraction`` of the request (at most once every ``rerequest_interval_s`` of
 vehicle time per stream). When no vehicle time flows at all it re-requests every stream
@@ -21,7 +21,6 @@ class StreamRequest:
     message_id: int
     message_name: str
     rate_hz: float
-    monitored: bool = True
 
     @property
     def interval_us(self) -> int:
@@ -32,8 +31,8 @@ DEFAULT_STREAMS: tuple[StreamRequest, ...] = (
     StreamRequest(30, "ATTITUDE", 20.0),
     StreamRequest(32, "LOCAL_POSITION_NED", 20.0),
     StreamRequest(2, "SYSTEM_TIME", 2.0),
-    # LANDING_TARGET usually comes from a sensor component, and only when it sees the dock.
-    StreamRequest(149, "LANDING_TARGET", 5.0, monitored=False),
+    # not LANDING_TARGET: a sensor component sends it when it sees the dock, and ArduPilot,
+    # asked for it, answers FAILED with "No ap_message for mavlink id (149)" each time
 )
 
 
@@ -123,8 +122,6 @@ class StreamKeeper:
         for s in self._streams.values():
             if s.last_request_t is None or vehicle_t_s < s.last_request_t:
                 s.last_request_t = vehicle_t_s  # warm-up starts with vehicle time
-                continue
-            if not s.request.monitored:
                 continue
             since = vehicle_t_s - s.last_request_t
             if since < max(pol.window_s, pol.rerequest_interval_s):

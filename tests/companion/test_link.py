@@ -145,8 +145,9 @@ def test_requests_message_intervals_and_rerequests_when_a_rate_falls(make_link, 
     _identify(link, fake)
     link.poll()
     first = [m for m in fake.drain(timeout_s=0.5) if m.get_type() == "COMMAND_LONG"]
+    # not LANDING_TARGET (149): ArduPilot has no schedule for it and said so at each request
     assert sorted((int(m.param1), int(m.param2)) for m in first if m.command == 511) == [
-        (2, 500000), (30, 50000), (32, 50000), (149, 200000)
+        (2, 500000), (30, 50000), (32, 50000)
     ]
 
     def run(start_ms: int, seconds: float, with_attitude: bool) -> list[int]:
