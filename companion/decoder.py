@@ -249,9 +249,9 @@ class TelemetryDecoder:
         return SystemTime(t, int(msg.time_unix_usec))
 
     def _landing_target(self, msg: Any) -> LandingTarget:
-        if msg.position_valid and msg.frame != MAV_FRAME_LOCAL_NED:
-            self._warn_frame(msg)
         if not msg.position_valid or msg.frame != MAV_FRAME_LOCAL_NED:
+            if msg.position_valid:
+                self._warn_frame(msg)
             raise _Drop("unusable")
         pos = (float(msg.x), float(msg.y), float(msg.z))
         q = tuple(float(v) for v in msg.q)

@@ -93,9 +93,7 @@ class TableReader:
         if default is REQUIRED:
             # the keys not yet read include the valid ones read later: with today's
             # sections none is near a required table's name ([start], [dock])
-            near = difflib.get_close_matches(name, sorted(set(self._table) - self._seen), n=1)
-            hint = f" ({self.key(near[0])} is given: misspelt?)" if near else ""
-            raise self.error(name, "is required" + hint)
+            raise self._required(name, set(self._table) - self._seen)
         return default
 
     def _value(self, name: str, default: Any) -> Any:
@@ -116,12 +114,14 @@ class TableReader:
         # a misspelt key is both unknown and, under its right name, missing: say so here,
         # where every key the parser knows is read and what is left is unknown (a table is
         # no misspelt number: the sections a reader of sections reads later are tables)
-        name = self._missing
-        unknown = sorted(k for k in set(self._table) - self._seen
-                         if not _is_table(self._table[k]))
-        near = difflib.get_close_matches(name, unknown, n=1)
+        raise self._required(self._missing, {k for k in set(self._table) - self._seen
+                                             if not _is_table(self._table[k])})
+
+    def _required(self, name: str, misspelt_candidates: set[str]) -> ConfigError:
+        """``name`` is required, with the closest of the candidates named as its typo."""
+        near = difflib.get_close_matches(name, sorted(misspelt_candidates), n=1)
         hint = f" ({self.key(near[0])} is given: misspelt?)" if near else ""
-        raise self.error(name, "is required" + hint)
+        return self.error(name, "is required" + hint)
 
     def get_float(
         self,
