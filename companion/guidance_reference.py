@@ -35,6 +35,10 @@ COAST_TURN_STEP_RAD = math.radians(5.0)
 COAST_TURNS = 36  # to 180 deg either way
 COAST_TURN_SHARE = 0.8  # of the heading-rate limit: a turn the autopilot can follow
 LOITER_S = 3600.0  # a loiter circle's turn: longer than any plan takes
+# A vehicle a little short of a plan's start (a replan starts where the reference was
+# predicted to be) is put on the line leading into it: assumed, at most 1 s of the start
+# velocity (2 m at the surge limit), an error of timing, not of place.
+LEAD_IN_MAX_S = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,10 +65,11 @@ def sample(ref: Reference, t_s: float, vehicle_ned_m: Vec3 | None = None,
         tau = t_s - ref.t0_s
         s = traj.sample(tau)
         pitch = float(np.interp(s.t_s, traj.t_s, traj.pitch_rad))
-        if tau <= traj.duration_s:
+        if 0.0 <= tau <= traj.duration_s:
             return RefSample(s.position_ned_m, s.velocity_ned_mps, s.accel_ned_mps2,
                              s.yaw_rad, pitch, s.yaw_rate_rad_s)
-        extra = tau - traj.duration_s
+        # before the plan's start and past its end: straight on at the velocity there
+        extra = tau if tau < 0.0 else tau - traj.duration_s
         p = np.asarray(s.position_ned_m) + extra * np.asarray(s.velocity_ned_mps)
         return RefSample(vec3(p), s.velocity_ned_mps, (0.0, 0.0, 0.0), s.yaw_rad, pitch, 0.0)
     if ref.kind == "line":
@@ -309,26 +314,39 @@ def nearest(traj: Trajectory, position_ned_m: Vec3) -> tuple[int, float]:
 def adopt(vehicle: VehicleState | None, plan: PlanResult, t_start_s: float
           ) -> tuple[Reference, float]:
     """A new plan timed from its point nearest the vehicle (a plan is a path first: its
-    clock follows the vehicle), and the vehicle's distance from it."""
+    clock follows the vehicle), and the vehicle's distance from it. A vehicle short of the
+    plan's start is put abreast of it on the line that leads in along the start velocity
+    (:func:`sample` before the start; at most ``LEAD_IN_MAX_S`` back): timed from the
+    first point, the reference began ahead of the vehicle by its shortfall plus what the
+    plan flies until the next setpoint, 0.2 m at a replan of the paper's demo, a step the
+    position loop chased. The distance is to the plan itself, its first point there."""
     tr = plan.trajectory
     if vehicle is None or tr is None:
         return Reference("plan", t_start_s, plan=plan), 0.0
     i, gap = nearest(tr, vehicle.position_ned_m)
-    return Reference("plan", vehicle.position_t_boot_s - float(tr.t_s[i]), plan=plan), gap
+    t0 = vehicle.position_t_boot_s - float(tr.t_s[i])
+    v0 = tr.velocity_ned_mps[0]
+    speed2 = float(v0 @ v0)
+    if i == 0 and speed2 > 0.01:
+        rel = tr.position_ned_m[0] - np.asarray(vehicle.position_ned_m)
+        short = float(rel @ v0) / speed2  # seconds of the start velocity
+        t0 += min(max(short, 0.0), LEAD_IN_MAX_S)
+    return Reference("plan", t0, plan=plan), gap
 
 
 def retime(ref: Reference, want: RefSample, position_ned_m: Vec3, gain: float,
            t_s: float) -> Reference:
-    """Slide the plan's time origin so the reference stays abreast of the vehicle at
-    vehicle time ``t_s``: the path is kept, its timing follows the vehicle (a vehicle that
-    fell behind a plan riding the surge limit could never catch up, and would reach the
-    mouth too fast). Never past the plan's start (``t0_s <= t_s``): behind the first
-    sample the reference holds there, and an origin slid on would keep the target on
-    that point for as long as it takes to slide back once the vehicle has passed it
-    (seconds, the vehicle pulled back meanwhile)."""
+    """Slide the plan's time origin so the reference ``want`` (sampled at the vehicle's
+    time ``t_s``) stays abreast of the vehicle: the path is kept, its timing follows the
+    vehicle (a vehicle that fell behind a plan riding the surge limit could never catch
+    up, and would reach the mouth too fast). Short of the plan's start the reference runs
+    on the line leading in (:func:`sample`), at most ``LEAD_IN_MAX_S`` of it: a vehicle
+    further back is off the plan (held at that point, its error grows to an abort), not
+    followed back along a line nobody planned."""
     vel = np.asarray(want.velocity_ned_mps)
     speed2 = float(vel @ vel)
     if speed2 < 0.01:
         return ref
     along = float((np.asarray(position_ned_m) - np.asarray(want.position_ned_m)) @ vel)
-    return Reference("plan", min(ref.t0_s - gain * along / speed2, t_s), plan=ref.plan)
+    return Reference("plan", min(ref.t0_s - gain * along / speed2, t_s + LEAD_IN_MAX_S),
+                     plan=ref.plan)

@@ -10,6 +10,8 @@ import pytest
 
 from companion.guidance_reference import (
     COAST_CLEAR_S,
+    LEAD_IN_MAX_S,
+    adopt,
     coast_line,
     is_loiter,
     loiter_circle,
@@ -65,23 +67,63 @@ def straight_north(start_n: float, speed_mps: float = 1.0) -> PlanResult:
     return PlanResult(PlanStatus.FEASIBLE, "test", traj, {}, 1.0, 1, 1, 0.1)
 
 
-def test_retiming_holds_at_the_plan_start_and_follows_a_vehicle_that_passes_it() -> None:
-    # the vehicle comes up 5 m behind the plan's first point at 1 m/s, the plan's clock
-    # retimed on every telemetry sample (20 Hz) as the guidance does
+def retimed_lags(behind_m: float) -> tuple[list[float], Reference]:
+    """The vehicle comes up ``behind_m`` behind the plan's first point at 1 m/s, the plan's
+    clock retimed on every telemetry sample (20 Hz) as the guidance does: how far the
+    vehicle is ahead of the reference at each sample, 10 s of them, and the last
+    reference."""
     ref = Reference("plan", 0.0, plan=straight_north(50.0))
     lags = []
     for k in range(200):
         t = 0.05 * k
-        north = 45.0 + t
+        north = 50.0 - behind_m + t
         want = sample(ref, t)
         ref = retime(ref, want, (north, 0.0, 10.0), 0.2, t)
-        assert ref.t0_s <= t  # never past the plan's start
+        assert ref.t0_s <= t + LEAD_IN_MAX_S  # never further back on the lead-in
         lags.append(north - sample(ref, t).position_ned_m[0])
-    # behind the start the target is the start; 3 s after passing it (north 53) the target
-    # is abreast of the vehicle again, not still at north 50
-    assert lags[0] == pytest.approx(-5.0)
-    assert abs(lags[-1]) < 0.5, lags[-1]
+    return lags, ref
+
+
+def test_retiming_brings_the_reference_abreast_of_a_vehicle_just_short_of_the_start() -> None:
+    # 0.8 m short: the reference runs back on the line leading into the start and comes
+    # abreast (it used to hold on the start, 0.8 m ahead, until the vehicle got there)
+    lags, ref = retimed_lags(0.8)
+    assert lags[0] == pytest.approx(-0.64)  # the first slide: a fifth of the 0.8 m
+    assert max(abs(x) for x in lags[20:]) < 0.01  # abreast after 1 s, across the start too
+    assert ref.t0_s > 0.0  # the clock follows the vehicle: later than first set
+
+
+def test_retiming_holds_a_vehicle_far_short_of_the_start_and_follows_it_past() -> None:
+    # 5 m short: the reference goes back LEAD_IN_MAX_S of the start velocity (1 m), no
+    # further, and holds there; 3 s after the vehicle has passed the start (north 53) it
+    # is abreast of the vehicle again
+    lags, _ = retimed_lags(5.0)
+    assert lags[5] == pytest.approx(-(5.0 - LEAD_IN_MAX_S) + 0.25)  # held 1 m back
     assert abs(lags[160]) < 1.0, lags[160]
+    assert abs(lags[-1]) < 0.5, lags[-1]
+
+
+def test_a_plan_taken_up_short_of_its_start_begins_abreast_of_the_vehicle() -> None:
+    # a replan starts where the reference was predicted to be; the vehicle, a little
+    # slow, is 0.2 m short of it and 0.1 m to the side when the plan is taken up
+    plan = straight_north(50.0, speed_mps=2.0)
+    v = dataclasses.replace(heading_north(2.0, at=(49.8, 0.1, 10.0)), position_t_boot_s=32.0)
+    ref, gap = adopt(v, plan, 32.0)
+    assert gap == pytest.approx(math.hypot(0.2, 0.1))  # off the plan: to its start
+    here = sample(ref, 32.0).position_ned_m
+    assert here == pytest.approx((49.8, 0.0, 10.0))  # abreast, on the line leading in
+    # a setpoint 0.1 s later: 0.2 m on, the vehicle's own progress (it was 0.6 m ahead)
+    assert sample(ref, 32.1).position_ned_m[0] == pytest.approx(50.0)
+    assert sample(ref, 32.2).velocity_ned_mps == pytest.approx((2.0, 0.0, 0.0))
+    # further back than LEAD_IN_MAX_S, the reference is that far back on the lead-in
+    back = dataclasses.replace(v, position_ned_m=(40.0, 0.0, 10.0))
+    ref3, _ = adopt(back, plan, 32.0)
+    assert sample(ref3, 32.0).position_ned_m[0] == pytest.approx(50.0 - 2.0 * LEAD_IN_MAX_S)
+    # past the start it is the plan's nearest point, as before
+    on = dataclasses.replace(v, position_ned_m=(60.0, 0.3, 10.0))
+    ref2, gap2 = adopt(on, plan, 32.0)
+    assert gap2 == pytest.approx(0.3)
+    assert sample(ref2, 32.0).position_ned_m == pytest.approx((60.0, 0.0, 10.0))
 
 
 # ----------------------------------------------------------------------- the coast line
