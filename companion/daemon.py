@@ -384,9 +384,11 @@ class Daemon:
     def _shutdown_hold(self) -> None:
         """Stopped by a signal: one hold setpoint where the vehicle is, if it is guided."""
         v = self.memory.vehicle
-        self._event("info", "stop requested: holding position and stopping the stream")
         if v is None or not (v.armed and v.custom_mode == 4):
+            self._event("info", "stop requested: the vehicle is not guided and armed: no "
+                                "hold sent")
             return
+        self._event("info", "stop requested: holding position and stopping the stream")
         t = max(self.memory.clock.now_t_boot_s, v.t_boot_s)
         if not math.isfinite(t):
             t = v.t_boot_s

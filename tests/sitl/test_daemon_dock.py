@@ -247,3 +247,6 @@ def test_sigterm_before_guided_sends_no_hold_and_exits_0(tmp_path: Path) -> None
     assert frames, "heartbeats were sent"
     assert all(f[7:10] != bytes([84, 0, 0]) for _lt, f in frames), "a setpoint was sent"
     assert open_recording(lp.session_log()).clean
+    # and it says so (it said "holding position" with nothing sent)
+    assert "stop requested: the vehicle is not guided and armed: no hold sent" in \
+        lp.output(), lp.output()
