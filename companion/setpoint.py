@@ -59,13 +59,19 @@ SUPPORTED_FRAMES = frozenset(
 )
 
 _UINT32_MAX = 2**32 - 1
+FLOAT32_MAX = 3.4028234663852886e38  # the wire's floats: a larger one fails to pack
+
+
+def _packable(v: float) -> bool:
+    return math.isfinite(v) and abs(v) <= FLOAT32_MAX
 
 
 def _check_vec3(name: str, value: Vec3 | None) -> None:
     if value is None:
         return
-    if len(value) != 3 or not all(math.isfinite(v) for v in value):
-        raise ValueError(f"setpoint {name} must be 3 finite numbers, got {value!r}")
+    if len(value) != 3 or not all(_packable(v) for v in value):
+        raise ValueError(f"setpoint {name} must be 3 finite numbers within float32's range, "
+                         f"got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,8 +99,9 @@ class Setpoint:
         _check_vec3("accel_ned_mps2", self.accel_ned_mps2)
         for name in ("yaw_rad", "yaw_rate_rad_s"):
             value = getattr(self, name)
-            if value is not None and not math.isfinite(value):
-                raise ValueError(f"setpoint {name} must be finite, got {value!r}")
+            if value is not None and not _packable(value):
+                raise ValueError(f"setpoint {name} must be finite and within float32's "
+                                 f"range, got {value!r}")
         if self.frame not in SUPPORTED_FRAMES:
             raise ValueError(f"setpoint frame must be one of {sorted(SUPPORTED_FRAMES)}")
 

@@ -11,6 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from companion.setpoint import (
+    FLOAT32_MAX,
     TYPE_MASK_POSITION_VELOCITY_ACCEL_YAW,
     TYPE_MASK_POSITION_VELOCITY_YAW,
     TYPE_MASK_POSITION_YAW,
@@ -69,6 +70,10 @@ def test_encode_round_trips_through_pymavlink():
         {"velocity_ned_mps": (0.0, 0.0)},
         {"yaw_rad": math.nan},
         {"frame": 3},
+        # finite but past float32: the wire's pack would fail with an OverflowError
+        {"position_ned_m": (1e39, 0.0, 0.0)},
+        {"accel_ned_mps2": (0.0, -4e38, 0.0)},
+        {"yaw_rate_rad_s": 1e300},
     ],
 )
 def test_rejects_invalid_setpoints(kwargs):
@@ -76,6 +81,14 @@ def test_rejects_invalid_setpoints(kwargs):
     fields.update(kwargs)
     with pytest.raises(ValueError, match="setpoint"):
         Setpoint(**fields)
+
+
+def test_the_largest_float32_still_packs():
+    sp = Setpoint(t_boot_s=1.0, position_ned_m=(FLOAT32_MAX, -FLOAT32_MAX, 0.0),
+                  velocity_ned_mps=V)
+    sender = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    got = mavlink.MAVLink(None).parse_char(sp.encode(sender, 1).pack(sender))
+    assert (got.x, got.y) == (FLOAT32_MAX, -FLOAT32_MAX)
 
 
 def test_as_dict_carries_mask_and_frame():
