@@ -23,16 +23,43 @@ from companion.review.events import collapse_copies, shortened
 from companion.review.session_data import SessionData
 from companion.review.summary import tracking_error
 
-_STATE_COLORS = ("#dde8f5", "#f5e6dd", "#e0f5dd", "#f5f0dd", "#eddff5", "#ddf5f2")
+# One colour per guidance state, the same in every figure and session: the calm states
+# cool, docked gold, the ways out of a docking warm (tracking and docked were two near
+# identical beiges when colours went by order of appearance)
+STATE_COLORS = {"waiting_link": "#e4e4e4", "waiting_guided": "#dde8f5",
+                "planning": "#e8ddf5", "tracking": "#e3f2e0", "terminal": "#bfe5b8",
+                "docked": "#f5dc8c", "paused": "#d6e3e8", "link_lost": "#f5c4c4",
+                "abort": "#f5d2a8", "failed": "#e89090"}
+_OTHER_STATE_COLORS = ("#ddf5f2", "#f5e6dd", "#eddff5", "#f0f5dd")  # names of older logs
 
 
 def _shade_states(ax: Axes, data: SessionData) -> None:
     """Guidance states as background spans, each name labelled once."""
-    colors: dict[str, str] = {}
+    seen: set[str] = set()
+    others: dict[str, str] = {}
     for t0, t1, name in data.state_intervals():
-        first = name not in colors
-        c = colors.setdefault(name, _STATE_COLORS[len(colors) % len(_STATE_COLORS)])
-        ax.axvspan(t0, t1, color=c, alpha=0.6, lw=0, label=f"state {name}" if first else None)
+        c = STATE_COLORS.get(name) or others.setdefault(
+            name, _OTHER_STATE_COLORS[len(others) % len(_OTHER_STATE_COLORS)])
+        ax.axvspan(t0, t1, color=c, alpha=0.6, lw=0,
+                   label=None if name in seen else f"state {name}")
+        seen.add(name)
+
+
+LEGEND_STATES_PER_ROW = 6
+
+
+def _legends(fig: Figure, axes: list[Axes]) -> None:
+    """A legend of its lines in each axis, and the states' once, above the figure."""
+    for ax in axes:
+        ax.legend(handles=list(ax.get_lines()), fontsize=7, loc="upper right")
+    spans = [p for p in axes[0].patches
+             if p.get_label() and not str(p.get_label()).startswith("_")]
+    if spans:
+        rows = math.ceil(len(spans) / LEGEND_STATES_PER_ROW)
+        top = 1.0 - (0.1 + 0.2 * rows) / fig.get_figheight()  # inches kept for the legend
+        fig.set_layout_engine("tight", rect=(0.0, 0.0, 1.0, top))
+        fig.legend(handles=spans, loc="upper center", ncols=min(len(spans),
+                   LEGEND_STATES_PER_ROW), fontsize=7, frameon=False)
 
 
 def _plans(data: SessionData) -> list[tuple[str, np.ndarray, dict[str, list[float]]]]:
@@ -86,22 +113,33 @@ def plot_paths(data: SessionData) -> Figure:
     return fig
 
 
-def _body_velocity(data: SessionData) -> np.ndarray:
+def water_velocity_body(data: SessionData) -> tuple[np.ndarray, str]:
+    """The flown velocity through the water in the body frame, shape (N, 3), and what it
+    is: the ground velocity less the scenario's current (the one the plans were made
+    for; the log holds no other), or, without the scenario, over ground. The bounds are
+    through the water, as the plans' body velocities are: over ground, a plan riding
+    surge_max in the demo's following current showed 2.3 m/s flown against 2.0."""
     st = data.states
     pitch = np.nan_to_num(st.pitch_rad)
-    return ned_to_body(st.yaw_rad, pitch, st.velocity_ned_mps)
+    if data.scenario is None:
+        return ned_to_body(st.yaw_rad, pitch, st.velocity_ned_mps), "over ground"
+    water = st.velocity_ned_mps - data.scenario.current.velocity_ned
+    return ned_to_body(st.yaw_rad, pitch, water), "through the water"
 
 
 def plot_speeds(data: SessionData) -> Figure:
-    """Surge and sway (flown over ground in the body frame, and planned) against bounds."""
+    """Surge and sway (flown through the water, see :func:`water_velocity_body`, and
+    planned) against the bounds."""
     fig = Figure(figsize=(10, 6))
     ax_u, ax_v = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2, sharex=None)
     t = data.states.t_boot_s
-    body = _body_velocity(data)
+    body, how = water_velocity_body(data)
     for ax in (ax_u, ax_v):
         _shade_states(ax, data)
     ax_u.plot(t, body[:, 0], "k-", label="surge flown")
     ax_v.plot(t, body[:, 1], "k-", label="sway flown")
+    ax_u.set_title(f"flown: {how}" + (" (the scenario's current)" if how.startswith("through")
+                                      else " (no scenario in the log)"), fontsize=8)
     for label, _pos, traj in _plans(data):
         b = np.asarray(traj["body_velocity_mps"], dtype=float).reshape(-1, 3)
         ts = np.asarray(traj["t_s"], dtype=float)
@@ -116,8 +154,7 @@ def plot_speeds(data: SessionData) -> Figure:
     ax_u.set_ylabel("surge u [m/s]")
     ax_v.set_ylabel("sway v [m/s]")
     ax_v.set_xlabel("vehicle time [s]")
-    for ax in (ax_u, ax_v):
-        ax.legend(fontsize=7, loc="upper right")
+    _legends(fig, [ax_u, ax_v])
     return fig
 
 
@@ -143,8 +180,7 @@ def plot_heading(data: SessionData) -> Figure:
     ax_h.set_ylabel("heading [deg]")
     ax_r.set_ylabel("heading rate [deg/s]")
     ax_r.set_xlabel("vehicle time [s]")
-    for ax in (ax_h, ax_r):
-        ax.legend(fontsize=7, loc="upper right")
+    _legends(fig, [ax_h, ax_r])
     return fig
 
 
@@ -159,13 +195,12 @@ def plot_tracking(data: SessionData) -> Figure:
         ax.plot(sp.t_boot_s, sp.position_ned_m[:, k], "r.", ms=2, label=f"setpoint {name}")
         ax.plot(st.t_boot_s, st.position_ned_m[:, k], "k-", lw=1, label=f"actual {name}")
         ax.set_ylabel(f"{name} [m]")
-        ax.legend(fontsize=7, loc="upper right")
     t_err, err = tracking_error(data)
     _shade_states(axes[3], data)
     axes[3].plot(t_err, err, "b-", label="tracking error")
     axes[3].set_ylabel("error [m]")
     axes[3].set_xlabel("vehicle time [s]")
-    axes[3].legend(fontsize=7, loc="upper right")
+    _legends(fig, axes)
     return fig
 
 
@@ -215,8 +250,9 @@ FIGURES = {"paths": plot_paths, "speeds": plot_speeds, "heading": plot_heading,
 
 
 def figure_png(fig: Figure) -> bytes:
-    """A figure laid out and rendered as PNG."""
-    fig.tight_layout()
+    """A figure laid out (by its own layout engine when it has one) and rendered as PNG."""
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     out = io.BytesIO()
     fig.savefig(out, format="png", dpi=110)
     return out.getvalue()

@@ -54,11 +54,24 @@ def test_speeds_against_the_vehicle_bounds(data) -> None:
     assert surge["surge_max"].get_ydata()[0] == 2.0
     assert surge["surge_min"].get_ydata()[0] == 0.5
     assert sway["sway_max"].get_ydata()[0] == 0.3
+    # flown through the water against the bounds, as the plans are: the ground velocity
+    # less the scenario's current (0.35 m/s to the north-east), in the body frame
     u = np.asarray(surge["surge flown"].get_ydata())
-    t = data.states.t_boot_s
-    moving = (t > 104.0) & (t < data.guidance[-1]["t_boot_s"] - 1.0)
-    assert np.allclose(u[moving], 1.0, atol=0.15)  # the golden flight is 1 m/s
-    assert np.all(np.abs(u[t < 102.0]) < 1e-9)  # before the flight it holds still
+    v = np.asarray(sway["sway flown"].get_ydata())
+    st = data.states
+    c = 0.35 * np.array([math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0])
+    w = st.velocity_ned_mps - c
+    cy, sy = np.cos(st.yaw_rad), np.sin(st.yaw_rad)
+    cp, sp = np.cos(st.pitch_rad), np.sin(st.pitch_rad)
+    horiz = cy * w[:, 0] + sy * w[:, 1]
+    np.testing.assert_allclose(u, cp * horiz - sp * w[:, 2], atol=1e-12)
+    np.testing.assert_allclose(v, -sy * w[:, 0] + cy * w[:, 1], atol=1e-12)
+    t = st.t_boot_s
+    # holding still before the flight, heading north-east into it: the current flows
+    # past, 0.35 m/s astern through the water (over ground it was 0)
+    still = t < 102.0
+    assert np.allclose(u[still], -0.35 * np.cos(st.yaw_rad[still] - math.pi / 4), atol=1e-9)
+    assert "through the water" in fig.axes[0].get_title()
 
 
 def test_heading_rate_against_the_yaw_rate_bound(data) -> None:
