@@ -166,6 +166,9 @@ def plot_heading(data: SessionData) -> Figure:
         _shade_states(ax, data)
     t = data.states.t_boot_s
     ax_h.plot(t, np.degrees(data.states.yaw_rad), "k-", label="heading flown")
+    # what the vehicle was asked for at each instant (a plan's own clock is its request's)
+    sp = data.setpoints
+    ax_h.plot(sp.t_boot_s, np.degrees(sp.yaw_rad), "r.", ms=2, label="heading setpoint")
     ax_r.plot(t, np.degrees(data.states.yaw_rate_rad_s), "k-", label="heading rate flown")
     for label, _pos, traj in _plans(data):
         ts = np.asarray(traj["t_s"], dtype=float)

@@ -82,6 +82,9 @@ def test_heading_rate_against_the_yaw_rate_bound(data) -> None:
                        np.degrees(data.states.yaw_rate_rad_s))
     heading = lines(fig.axes[0])["heading flown"].get_ydata()
     assert np.nanmax(np.abs(heading)) <= 180.0
+    commanded = lines(fig.axes[0])["heading setpoint"]
+    assert np.array_equal(commanded.get_xdata(), data.setpoints.t_boot_s)
+    assert np.array_equal(commanded.get_ydata(), np.degrees(data.setpoints.yaw_rad))
 
 
 def test_tracking_figure_axes_and_error(data) -> None:
