@@ -16,6 +16,7 @@ from companion.atomic_write import same_file, unusable_output_file, write_all_at
 from companion.config import SOLVERS
 from companion.errors import CompanionError
 from companion.planner import CSV_COLUMNS, PlanResult, PlanStatus, plan, problem_from_scenario
+from companion.planner.constraints import VIOLATION_UNITS
 from sitl_sim.sim_config import load_whole_scenario
 
 
@@ -43,6 +44,7 @@ def result_summary(result: PlanResult) -> dict[str, Any]:
         "iterations": result.iterations,
         "cost": num(result.cost),
         "violations": {k: num(v) for k, v in result.violations.items()},
+        "violation_units": {k: VIOLATION_UNITS[k] for k in result.violations},
         "message": result.message,
         # the form of the problem the plan was found in (a retry may change it) and the
         # fractions of the limits its speed profile rides
@@ -135,5 +137,6 @@ def render(summary: dict[str, Any]) -> str:
              f"plan time     {summary['plan_time_s']} s ({summary['solver']}, "
              f"{summary['evaluations']} evaluations)"]
     bad = {k: v for k, v in summary["violations"].items() if v}
-    lines.append("violations    " + (", ".join(f"{k} {v:g}" for k, v in bad.items()) or "none"))
+    lines.append("violations    " + (", ".join(f"{k} {v:g} {summary['violation_units'][k]}"
+                                                for k, v in bad.items()) or "none"))
     return "\n".join(lines)

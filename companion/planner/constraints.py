@@ -19,6 +19,11 @@ from companion.planner.problem import DockingProblem
 
 CONSTRAINTS = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate", "surge_accel",
                "approach_course", "approach_pitch", "approach_cone", "no_fly", "entry_speed")
+# the unit of each constraint's violation (SI, angles in radians, as the planner computes)
+VIOLATION_UNITS = {"depth": "m", "surge": "m/s", "sway": "m/s", "heave": "m/s", "pitch": "rad",
+                   "yaw_rate": "rad/s", "surge_accel": "m/s^2", "approach_course": "rad",
+                   "approach_pitch": "rad", "approach_cone": "m", "no_fly": "m",
+                   "entry_speed": "m/s"}
 
 TURN_FACTOR = 0.9
 SPHERE_MARGIN_M = 0.05

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "configs" / "paper.toml"
 COLUMNS = ["t", "x", "y", "z", "vn", "ve", "vd", "yaw", "pitch", "yaw_rate", "u", "v", "w"]
 JSON_KEYS = {"status", "flight_time_s", "path_length_m", "plan_time_s", "solver",
-             "evaluations", "violations", "form", "profile"}
+             "evaluations", "violations", "violation_units", "form", "profile"}
 CSV_TOL = 1e-6  # the CSV's nine significant digits, on values of order 100
 
 
@@ -179,6 +179,8 @@ def test_a_cross_current_the_dock_cannot_take_exits_3_naming_the_course(
     summary = json.loads(captured.out)
     assert summary["status"] == "infeasible"
     assert summary["violations"]["approach_course"] > 0.0
+    assert summary["violation_units"]["approach_course"] == "rad"  # not degrees
+    assert set(summary["violation_units"]) == set(summary["violations"])
     assert "approach_course" in captured.err and captured.err.count("\n") == 1
     assert captured.err.endswith("(no trajectory: --csv not written)\n"), captured.err
     assert not out.exists(), "no trajectory, no CSV"
@@ -187,6 +189,8 @@ def test_a_cross_current_the_dock_cannot_take_exits_3_naming_the_course(
     assert main(["plan", str(cfg), "--csv", str(out), "--plot", str(png)]) == 3
     captured = capsys.readouterr()
     assert "flight time   n/a\n" in captured.out and "path length   n/a\n" in captured.out
+    course = summary["violations"]["approach_course"]
+    assert f"violations    approach_course {course:g} rad" in captured.out  # with its unit
     assert captured.err.endswith("(no trajectory: --csv and --plot not written)\n")
     assert not png.exists()
 
