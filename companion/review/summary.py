@@ -16,6 +16,7 @@ from companion.review.session_data import SessionData
 
 OUTCOMES = ("docked", "missed", "collision", "timeout", "aborted", "failed")
 EXTRAPOLATE_PERIODS = 2.0
+DOCK_MOVED_M = 0.01  # a dock estimate this far from the configured dock is named
 SUMMARY_EVENT_ROWS = 14  # event rows the text lists (13 and a count of the rest past it)
 SUMMARY_EVENT_HEAD = 6  # of those, from the start; the rest from the end
 SUMMARY_EVENT_TEXT = 80  # characters of an event's text listed
@@ -30,12 +31,32 @@ def _r(x: float | None, nd: int = 3) -> float | None:
     return round(float(x), nd)
 
 
+# The guidance states whose setpoints are a reference to follow (a plan, a coast line);
+# an abort's are points to head for (an escape or stand-off point up to 25 m off), a hold's
+# the vehicle itself: they are no tracking error. "replanning" is an older logs' name.
+FOLLOWING_STATES = frozenset({"planning", "tracking", "terminal", "replanning"})
+
+
+def _following(data: SessionData, t: np.ndarray) -> np.ndarray:
+    """Which times (K,) fall in a state of ``FOLLOWING_STATES`` (each from its change to
+    the next); all of them in a log without guidance states."""
+    spans = data.state_intervals()
+    if not spans:
+        return np.ones(t.shape, dtype=bool)
+    keep = np.zeros(t.shape, dtype=bool)
+    for k, (t0, t1, name) in enumerate(spans):
+        if name in FOLLOWING_STATES:
+            keep |= (t >= t0) & ((t < t1) | (k == len(spans) - 1))
+    return keep
+
+
 def tracking_error(data: SessionData) -> tuple[np.ndarray, np.ndarray]:
-    """Vehicle position against the setpoints, while setpoints flow: each position sample
-    (at its own time) against the setpoint position interpolated to that time between the
-    two setpoints around it; times in a gap of over twice the usual setpoint period (no
-    setpoints flowing) and outside the stream are left out, and so are setpoints that a
-    later one re-stamps (sent on a clock that ran ahead).
+    """Vehicle position against the setpoints, while setpoints flow and follow a reference
+    (``FOLLOWING_STATES``): each position sample (at its own time) against the setpoint
+    position interpolated to that time between the two setpoints around it; times in a gap
+    of over twice the usual setpoint period (no setpoints flowing) and outside the stream
+    are left out, and so are setpoints that a later one re-stamps (sent on a clock that
+    ran ahead).
 
     Returns ``t_boot_s`` (K,) and the error norm in metres (K,)."""
     st, sp = data.track, data.setpoints
@@ -53,7 +74,9 @@ def tracking_error(data: SessionData) -> tuple[np.ndarray, np.ndarray]:
     i = np.clip(np.searchsorted(ts, t, side="right"), 1, len(ts) - 1)
     span = ts[i] - ts[i - 1]
     gap = float(np.median(np.diff(ts)))
-    active = (t >= ts[0]) & (t <= ts[-1]) & (span <= 2.0 * gap)
+    # both setpoints around a sample following a reference: not across into an abort's
+    follows = _following(data, ts)
+    active = (t >= ts[0]) & (t <= ts[-1]) & (span <= 2.0 * gap) & follows[i - 1] & follows[i]
     f = np.divide(t - ts[i - 1], span, out=np.zeros(len(t)), where=span > 0.0)[:, None]
     want = ps[i - 1] + f * (ps[i] - ps[i - 1])
     err = np.linalg.norm(st.position_ned_m[active] - want[active], axis=1)
@@ -80,7 +103,10 @@ def mouth_crossing(data: SessionData) -> dict[str, Any]:
     """Mouth offset and approach angle: the truth log's if given, else from the flown path
     of the nose (``[companion].nose_ahead_m`` ahead of the reported position on the hull's
     axis: what the funnel catches, and what the emulator's judge and the guidance judge)
-    where it first crosses the mouth plane (inwards along the dock axis). A path that ends
+    where it last crosses the mouth plane (inwards along the dock axis: the crossing that
+    ended the flight, not a back-off's pass beside the mouth before a retry), at the dock
+    the companion last estimated (``/dock/estimate``; the configured dock without one: the
+    configured dock judged a docking 3 m from it 1.7 m off). A path that ends
     short of the plane, heading in fast enough to reach it within ``EXTRAPOLATE_PERIODS``
     telemetry periods (the log of a docking ends at the dock's report, up to a sample
     before the plane), is carried on in a straight line at its last velocity."""
@@ -97,16 +123,23 @@ def mouth_crossing(data: SessionData) -> dict[str, Any]:
         return {"source": "none", **none}
     dock = data.scenario.dock
     axis = dock.axis_ned
+    estimates = data.recording.json("/dock/estimate")
+    at_dock = np.asarray(estimates[-1]["position_ned_m"] if estimates else dock.position_ned_m,
+                         dtype=float)
+    moved = float(np.linalg.norm(at_dock - np.asarray(dock.position_ned_m)))
     nose_m = data.scenario.companion.nose_ahead_m
     ahead = np.zeros_like(tr.position_ned_m)
     ahead[:, 0] = nose_m
-    rel = (tr.position_ned_m + body_to_ned(tr.yaw_rad, tr.pitch_rad, ahead)
-           - np.asarray(dock.position_ned_m))
+    rel = tr.position_ned_m + body_to_ned(tr.yaw_rad, tr.pitch_rad, ahead) - at_dock
     s = rel @ axis
     crossing = np.nonzero((s[:-1] < 0.0) & (s[1:] >= 0.0))[0]
     source = f"flown path of the nose, {nose_m:g} m ahead" if nose_m else "flown path"
+    if moved > DOCK_MOVED_M:
+        source += f", at the dock estimate {moved:.2f} m from the configured dock"
+    if crossing.size > 1:
+        source += f", the last of {crossing.size} crossings"
     if crossing.size:
-        k = int(crossing[0])
+        k = int(crossing[-1])
         f = -s[k] / (s[k + 1] - s[k])
         at = rel[k] + f * (rel[k + 1] - rel[k])
         v = tr.velocity_ned_mps[k] + f * (tr.velocity_ned_mps[k + 1] - tr.velocity_ned_mps[k])
@@ -243,7 +276,7 @@ def render(summary: dict[str, Any]) -> str:
     p = s["plans"]
     trig = ", ".join(f"{k} x{v}" for k, v in p["triggers"].items()) or "none"
     bad = sum(x["status"] != "feasible" for x in p["list"])
-    lines.append(f"plans: {p['count']} ({p['replans']} replans"
+    lines.append(f"plans: {p['count']} ({p['replans']} replan{'' if p['replans'] == 1 else 's'}"
                  f"{f', {bad} not feasible' if bad else ''}); triggers: {trig}")
     sp = s["setpoints"]
     te = s["tracking_error_m"]

@@ -197,6 +197,52 @@ def test_a_path_that_stops_short_of_the_mouth_never_crossed_it(tmp_path) -> None
     assert stopped["mouth_offset_m"] is None
 
 
+def test_the_mouth_is_the_last_crossing_at_the_dock_estimate(tmp_path) -> None:
+    # the dock estimated 3 m east of the configured one (north 150, east 75): a back-off
+    # passes the configured mouth plane 1.7 m off, then a retry docks 0.2 m off the
+    # estimate. The review judged the first crossing at the configured dock: 1.7 m
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    config = (Path(__file__).resolve().parents[2] / "configs" / "paper.toml").read_text()
+    config = config.replace("\nnose_ahead_m = 0.611\n", "\nnose_ahead_m = 0.0\n")
+    log = SessionLog.open(tmp_path, "paper", config, "v", {})
+    log.dock_estimate(1.0, [150.0, 78.0, 10.0], "beacon")
+    t = 10.0
+    for north, east in [(149.0, 76.7), (151.0, 76.7),  # the back-off's pass, turning away
+                        (140.0, 90.0), (149.0, 78.2), (151.0, 78.2)]:  # the retry docks
+        log.vehicle_state(t, [north, east, 10.0], [1.3, 0, 0], 0, 0, 0, 0, "GUIDED", True)
+        t += 1.0
+    log.close()
+    mouth = summarize(load_session(open_recording(log.path)))["mouth"]
+    assert mouth["mouth_offset_m"] == pytest.approx(0.2, abs=1e-6)
+    assert mouth["source"] == ("flown path, at the dock estimate 3.00 m from the configured "
+                               "dock, the last of 2 crossings")
+
+
+def test_an_aborts_setpoints_are_no_tracking_error(tmp_path) -> None:
+    # tracking on its setpoints (error 0.1 m), then an abort heading for an escape point
+    # 20 m off: the error was counted over both (RMS 14 m)
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+    log.guidance_state(10.0, "tracking", "planning", "plan ready")
+    log.guidance_state(15.0, "abort", "tracking", "approach lost")
+    for k in range(100):
+        t = 10.0 + 0.1 * k
+        escape = t >= 15.0
+        log.setpoint(t, [20.0, 0.0, 5.0] if escape else [k, 0.0, 5.0], [0, 0, 0], None,
+                     0.0, None, 2552 if escape else 2496, 1)
+        log.vehicle_state(t + 0.01, [0.5 * k if escape else k + 0.1, 0.1, 5.0], [1, 0, 0],
+                          0, 0, 0, 0, "GUIDED", True)
+    log.close()
+    s = summarize(load_session(open_recording(log.path)))
+    te = s["tracking_error_m"]
+    # 0.1 m beside the line, on the 49 samples between two tracking setpoints (the 50th
+    # lies between the last of them and the abort's first)
+    assert te["max"] == pytest.approx(0.1, abs=1e-9) and te["samples"] == 49
+    assert te["rms"] == pytest.approx(0.1, abs=1e-9)
+
+
 def test_a_log_with_no_link_figures_says_so(tmp_path) -> None:
     # no /link/stats and no /log event: nothing is known of the link (it said 0 from /log)
     from companion.review.summary import render  # noqa: PLC0415
