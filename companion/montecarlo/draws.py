@@ -87,6 +87,16 @@ def run_rng(seed: int, experiment: str, run_index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
 
+def emulator_seed(sim_seed: int, seed: int, experiment: str, run_index: int) -> int:
+    """The emulator's seed (beacon noise, a noisy current) for one closed-loop run: from the
+    campaign's seed, the run and the scenario's own ``[sim].seed``, in [0, 2**31). Every
+    run took ``[sim].seed`` itself, so a noisy campaign flew one noise sequence N times,
+    whatever ``--seed`` was."""
+    ss = np.random.SeedSequence([seed, sim_seed],
+                                spawn_key=(check_experiment(experiment), run_index))
+    return int(ss.generate_state(1)[0] >> 1)
+
+
 def _wrap(angle_rad: float) -> float:
     return math.remainder(angle_rad, 2.0 * math.pi)
 
@@ -149,6 +159,9 @@ def draw(base: Scenario, experiment: str, run_index: int, seed: int) -> Draw:
                 raise
             causes.append(_cause(exc))
             continue
-        return Draw(experiment, run_index, seed, len(causes), tuple(causes), sc)
+        sim = {**sc.sim, "seed": emulator_seed(int(sc.sim.get("seed", 0)), seed, experiment,
+                                                run_index)}
+        return Draw(experiment, run_index, seed, len(causes), tuple(causes),
+                    replace(sc, sim=sim))
     raise DrawError(f"experiment {experiment} run {run_index}: no acceptable draw in "
                     f"{MAX_REDRAWS} attempts (last: {causes[-1]})")
