@@ -3,8 +3,6 @@ redraws counted."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -42,7 +40,7 @@ def test_run_streams_are_independent_of_each_other() -> None:
 
 def test_standard_is_the_nominal_scenario(base) -> None:
     d = draw(base, "standard", 5, 1)
-    assert dataclasses.replace(d.scenario, sim=base.sim) == base and d.redraws == 0
+    assert replace(d.scenario, sim=base.sim) == base and d.redraws == 0
 
 
 def test_each_run_flies_its_own_emulator_noise(base) -> None:
@@ -53,7 +51,7 @@ def test_each_run_flies_its_own_emulator_noise(base) -> None:
     assert len(seeds) == 20
     assert draw(base, "2", 3, 7).scenario.sim["seed"] == draw(base, "2", 3, 7).scenario.sim[
         "seed"]  # and each is reproducible
-    other = dataclasses.replace(base, sim={**base.sim, "seed": 5})
+    other = replace(base, sim={**base.sim, "seed": 5})
     assert draw(other, "1", 0, 0).scenario.sim["seed"] != draw(base, "1", 0, 0).scenario.sim[
         "seed"]  # the scenario's own [sim].seed still counts
     assert all(0 <= x < 2**31 for x in seeds)
