@@ -113,18 +113,30 @@ def plot_paths(data: SessionData) -> Figure:
     return fig
 
 
-def water_velocity_body(data: SessionData) -> tuple[np.ndarray, str]:
-    """The flown velocity through the water in the body frame, shape (N, 3), and what it
-    is: the ground velocity less the scenario's current (the one the plans were made
-    for; the log holds no other), or, without the scenario, over ground. The bounds are
-    through the water, as the plans' body velocities are: over ground, a plan riding
-    surge_max in the demo's following current showed 2.3 m/s flown against 2.0."""
-    st = data.states
+def water_velocity_body(data: SessionData) -> tuple[np.ndarray, np.ndarray, str]:
+    """The flown velocity through the water in the body frame at the rows that brought a
+    new position: their ``t_boot_s`` (N,), the velocity (N, 3), and what it is. The ground
+    velocity less the current: the truth log's (``/truth/current``, on the same vehicle
+    clock) when given, else the scenario's (the one the plans were made for), else none
+    (over ground). The bounds are through the water, as the plans' body velocities are:
+    over ground, a plan riding surge_max in the demo's following current showed 2.3 m/s
+    flown against 2.0. (Every row, attitude-only ones too, paired a position's velocity
+    with a newer heading: a band of 0.03 m/s of sway in turns.)"""
+    st = data.track
     pitch = np.nan_to_num(st.pitch_rad)
-    if data.scenario is None:
-        return ned_to_body(st.yaw_rad, pitch, st.velocity_ned_mps), "over ground"
-    water = st.velocity_ned_mps - data.scenario.current.velocity_ned
-    return ned_to_body(st.yaw_rad, pitch, water), "through the water"
+    truth = data.truth.json("/truth/current") if data.truth is not None else []
+    if truth:
+        tc = np.array([float(m["time_s"]) for m in truth])
+        cc = np.array([m["current_ned_mps"] for m in truth], dtype=float)
+        current = np.column_stack([np.interp(st.t_boot_s, tc, cc[:, k]) for k in range(3)])
+        how = "through the water (the truth's current)"
+    elif data.scenario is not None:
+        current = np.broadcast_to(data.scenario.current.velocity_ned, st.velocity_ned_mps.shape)
+        how = "through the water (the scenario's current)"
+    else:
+        current = np.zeros_like(st.velocity_ned_mps)
+        how = "over ground (no scenario in the log)"
+    return st.t_boot_s, ned_to_body(st.yaw_rad, pitch, st.velocity_ned_mps - current), how
 
 
 def plot_speeds(data: SessionData) -> Figure:
@@ -132,14 +144,12 @@ def plot_speeds(data: SessionData) -> Figure:
     planned) against the bounds."""
     fig = Figure(figsize=(10, 6))
     ax_u, ax_v = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2, sharex=None)
-    t = data.states.t_boot_s
-    body, how = water_velocity_body(data)
+    t, body, how = water_velocity_body(data)
     for ax in (ax_u, ax_v):
         _shade_states(ax, data)
     ax_u.plot(t, body[:, 0], "k-", label="surge flown")
     ax_v.plot(t, body[:, 1], "k-", label="sway flown")
-    ax_u.set_title(f"flown: {how}" + (" (the scenario's current)" if how.startswith("through")
-                                      else " (no scenario in the log)"), fontsize=8)
+    ax_u.set_title(f"flown: {how}", fontsize=8)
     for label, _pos, traj in _plans(data):
         b = np.asarray(traj["body_velocity_mps"], dtype=float).reshape(-1, 3)
         ts = np.asarray(traj["t_s"], dtype=float)

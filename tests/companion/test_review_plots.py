@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -56,9 +57,12 @@ def test_speeds_against_the_vehicle_bounds(data) -> None:
     assert sway["sway_max"].get_ydata()[0] == 0.3
     # flown through the water against the bounds, as the plans are: the ground velocity
     # less the scenario's current (0.35 m/s to the north-east), in the body frame
+    # at the rows that brought a new position (an attitude-only row paired the last
+    # position's velocity with a newer heading)
     u = np.asarray(surge["surge flown"].get_ydata())
     v = np.asarray(sway["sway flown"].get_ydata())
-    st = data.states
+    st = data.track
+    assert np.array_equal(surge["surge flown"].get_xdata(), st.t_boot_s)
     c = 0.35 * np.array([math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0])
     w = st.velocity_ned_mps - c
     cy, sy = np.cos(st.yaw_rad), np.sin(st.yaw_rad)
@@ -72,6 +76,29 @@ def test_speeds_against_the_vehicle_bounds(data) -> None:
     still = t < 102.0
     assert np.allclose(u[still], -0.35 * np.cos(st.yaw_rad[still] - math.pi / 4), atol=1e-9)
     assert "through the water" in fig.axes[0].get_title()
+
+
+def test_speeds_through_the_water_take_the_truths_current(data, tmp_path) -> None:
+    # with --truth the emulator's current (here one that turns half way) replaces the
+    # scenario's: a changed current read against the scenario's showed sway past its bound
+    from sitl_sim.truth_log import TruthLog  # noqa: PLC0415
+
+    log = TruthLog.open(tmp_path / "truth.mcap", "")
+    t0, t1 = float(data.track.t_boot_s[0]), float(data.track.t_boot_s[-1])
+    for t, c in ((t0, (0.0, 0.3, 0.0)), (0.5 * (t0 + t1), (0.0, 0.3, 0.0)),
+                 (0.5 * (t0 + t1) + 1e-3, (-0.3, 0.0, 0.0)), (t1, (-0.3, 0.0, 0.0))):
+        log.current(t, c)
+    log.close()
+    with_truth = dataclasses.replace(data, truth=open_recording(tmp_path / "truth.mcap"))
+    fig = plot_speeds(with_truth)
+    assert fig.axes[0].get_title() == "flown: through the water (the truth's current)"
+    v = np.asarray(lines(fig.axes[1])["sway flown"].get_ydata())
+    st = data.track
+    late = st.t_boot_s > 0.5 * (t0 + t1) + 1e-3
+    c = np.where(late[:, None], [-0.3, 0.0, 0.0], [0.0, 0.3, 0.0])
+    w = st.velocity_ned_mps - c
+    want = -np.sin(st.yaw_rad) * w[:, 0] + np.cos(st.yaw_rad) * w[:, 1]
+    np.testing.assert_allclose(v, want, atol=1e-12)
 
 
 def test_heading_rate_against_the_yaw_rate_bound(data) -> None:
