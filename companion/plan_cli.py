@@ -122,6 +122,11 @@ def run(ns: argparse.Namespace) -> int:
         unwritten = [o for o, given in (("--csv", ns.csv), ("--plot", ns.plot))
                      if given and o not in outputs]
         note = f" (no trajectory: {' and '.join(unwritten)} not written)" if unwritten else ""
+        slow = sc.start.speed_mps < sc.vehicle.surge_min_mps and result.violations.get(
+            "surge", 0.0) > 0.0
+        if slow:  # the cause, not only what the search could not mend
+            note += (f" ([start].speed {sc.start.speed_mps:g} m/s is below [vehicle]."
+                     f"surge_min {sc.vehicle.surge_min_mps:g}: no plan starts there)")
         err.write(f"companion plan: no feasible plan: {result.message}{note}\n")
         return 3
     return 0

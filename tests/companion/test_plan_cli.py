@@ -167,6 +167,19 @@ def write_variant(tmp_path: Path, old: str, new: str, name: str = "scn.toml") ->
     return path
 
 
+def test_a_start_below_surge_min_is_named_as_the_cause(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the search reports what it could not mend (surge, and the rates a slow start
+    # drives); the message now also says why: no plan can start below surge_min
+    cfg = write_variant(tmp_path, "speed = 1.0                   # m/s surge, assumed",
+                        "speed = 0.2")
+    assert main(["plan", str(cfg)]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "surge" in err
+    assert err.endswith("([start].speed 0.2 m/s is below [vehicle].surge_min 0.5: no plan "
+                        "starts there)\n"), err
+
+
 def test_a_cross_current_the_dock_cannot_take_exits_3_naming_the_course(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # 1.5 m/s across the axis: no entry in the surge limits brings the course within 20 deg
