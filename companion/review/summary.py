@@ -5,6 +5,7 @@ from __future__ import annotations
 import collections
 import json
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,7 @@ from companion.review.session_data import SessionData
 
 OUTCOMES = ("docked", "missed", "collision", "timeout", "aborted", "failed")
 EXTRAPOLATE_PERIODS = 2.0
+DOCK_VERDICT = re.compile(r"\bDock: (\w+)")  # the dock's STATUSTEXT, as the guidance reads it
 DOCK_MOVED_M = 0.01  # a dock estimate this far from the configured dock is named
 SUMMARY_EVENT_ROWS = 14  # event rows the text lists (13 and a count of the rest past it)
 SUMMARY_EVENT_HEAD = 6  # of those, from the start; the rest from the end
@@ -160,11 +162,17 @@ def mouth_crossing(data: SessionData) -> dict[str, Any]:
 
 
 def outcome(data: SessionData) -> dict[str, Any]:
-    """From the truth log, else the last guidance state, else the /log messages."""
+    """From the truth log, else the dock's last verdict in /log (its STATUSTEXT "Dock:
+    collision ...": a collision ended in the guidance state ``failed``), else the last
+    guidance state, else the /log messages."""
     if data.truth is not None:
         outs = data.truth.json("/truth/outcome")
         if outs:
             return {"outcome": str(outs[-1]["result"]["outcome"]), "source": "truth"}
+    for e in reversed(data.events):
+        said = DOCK_VERDICT.search(e.text) if e.kind == "log" else None
+        if said and said.group(1).lower() in OUTCOMES:
+            return {"outcome": said.group(1).lower(), "source": "the dock's report (/log)"}
     if data.guidance:
         last = str(data.guidance[-1]["state"]).lower()
         for word in OUTCOMES:

@@ -88,6 +88,21 @@ def test_without_truth_the_mouth_is_estimated_from_the_flown_path(rec, data) -> 
     assert alone["outcome"] == {"outcome": "docked", "source": "/guidance/state"}
 
 
+def test_without_truth_the_docks_own_verdict_is_the_outcome(tmp_path) -> None:
+    # a collision ends in the guidance state "failed"; the dock said "collision" (its
+    # STATUSTEXT, logged as the autopilot's), and that was read as failed
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+    log.vehicle_state(10.0, [0.0, 0.0, 5.0], [1.0, 0.0, 0.0], 0, 0, 0, 0, "GUIDED", True)
+    log.guidance_state(10.0, "terminal", "tracking", "15 m from the mouth")
+    log.event(56.3, "error", "autopilot says: Dock: collision off 0.42m ang 14.1deg v 1.6")
+    log.guidance_state(56.4, "failed", "terminal", "max time reached: holding")
+    log.close()
+    s = summarize(load_session(open_recording(log.path)))
+    assert s["outcome"] == {"outcome": "collision", "source": "the dock's report (/log)"}
+
+
 def test_tracking_error_is_zero_when_the_vehicle_flies_its_setpoints(tmp_path) -> None:
     # setpoints at 10 Hz along a line at (1, 2) m/s; the vehicle on that line, its position
     # sampled 0.01 s after each setpoint, and each position repeated 0.05 s later by a row
