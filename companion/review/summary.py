@@ -97,6 +97,7 @@ def clearances(data: SessionData) -> list[dict[str, Any]]:
         out.append({"zone": i, "center_ned_m": list(z.center_ned_m), "radius_m": z.radius_m,
                     "min_clearance_m": _r(float(d[k])),
                     "min_clearance_hull_m": _r(float(d[k]) - data.scenario.vehicle.radius_m),
+                    "safety_margin_m": data.scenario.planner.safety_margin_m,
                     "t_boot_s": _r(float(data.track.t_boot_s[k]))})
     return out
 
@@ -291,8 +292,11 @@ def render(summary: dict[str, Any]) -> str:
     lines.append(f"setpoints: {sp['count']} at {_txt(sp['rate_hz'], ' Hz')} of vehicle time; "
                  f"tracking error RMS {_txt(te['rms'], ' m')}, max {_txt(te['max'], ' m')}")
     for c in s["no_fly_clearance"]:
+        hull, margin = c["min_clearance_hull_m"], c.get("safety_margin_m")
+        inside = (f", inside the {margin:g} m safety margin"
+                  if hull is not None and margin is not None and hull < margin else "")
         lines.append(f"no-fly {c['zone']}: min clearance {c['min_clearance_m']} m "
-                     f"(hull {c['min_clearance_hull_m']} m) at t={c['t_boot_s']} s")
+                     f"(hull {hull} m{inside}) at t={c['t_boot_s']} s")
     if s["scenario_error"]:
         lines.append(f"no-fly clearance unavailable: {s['scenario_error']}")
     m = s["mouth"]

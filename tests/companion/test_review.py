@@ -103,6 +103,25 @@ def test_without_truth_the_docks_own_verdict_is_the_outcome(tmp_path) -> None:
     assert s["outcome"] == {"outcome": "collision", "source": "the dock's report (/log)"}
 
 
+def test_a_pass_inside_the_safety_margin_is_flagged(tmp_path) -> None:
+    # the paper's first zone (radius 8 m at north 80, east 55, 6 m deep), the hull radius
+    # 0.095 m, the safety margin 0.5 m: passes with the hull 0.3 m and 1.0 m off it
+    from companion.review.summary import render  # noqa: PLC0415
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    config = (Path(__file__).resolve().parents[2] / "configs" / "paper.toml").read_text()
+    for east_m, flagged in ((55.0 + 8.0 + 0.095 + 0.3, True), (55.0 + 8.0 + 0.095 + 1.0, False)):
+        log = SessionLog.open(tmp_path / str(flagged), "paper", config, "v", {})
+        log.vehicle_state(10.0, [80.0, east_m, 6.0], [1.0, 0.0, 0.0], 0, 0, 0, 0, "GUIDED",
+                          True)
+        log.close()
+        s = summarize(load_session(open_recording(log.path)))
+        zone = s["no_fly_clearance"][0]
+        assert zone["safety_margin_m"] == 0.5
+        line = next(x for x in render(s).splitlines() if x.startswith("no-fly 0:"))
+        assert ("inside the 0.5 m safety margin" in line) is flagged, line
+
+
 def test_tracking_error_is_zero_when_the_vehicle_flies_its_setpoints(tmp_path) -> None:
     # setpoints at 10 Hz along a line at (1, 2) m/s; the vehicle on that line, its position
     # sampled 0.01 s after each setpoint, and each position repeated 0.05 s later by a row
