@@ -66,12 +66,46 @@ def fig6(rows: list[dict[str, Any]], title: str = "") -> Figure:
         ax.set_xlim(0.4, len(exps) + 0.6)
         ax.set_title(label)
         ax.grid(True, axis="y", alpha=0.3)
+        _scale(ax, [d for d in data if d.size], metric)
     _success_panel(axes[len(panels)], rows, exps)
     for ax in axes[n:]:
         ax.set_visible(False)
     if title:
         fig.suptitle(title)
     return fig
+
+
+OUTLIER_FACTOR = 2.0  # a run past this many times the highest whisker is off the scale
+TINY_M = 1e-6  # a length metric all below this is rounding (the terminal RMSD of a plan)
+
+
+def _scale(ax: Any, data: list[np.ndarray], metric: str) -> None:
+    """The panel's range for its boxes, not for one far run: with a run past
+    ``OUTLIER_FACTOR`` times the highest whisker, the range ends above the whiskers and
+    the panel says how many runs are off it and the largest (one 530 s flight of
+    experiment 3 squashed the other experiments' flight times into a tenth of the panel).
+    A length metric all below ``TINY_M`` is drawn on a 1 cm scale and said to be rounding
+    (boxes of 1e-12 m looked like a threefold growth)."""
+    if not data:
+        return
+    every = np.concatenate(data)
+    if metric.endswith("_m") and float(np.abs(every).max()) < TINY_M:
+        ax.set_ylim(-0.0005, 0.01)
+        ax.text(0.5, 0.9, f"all below {float(np.abs(every).max()):.1e} m: rounding",
+                transform=ax.transAxes, ha="center", fontsize="small")
+        return
+    whiskers = []
+    for d in data:
+        q1, q3 = np.percentile(d, [25.0, 75.0])
+        whiskers.append(float(d[d <= q3 + 1.5 * (q3 - q1)].max()))
+    top = max(whiskers)
+    off = every[every > OUTLIER_FACTOR * max(top, 1e-12)]
+    if off.size and top > 0.0:
+        low = float(min(every.min(), 0.0))
+        ax.set_ylim(low, 1.3 * top)
+        ax.text(0.98, 0.96, f"{off.size} run{'' if off.size == 1 else 's'} off the scale, "
+                f"up to {float(off.max()):.3g}", transform=ax.transAxes, ha="right",
+                va="top", fontsize="small")
 
 
 def success_rates(rows: list[dict[str, Any]], experiment: str) -> tuple[float, float]:
@@ -97,9 +131,10 @@ def _success_panel(ax: Any, rows: list[dict[str, Any]], exps: list[str]) -> None
         b.set_gid(f"success/{e}")
     ax.set_xticks(pos, [LABELS[e] for e in exps])
     ax.set_xlim(0.4, len(exps) + 0.6)
-    ax.set_ylim(0.0, 105.0)
+    ax.set_ylim(0.0, 122.0)  # room above the bars for the legend (it covered them)
+    ax.set_yticks(np.arange(0.0, 101.0, 20.0))
     ax.set_title("success (%)")
-    ax.legend(loc="lower left", fontsize="small")
+    ax.legend(loc="upper center", ncols=2, fontsize="small", frameon=False)
     ax.grid(True, axis="y", alpha=0.3)
 
 

@@ -20,6 +20,7 @@ from companion.cli import main
 from companion.montecarlo import cli as montecarlo_cli
 from companion.montecarlo import output
 from companion.montecarlo.plots import PANELS, fig6, panel_values
+from companion.montecarlo.summary import in_population
 from tests.toml_text import with_keys
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
@@ -195,6 +196,28 @@ def _rows() -> list[dict]:
     rows[0]["feasible"] = False  # an infeasible plan: its flight time is not drawn either
     rows[1]["success"] = rows[0]["success"] = False
     return rows
+
+
+def test_a_far_run_is_off_the_scale_and_rounding_is_said() -> None:
+    # one flight 10 times the others': the panel's range ends above the whiskers, says so,
+    # and the run's point is still in the data; the rows' terminal RMSD, 1e-12 m, is
+    # rounding (its boxes looked like a growth)
+    rows = _rows()
+    far = next(r for r in rows if r["experiment"] == "3" and in_population(r, "flight_time_s"))
+    far["flight_time_s"] = 10.0 * 60.0
+    fig = fig6(rows)
+    ax_t = next(ax for ax in fig.axes if ax.get_title() == "flight time (s)")
+    assert ax_t.get_ylim()[1] < far["flight_time_s"]
+    said = [t.get_text() for t in ax_t.texts]
+    assert said == [f"1 run off the scale, up to {far['flight_time_s']:.3g}"], said
+    (pts,) = [ln for ln in ax_t.lines if ln.get_gid() == "flight_time_s/3"]
+    assert far["flight_time_s"] in pts.get_ydata()
+    ax_r = next(ax for ax in fig.axes if ax.get_title() == "terminal RMSD (m)")
+    assert [t.get_text() for t in ax_r.texts] == ["all below 1.0e-12 m: rounding"]
+    # without a far run, no note and the range is matplotlib's own
+    plain = fig6(_rows())
+    ax_p = next(ax for ax in plain.axes if ax.get_title() == "flight time (s)")
+    assert not ax_p.texts
 
 
 def test_figure_panels_hold_the_rows_values() -> None:
