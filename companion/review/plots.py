@@ -21,7 +21,7 @@ from companion.errors import LogError
 from companion.geometry import ned_to_body
 from companion.review.events import collapse_copies, shortened
 from companion.review.session_data import SessionData
-from companion.review.summary import tracking_error
+from companion.review.summary import DOCK_MOVED_M, tracking_error
 
 # One colour per guidance state, the same in every figure and session: the calm states
 # cool, docked gold, the ways out of a docking warm (tracking and docked were two near
@@ -49,9 +49,11 @@ LEGEND_STATES_PER_ROW = 6
 
 
 def _legends(fig: Figure, axes: list[Axes]) -> None:
-    """A legend of its lines in each axis, and the states' once, above the figure."""
+    """A legend of its lines beside each axis (inside, it covered the end of the approach,
+    where the plans' curves end), and the states' once, above the figure."""
     for ax in axes:
-        ax.legend(handles=list(ax.get_lines()), fontsize=7, loc="upper right")
+        ax.legend(handles=list(ax.get_lines()), fontsize=7, loc="upper left",
+                  bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     spans = [p for p in axes[0].patches
              if p.get_label() and not str(p.get_label()).startswith("_")]
     if spans:
@@ -100,6 +102,15 @@ def plot_paths(data: SessionData) -> Figure:
         ax3.plot([de], [dn], [dd], "s", color="orange", label="dock")
         sn, se, _sd = sc.start.position_ned_m
         top.plot([se], [sn], "o", color="g", label="start")
+        # where the companion last estimated the dock, when off the configured one: the
+        # plans and the flight end there (3 m east, and the figure drew only the config's)
+        estimates = data.recording.json("/dock/estimate")
+        if estimates:
+            en, ee, ed = (float(x) for x in estimates[-1]["position_ned_m"])
+            if math.dist((en, ee, ed), (dn, de, dd)) > DOCK_MOVED_M:
+                top.plot([ee - 15 * axis[1], ee], [en - 15 * axis[0], en], ":", color="purple")
+                top.plot([ee], [en], "D", color="purple", label="dock estimate (last)")
+                ax3.plot([ee], [en], [ed], "D", color="purple", label="dock estimate (last)")
     top.set_xlabel("east [m]")
     top.set_ylabel("north [m]")
     top.set_aspect("equal", adjustable="datalim")

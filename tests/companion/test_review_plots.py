@@ -49,6 +49,24 @@ def test_paths_top_view_shows_flown_planned_dock_and_zones(data) -> None:
     assert fig.axes[1].name == "3d"
 
 
+def test_paths_draw_the_last_dock_estimate_when_off_the_configured_dock(tmp_path) -> None:
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    config = (Path(__file__).resolve().parents[2] / "configs" / "paper.toml").read_text()
+    for east_m, drawn in ((78.0, True), (75.0, False)):  # the configured dock is at east 75
+        log = SessionLog.open(tmp_path / str(drawn), "paper", config, "v", {})
+        log.dock_estimate(1.0, [150.0, east_m, 10.0], "beacon")
+        log.vehicle_state(10.0, [60.0, 50.0, 5.0], [1.0, 0.0, 0.0], 0, 0, 0, 0, "GUIDED",
+                          True)
+        log.close()
+        fig = plot_paths(load_session(open_recording(log.path)))
+        got = lines(fig.axes[0])
+        assert ("dock estimate (last)" in got) is drawn
+        if drawn:
+            mark = got["dock estimate (last)"]
+            assert (list(mark.get_xdata()), list(mark.get_ydata())) == ([78.0], [150.0])
+
+
 def test_speeds_against_the_vehicle_bounds(data) -> None:
     fig = plot_speeds(data)
     surge, sway = lines(fig.axes[0]), lines(fig.axes[1])
