@@ -57,7 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=_count(1), default=100, help="runs per experiment (100)")
     p.add_argument("--seed", type=_count(0), default=0, help="campaign seed (0)")
     p.add_argument("--workers", type=_count(1), default=None,
-                   help="local worker processes (default: the core count)")
+                   help="local worker processes (default: the core count; 1 with --udp)")
     p.add_argument("--closed-loop", action="store_true",
                    help="fly every plan: emulator and guidance in lockstep in one process")
     p.add_argument("--udp", action="store_true",
@@ -95,6 +95,19 @@ def _check(ns: argparse.Namespace) -> str:
     return f"--out {ns.out}: {why}" if why else ""
 
 
+def _runs(n: int) -> str:
+    return f"{n} run{'' if n == 1 else 's'}"
+
+
+def _workers(ns: argparse.Namespace) -> int | None:
+    """The local workers: as given; else one for ``--udp`` (each run is two processes paced
+    in real time, and two runs at once on 2 cores struck the funnel once under load), else
+    the core count (None)."""
+    if ns.workers is not None:
+        return int(ns.workers)
+    return 1 if ns.udp else None
+
+
 def run(ns: argparse.Namespace) -> int:
     err = sys.stderr
     try:
@@ -127,7 +140,7 @@ def run(ns: argparse.Namespace) -> int:
         return 2
     t0 = time.perf_counter()
     try:
-        rows = run_campaign(sc, spec, workers=ns.workers, dask_address=ns.dask, progress=bar)
+        rows = run_campaign(sc, spec, workers=_workers(ns), dask_address=ns.dask, progress=bar)
     except (CompanionError, KeyboardInterrupt) as exc:
         if bar:
             bar.close()
@@ -145,7 +158,7 @@ def run(ns: argparse.Namespace) -> int:
     meta = {"scenario": sc.name, "config": os.fspath(ns.config), "experiments": experiments,
             "runs": ns.runs, "seed": ns.seed, "solver": ns.solver or sc.planner.solver,
             "closed_loop": ns.closed_loop, "udp": ns.udp,
-            "workers": ns.workers or os.cpu_count(), "dask": ns.dask, "wall_time_s": wall}
+            "workers": _workers(ns) or os.cpu_count(), "dask": ns.dask, "wall_time_s": wall}
     try:
         paths = write_campaign(out, rows, spec.columns, summary, meta,
                                markdown=render_markdown(summary))
@@ -155,7 +168,7 @@ def run(ns: argparse.Namespace) -> int:
     from companion.montecarlo.plots import save_fig6  # noqa: PLC0415 (slow import)
 
     try:
-        save_fig6(rows, out / FIGURE_PNG, title=f"{sc.name}: {ns.runs} runs per experiment"
+        save_fig6(rows, out / FIGURE_PNG, title=f"{sc.name}: {_runs(ns.runs)} per experiment"
                   f"{' (closed loop)' if ns.closed_loop else ''}")
     except OSError as exc:
         lost = CampaignWriteError(out / FIGURE_PNG, exc, list(paths.values()))
@@ -167,5 +180,5 @@ def run(ns: argparse.Namespace) -> int:
             causes = ", ".join(f"{k} x{v}" for k, v in s["failures"].items())
             sys.stdout.write(f"failures {exp}: {causes}\n")
     wrote = ", ".join(str(p) for p in [*paths.values(), out / FIGURE_PNG])
-    sys.stdout.write(f"{len(rows)} runs in {wall:.1f} s; wrote {wrote}\n")
+    sys.stdout.write(f"{_runs(len(rows))} in {wall:.1f} s; wrote {wrote}\n")
     return 0

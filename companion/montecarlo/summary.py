@@ -29,6 +29,7 @@ CLOSED_LOOP_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps"
                        "flown_rmsd_m", "flown_time_s")
 CROSSING_METRICS = ("mouth_offset_m", "approach_angle_deg", "entry_speed_mps")
 CROSSED = frozenset({"docked", "missed", "collision"})
+ROUNDING = 1e-9  # a std below this share of the mean is the rounding of equal values
 POPULATIONS = {"violation_pct": "planned", "plan_time_s": "planned",
                **{m: "crossed" if m in CROSSING_METRICS else "flown"
                   for m in CLOSED_LOOP_METRICS}}  # the rest: "feasible"
@@ -110,10 +111,15 @@ def render_table(summary: dict[str, dict[str, Any]]) -> str:
         for key, _ in cols:
             st = s["metrics"][key]
             cells.append(f"{'-':>15}" if st["mean"] is None
-                         else f"{st['mean']:>7.3g} +-{st['std']:<6.2g}")
+                         else f"{st['mean']:>7.3g} +-{_spread(st):<6.2g}")
         lines.append(f"{exp:<10} {s['runs']:>4} {100 * s['success_rate']:>7.1f}% "
                      f"{s['redraws']:>7} " + " ".join(cells))
     return "\n".join(lines)
+
+
+def _spread(st: dict[str, Any]) -> float:
+    """The std, 0 where it is rounding of equal values (the standard runs' 4.3e-14 m)."""
+    return 0.0 if st["std"] <= ROUNDING * max(abs(st["mean"]), 1e-300) else st["std"]
 
 
 def _cell(st: dict[str, Any], digits: int) -> str:
@@ -126,7 +132,7 @@ def _cell(st: dict[str, Any], digits: int) -> str:
 def render_markdown(summary: dict[str, dict[str, Any]]) -> str:
     """A markdown table: per experiment, mean ± std, median [min, max] of each metric over
     its population, success rate and redraws; then the failures by cause and the mean
-    violation per constraint (all runs), one table each."""
+    violation per constraint (over the planned runs), one table each."""
     cols = [("flight_time_s", "flight time (s)", 1), ("path_length_m", "path length (m)", 1),
             ("avg_speed_mps", "avg speed (m/s)", 2), ("violation_pct", "violation (%)", 2),
             ("rmsd_m", "terminal RMSD (m)", 3), ("plan_time_s", "plan time (s)", 2)]
@@ -146,7 +152,7 @@ def render_markdown(summary: dict[str, dict[str, Any]]) -> str:
         if not s["failures"]:
             lines.append(f"| {exp} | none | 0 |")
     names = list(next(iter(summary.values()))["violation_pct_per_constraint"]) if summary else []
-    lines += ["", "Mean violation per constraint, all runs (%):", "",
+    lines += ["", "Mean violation per constraint, over the planned runs (%):", "",
               "| experiment | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for exp, s in summary.items():
         pct = s["violation_pct_per_constraint"]

@@ -318,3 +318,17 @@ def test_a_ctrl_c_during_the_runs_leaves_no_folder_the_campaign_made(
     assert seen == [True], "the folder is made before the first run"
     assert out.is_dir() == existed
     assert out.parent.is_dir() == existed, "and the folder made above it (the leaf alone was)"
+
+
+def test_the_udp_loop_runs_one_flight_at_a_time_unless_told() -> None:
+    # each --udp run is two processes paced in real time: two at once on 2 cores struck
+    # the funnel once under load, so the default is one worker there, the cores elsewhere
+    import argparse  # noqa: PLC0415
+
+    p = argparse.ArgumentParser()
+    montecarlo_cli.add_arguments(p)
+    workers = montecarlo_cli._workers
+    assert workers(p.parse_args([str(PAPER), "--closed-loop", "--udp"])) == 1
+    assert workers(p.parse_args([str(PAPER), "--closed-loop", "--udp", "--workers", "2"])) == 2
+    assert workers(p.parse_args([str(PAPER), "--closed-loop"])) is None  # the core count
+    assert montecarlo_cli._runs(1) == "1 run" and montecarlo_cli._runs(3) == "3 runs"

@@ -138,6 +138,11 @@ def test_summary_by_hand() -> None:
     assert s["standard"]["metrics"]["flight_time_s"]["std"] == 0.0
     table = render_table(s)
     assert "standard" in table and "50.0%" in table
+    # rounding is no spread: equal flight times whose std is 1e-14 print +-0
+    rounded = {e: {**x, "metrics": {**x["metrics"], "flight_time_s": {
+        **x["metrics"]["flight_time_s"], "std": 7.1e-15}}} for e, x in s.items()}
+    line = render_table(rounded).splitlines()[1]
+    assert "+-0 " in line and "e-15" not in line, line
     md = render_markdown(s).splitlines()
     assert md[3].startswith("| 1 | 4 | 4 | 2 | 50 % | 15.0 ± 7.1, median 15.0 [10.0, 20.0] |")
     # the failures by cause and the violation per constraint, as summary.json has them
@@ -145,7 +150,7 @@ def test_summary_by_hand() -> None:
     assert md[causes + 4:causes + 7] == ["| standard | none | 0 |",
                                          "| 1 | current_across_dock | 1 |",
                                          "| 1 | infeasible:sway | 1 |"]
-    viol = md.index("Mean violation per constraint, all runs (%):")
+    viol = md.index("Mean violation per constraint, over the planned runs (%):")
     head = md[viol + 2].strip("| ").split(" | ")
     assert head[0] == "experiment" and head[1:] == list(CONSTRAINTS)
     row = dict(zip(head, md[viol + 5].strip("| ").split(" | "), strict=True))
