@@ -49,7 +49,9 @@ def result_summary(result: PlanResult) -> dict[str, Any]:
         # the form of the problem the plan was found in (a retry may change it) and the
         # fractions of the limits its speed profile rides
         "form": None if result.options is None or result.dock is None else {
-            "heading": result.options.heading, "route": result.options.route,
+            "heading": result.options.heading,
+            # Nelder-Mead starts from the naive guess: no route (it said "graph")
+            "route": None if result.solver == "nelder-mead" else result.options.route,
             "nodes": result.options.nodes,
             "harmonics": result.options.harmonics,
             "approach_speed_mps": num(result.dock.approach_speed_mps),

@@ -330,3 +330,23 @@ def test_a_bad_sim_section_is_refused(tmp_path: Path, capsys: pytest.CaptureFixt
     assert main(["plan", str(cfg)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(cfg) in err and "[sim].speedupp" in err, err
+
+
+def test_nelder_meads_form_names_no_route() -> None:
+    # Nelder-Mead starts from the naive guess (jerks and harmonics zero): it flies no route,
+    # and its form said "graph"
+    from companion.config import load_scenario  # noqa: PLC0415
+    from companion.plan_cli import result_summary  # noqa: PLC0415
+    from companion.planner import (  # noqa: PLC0415
+        PlanResult,
+        PlanStatus,
+        problem_from_scenario,
+    )
+
+    sc = load_scenario(PAPER)
+    options = problem_from_scenario(sc).options
+    dock = problem_from_scenario(sc).dock
+    for solver, route in (("nelder-mead", None), ("route-refine", "graph")):
+        r = PlanResult(PlanStatus.FEASIBLE, solver, None, {}, 1.0, 1, 1, 0.1,
+                       options=options, dock=dock)
+        assert result_summary(r)["form"]["route"] == route
