@@ -85,6 +85,25 @@ def tracking_error(data: SessionData) -> tuple[np.ndarray, np.ndarray]:
     return t[active], err
 
 
+LATE_SHARE = 1.5  # a setpoint more than this many periods after the one before is late
+
+
+def setpoint_gaps(data: SessionData) -> dict[str, Any]:
+    """The setpoint stream's period (the median step, s), its longest step and how many
+    steps were late (over ``LATE_SHARE`` periods), between setpoints both sent in a state
+    that follows a reference (a hold or a pause ends the stream on purpose); None and 0
+    without two such setpoints."""
+    t = data.setpoints.t_boot_s
+    follows = _following(data, t)
+    dt = np.diff(t)[follows[1:] & follows[:-1]] if len(t) > 1 else np.zeros(0)
+    dt = dt[dt > 0.0]
+    if dt.size == 0:
+        return {"period_s": None, "longest_gap_s": None, "late": 0}
+    period = float(np.median(dt))
+    return {"period_s": _r(period, 4), "longest_gap_s": _r(float(dt.max())),
+            "late": int(np.count_nonzero(dt > LATE_SHARE * period))}
+
+
 def clearances(data: SessionData) -> list[dict[str, Any]]:
     """Minimum distance from the flown path to each no-fly sphere's surface."""
     if data.scenario is None or len(data.track.t_boot_s) == 0:
@@ -242,7 +261,7 @@ def summarize(data: SessionData) -> dict[str, Any]:
                             "status": p["status"], "solver": p["solver"],
                             "flight_time_s": _r(p["flight_time_s"]),
                             "wall_time_s": _r(p["wall_time_s"], 4)} for p in data.plans]},
-        "setpoints": {"count": len(sp_t),
+        "setpoints": {"count": len(sp_t), **setpoint_gaps(data),
                       # a rate needs two setpoints at different times: else unknown (null)
                       "rate_hz": _r((len(sp_t) - 1) / sp_span, 2) if sp_span > 0 else None},
         "tracking_error_m": {"rms": _r(float(np.sqrt(np.mean(err ** 2)))) if err.size else None,
@@ -289,8 +308,11 @@ def render(summary: dict[str, Any]) -> str:
                  f"{f', {bad} not feasible' if bad else ''}); triggers: {trig}")
     sp = s["setpoints"]
     te = s["tracking_error_m"]
-    lines.append(f"setpoints: {sp['count']} at {_txt(sp['rate_hz'], ' Hz')} of vehicle time; "
-                 f"tracking error RMS {_txt(te['rms'], ' m')}, max {_txt(te['max'], ' m')}")
+    late = (f", {sp['late']} late (longest gap {sp['longest_gap_s']} s)"
+            if sp.get("late") else "")
+    lines.append(f"setpoints: {sp['count']} at {_txt(sp['rate_hz'], ' Hz')} of vehicle time"
+                 f"{late}; tracking error RMS {_txt(te['rms'], ' m')}, max "
+                 f"{_txt(te['max'], ' m')}")
     for c in s["no_fly_clearance"]:
         hull, margin = c["min_clearance_hull_m"], c.get("safety_margin_m")
         inside = (f", inside the {margin:g} m safety margin"

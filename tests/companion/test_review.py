@@ -158,10 +158,31 @@ def test_a_session_stopped_by_an_infeasible_preflight_says_so_without_a_setpoint
              float("inf"), 0, 0, 0.01, {"approach_course": 0.1}, empty)
     log.close()
     s = summarize(load_session(open_recording(log.path)))
-    assert s["setpoints"] == {"count": 0, "rate_hz": None}
+    assert s["setpoints"] == {"count": 0, "rate_hz": None, "period_s": None,
+                              "longest_gap_s": None, "late": 0}
     text = render(s)
     assert "plans: 1 (0 replans, 1 not feasible); triggers: preflight x1" in text, text
     assert "setpoints: 0 at n/a of vehicle time" in text, text
+
+
+def test_late_setpoints_are_counted_while_following_a_reference(tmp_path) -> None:
+    # 10 Hz while tracking, two steps of 0.3 s (a loaded machine at 20x); then a hold and
+    # the stream stopped on purpose for 5 s: not late
+    from companion.review.summary import render  # noqa: PLC0415
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+    log.guidance_state(10.0, "tracking", "planning", "plan ready")
+    log.guidance_state(15.05, "paused", "tracking", "mode MANUAL")
+    times = [10.0 + 0.1 * k for k in range(51) if k not in (11, 12, 31, 32)]
+    for t in [*times, 20.0]:
+        log.setpoint(t, [t, 0.0, 5.0], [1, 0, 0], None, 0.0, None, 2496, 1)
+    log.close()
+    s = summarize(load_session(open_recording(log.path)))
+    assert s["setpoints"]["late"] == 2
+    assert s["setpoints"]["longest_gap_s"] == pytest.approx(0.3)
+    assert s["setpoints"]["period_s"] == pytest.approx(0.1)
+    assert "2 late (longest gap 0.3 s)" in render(s)
 
 
 def test_tracking_error_leaves_out_gaps_and_setpoints_sent_ahead_of_time(tmp_path) -> None:
