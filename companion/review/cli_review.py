@@ -147,7 +147,8 @@ def _run_exports(ns: argparse.Namespace, rec: Recording, data: SessionData) -> l
         from companion.review.plots import save_plots  # noqa: PLC0415 (matplotlib is slow)
 
         n = _export("--plots", ns.plots, lambda: len(save_plots(data, ns.plots)))
-        notes.append(f"plots: {n} figures in {ns.plots}")
+        empty = "" if len(data.states.t_boot_s) else " (empty: the log holds no vehicle state)"
+        notes.append(f"plots: {n} figures in {ns.plots}{empty}")
     return notes
 
 

@@ -165,6 +165,20 @@ def test_a_session_stopped_by_an_infeasible_preflight_says_so_without_a_setpoint
     assert "setpoints: 0 at n/a of vehicle time" in text, text
 
 
+def test_plots_of_a_log_without_vehicle_states_say_they_are_empty(tmp_path, capsys) -> None:
+    # a log cut inside its first chunk recovers nothing: the figures were written empty
+    # with "plots: 5 figures" and nothing else said
+    from companion.cli import main  # noqa: PLC0415
+    from companion.session_log import SessionLog  # noqa: PLC0415
+
+    log = SessionLog.open(tmp_path, "t", "", "v", {})
+    log.event(1.0, "info", "nothing flown")
+    log.close()
+    assert main(["review", str(log.path), "--plots", str(tmp_path / "p")]) == 0
+    out = capsys.readouterr().out
+    assert "(empty: the log holds no vehicle state)" in out, out
+
+
 def test_late_setpoints_are_counted_while_following_a_reference(tmp_path) -> None:
     # 10 Hz while tracking, two steps of 0.3 s (a loaded machine at 20x); then a hold and
     # the stream stopped on purpose for 5 s: not late
