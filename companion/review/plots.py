@@ -230,6 +230,8 @@ def plot_tracking(data: SessionData) -> Figure:
 
 TIMELINE_ROWS = 40  # events listed under the timeline; the rest are counted
 TIMELINE_TEXT = 120  # characters of an event's text listed
+TIMELINE_NEAR_SHARE = 0.015  # of the time shown: numbers nearer than this are stacked
+TIMELINE_LEVELS = 3  # heights the numbers of near events take in turn
 
 
 _TIMELINE_LANES = (("log", 0.0, "^", "log event"), ("state", 1.0, "o", "guidance state"),
@@ -250,9 +252,17 @@ def plot_timeline(data: SessionData) -> Figure:
     for kind, y, marker, label in _TIMELINE_LANES:
         evs = [e for e in data.events if e.kind == kind]
         ax.plot([e.t_boot_s for e in evs], [y] * len(evs), marker, ls="none", label=label)
+    # numbers of events close in time on one lane are stacked (side by side they overlapped,
+    # "5" and "6" read as one "56")
+    times = [e.t_boot_s for e, _ in shown]
+    near = TIMELINE_NEAR_SHARE * (max(times) - min(times)) if times else 0.0
+    last: dict[str, tuple[float, int]] = {}
     for n, (e, _copies) in enumerate(shown, 1):
+        t_prev, level = last.get(e.kind, (-math.inf, -1))
+        level = (level + 1) % TIMELINE_LEVELS if e.t_boot_s - t_prev < near else 0
+        last[e.kind] = (e.t_boot_s, level)
         ax.annotate(str(n), (e.t_boot_s, _LANE_Y.get(e.kind, 0.0)), fontsize=7,
-                    xytext=(0, 6), textcoords="offset points", ha="center")
+                    xytext=(0, 6 + 8 * level), textcoords="offset points", ha="center")
     ax.set_yticks([0.0, 1.0, 2.0], ["log", "state", "autopilot"])
     ax.set_ylim(-0.5, 3.0)
     ax.set_xlabel("vehicle time [s]")

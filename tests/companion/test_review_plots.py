@@ -194,6 +194,20 @@ def test_the_timeline_lists_copies_once_and_long_sessions_in_part(data) -> None:
     assert row.endswith("autopilot says: Dock: docked  (x3)")
 
 
+def test_the_numbers_of_near_events_are_stacked(data) -> None:
+    # four log events 0.1 s apart in a 100 s session, then one far: the four numbers take
+    # rising heights in turn (side by side they read as one), the far one the lowest
+    import dataclasses  # noqa: PLC0415
+
+    from companion.review.events import Event  # noqa: PLC0415
+
+    events = [Event(10.0 + 0.1 * k, "log", 6, f"near {k}") for k in range(4)]
+    events += [Event(110.0, "log", 6, "far")]
+    fig = plot_timeline(dataclasses.replace(data, events=events))
+    heights = [t.xyann[1] for t in fig.axes[0].texts]
+    assert heights == [6, 14, 22, 6, 6]
+
+
 def test_save_plots_writes_every_figure(data, tmp_path) -> None:
     paths = save_plots(data, tmp_path)
     assert [p.name for p in paths] == ["paths.png", "speeds.png", "heading.png",
