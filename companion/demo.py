@@ -36,6 +36,7 @@ from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 
 PROGRESS_PERIOD_S = 5.0
 EMULATOR_STOP_S = 10.0  # wall seconds the emulator gets to write its verdict and exit
+VERDICT_GRACE_S = 2.0  # wall seconds the daemon gets to end after the emulator's verdict
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -87,11 +88,21 @@ class _Progress:
 
     def _watch(self, emulator: subprocess.Popen[bytes]) -> None:
         """An emulator that exits with an error (a vehicle file it cannot read, a link it
-        cannot open) stops the daemon, which would otherwise wait for its vehicle for ever."""
+        cannot open) stops the daemon, which would otherwise wait for its vehicle for ever.
+        So does one that exits having judged the docking (``--exit-on-dock``), once the
+        daemon has had ``VERDICT_GRACE_S`` to end on its own: after a collision the
+        companion backed off to retry, lost the link and waited 27 s of wall time for its
+        max time, 600 s of vehicle time, on the clock it extrapolates."""
         code = emulator.wait()
-        if code != 0 and not self._finished.is_set():
+        if self._finished.is_set():
+            return
+        if code != 0:
             tail = _log_tail(self.out_dir / "emulator.log") or "its log is empty"
             self.failure = f"the emulator exited with code {code}: {tail}"
+            self.stop_daemon()
+        elif not self._finished.wait(VERDICT_GRACE_S):
+            _say(f"the emulator judged the docking ({self._verdict or 'its verdict'}) and "
+                 "exited: stopping the companion")
             self.stop_daemon()
 
     def finish(self, grace_s: float) -> None:

@@ -46,6 +46,22 @@ def test_demo_without_arguments_docks_and_reviews(tmp_path: Path) -> None:
     assert list((tmp_path / "demo" / "logs").glob("*.mcap"))
 
 
+def test_demo_ends_soon_after_the_emulators_verdict_of_a_failed_docking(
+        tmp_path: Path) -> None:
+    # the dock's true axis is turned 40 deg from the configured one (the beacon reports
+    # no heading): the vehicle enters the mouth at 40 deg, the emulator judges a collision
+    # and exits. The companion, backing off to retry, lost the link and waited for its max
+    # time (600 s of vehicle time on the clock it extrapolates, 27 s of wall time at 20x):
+    # it is stopped after the verdict
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(SHORT + "\n[sim.dock_truth]\nyaw_offset_deg = 40.0\n")
+    code, out, err = demo(str(cfg), "--out", str(tmp_path / "demo"), wall_s=120)
+    assert code == 1, out + err
+    assert "the emulator judged the docking (Dock: collision" in out, out
+    assert "outcome: docked" not in out and "demo finished:" in out, out
+    assert "max time" not in out, out  # it was stopped, not timed out
+
+
 def test_demo_stops_at_once_when_the_emulator_fails(tmp_path: Path) -> None:
     # what the demo cannot see coming: a folder left where the emulator writes its verdict
     # (the emulator refuses it, exit 2, as it starts). A file the config names that cannot
