@@ -208,6 +208,17 @@ def plot_heading(data: SessionData) -> Figure:
     return fig
 
 
+def _broken_at_gaps(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``t`` and ``y`` (K,) with a NaN between samples more than twice the usual step
+    apart, so a line is not drawn across times the error leaves out (a straight line ran
+    over 2.3 s of a link loss)."""
+    if t.size < 3:
+        return t, y
+    steps = np.diff(t)
+    cut = np.flatnonzero(steps > 2.0 * float(np.median(steps))) + 1
+    return np.insert(t, cut, np.nan), np.insert(y, cut, np.nan)
+
+
 def plot_tracking(data: SessionData) -> Figure:
     """Setpoint against actual per NED axis, and the tracking error, states shaded."""
     fig = Figure(figsize=(10, 9))
@@ -219,7 +230,7 @@ def plot_tracking(data: SessionData) -> Figure:
         ax.plot(sp.t_boot_s, sp.position_ned_m[:, k], "r.", ms=2, label=f"setpoint {name}")
         ax.plot(st.t_boot_s, st.position_ned_m[:, k], "k-", lw=1, label=f"actual {name}")
         ax.set_ylabel(f"{name} [m]")
-    t_err, err = tracking_error(data)
+    t_err, err = _broken_at_gaps(*tracking_error(data))
     _shade_states(axes[3], data)
     axes[3].plot(t_err, err, "b-", label="tracking error")
     axes[3].set_ylabel("error [m]")

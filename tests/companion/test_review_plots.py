@@ -142,12 +142,23 @@ def test_tracking_figure_axes_and_error(data) -> None:
         assert np.array_equal(got[f"actual {name}"].get_ydata(),
                               data.states.position_ned_m[:, k])
     err = lines(fig.axes[3])["tracking error"].get_ydata()
-    assert float(np.max(err)) == pytest.approx(summarize(data)["tracking_error_m"]["max"],
-                                               abs=1e-3)
+    assert float(np.nanmax(err)) == pytest.approx(summarize(data)["tracking_error_m"]["max"],
+                                                  abs=1e-3)
     shaded = [p.get_label() for p in fig.axes[3].patches
               if p.get_label() and not p.get_label().startswith("_")]
     assert shaded == ["state waiting", "state planning", "state tracking", "state replanning",
                       "state terminal", "state docked"]
+
+
+def test_the_tracking_error_line_breaks_where_samples_are_left_out() -> None:
+    from companion.review.plots import _broken_at_gaps  # noqa: PLC0415
+
+    t = np.array([0.0, 0.1, 0.2, 2.5, 2.6, 2.7])  # 2.3 s left out (a link loss)
+    bt, by = _broken_at_gaps(t, np.ones(6))
+    assert np.isnan(bt[3]) and np.isnan(by[3])  # a break, not a line across
+    assert np.array_equal(bt[~np.isnan(bt)], t) and bt.size == 7
+    even = np.arange(10) * 0.1
+    assert np.array_equal(_broken_at_gaps(even, even)[0], even)  # no gap, no break
 
 
 def test_timeline_places_every_event(data) -> None:
