@@ -15,11 +15,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 from companion.config import Scenario
 from companion.planner import PlanResult, Trajectory
+from companion.plot_scale import box_aspect, few_ticks
 
 RATE_CLIP = 3.0  # the heading-rate panel shows at most this many times the bound
 DEPTH_NEAR_M = 2.0  # a depth limit this near the path (or its depth range) is drawn
@@ -54,18 +54,11 @@ def _path_3d(ax: Axes3D, sc: Scenario, tr: Trajectory) -> None:
                           -(c[2] + r * np.cos(vv)), color="r", alpha=0.3, linewidth=0.5)
     d = sc.dock.position_ned_m
     ax.plot([d[1]], [d[0]], [-d[2]], "ks")
-    # true scale across, the vertical stretched (and said so) when the depth range is under
-    # a quarter of the horizontal one, so that a dive shows and a sphere stays a sphere
-    # across
-    pts = np.vstack([p, *[np.asarray(z.center_ned_m) + z.radius_m * np.array(
-        [[1, 1, 1], [-1, -1, -1]]) for z in sc.no_fly]])
-    span = np.maximum(pts.max(axis=0) - pts.min(axis=0), 1.0)  # a level path: 1 m deep
-    across = max(span[0], span[1])
-    stretch = min(max(1, int(0.25 * across / span[2])), 10)
-    ax.set_box_aspect((span[1], span[0], span[2] * stretch))
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(MaxNLocator(4))  # more ran into each other
-    ax.tick_params(labelsize="small")
+    box = box_aspect([p], [(z.center_ned_m, z.radius_m) for z in sc.no_fly])
+    assert box is not None  # the plan has samples
+    aspect, stretch = box
+    ax.set_box_aspect(aspect)
+    few_ticks(ax)
     # the vertical axis named in the title: its own label ran into the next panel's
     ax.set(xlabel="east (m)", ylabel="north (m)",
            title="3-D path, vertical: up (m)" + ("" if stretch == 1 else f", x{stretch}"))

@@ -15,10 +15,12 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
+from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 from companion.atomic_write import write_set_atomic
 from companion.errors import LogError
 from companion.geometry import ned_to_body
+from companion.plot_scale import box_aspect, few_ticks
 from companion.review.events import collapse_copies, shortened
 from companion.review.session_data import SessionData
 from companion.review.summary import DOCK_MOVED_M, tracking_error
@@ -116,11 +118,19 @@ def plot_paths(data: SessionData) -> Figure:
     top.set_aspect("equal", adjustable="datalim")
     top.set_title("top view")
     top.legend(fontsize=7)
+    box = box_aspect([flown, *(pos for _l, pos, _t in _plans(data))],
+                     [] if sc is None else [(z.center_ned_m, z.radius_m) for z in sc.no_fly])
+    stretch = 1
+    if box is not None:
+        aspect, stretch = box
+        ax3.set_box_aspect(aspect)
+    if isinstance(ax3, Axes3D):
+        few_ticks(ax3)
     ax3.set_xlabel("east [m]")
     ax3.set_ylabel("north [m]")
     ax3.set_zlabel("depth [m]")
     ax3.invert_zaxis()
-    ax3.set_title("3-D")
+    ax3.set_title("3-D" + ("" if stretch == 1 else f" (vertical x{stretch})"))
     return fig
 
 

@@ -47,6 +47,13 @@ def test_paths_top_view_shows_flown_planned_dock_and_zones(data) -> None:
     circles = [(p.center, p.radius) for p in top.patches]
     assert circles == [((55.0, 80.0), 8.0), ((68.0, 105.0), 6.0), ((62.0, 125.0), 7.0)]
     assert fig.axes[1].name == "3d"
+    # the 3-D box at true scale across (the default cube made the spheres tall ellipsoids)
+    east, north, _up = fig.axes[1].get_box_aspect()
+    span = np.ptp(np.vstack([data.track.position_ned_m,
+                             *[np.asarray(p["trajectory"]["position_ned_m"]) for p in data.plans],
+                             [[80.0 + 8.0, 55.0 + 8.0, 0.0], [80.0 - 8.0, 55.0 - 8.0, 0.0],
+                              [125.0 + 7.0, 62.0 + 7.0, 0.0]]]), axis=0)
+    assert east / north == pytest.approx(span[1] / span[0], rel=1e-6)
 
 
 def test_paths_draw_the_last_dock_estimate_when_off_the_configured_dock(tmp_path) -> None:
