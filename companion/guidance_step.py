@@ -136,6 +136,10 @@ def max_time_reached(st: Step, max_time_s: float) -> None:
     why = (f"max time {max_time_s:g} s of vehicle time reached"
            if not math.isnan(st.m.clock.run_origin_t_boot_s) else
            f"max time {max_time_s:g} s reached on the wall clock: no telemetry received")
+    if v is not None and st.m.state == GuidanceState.LINK_LOST:
+        # the vehicle clock runs on as estimated from the wall clock: the event is stamped
+        # at the last telemetry's time, 56 s, beside "600 s reached"
+        why += f" (on the vehicle clock estimated since the last telemetry, at {v.t_boot_s:.1f} s)"
     if st.m.setpoints > 0 and v is not None and guided(v):
         fail_holding(st, f"{why}: holding", EXIT_GAVE_UP)
     else:

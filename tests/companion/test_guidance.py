@@ -748,7 +748,12 @@ def test_max_time_with_the_link_lost_for_good_fails_holding(speedup: float) -> N
     stopped = rig.memory.clock.now_t_boot_s
     acts = rig.advance(1.0, telemetry=False)
     got = changes(acts)
-    assert len(got) == 1 and got[0][0] == S.FAILED and got[0][1].endswith(" reached: holding")
+    assert len(got) == 1 and got[0][0] == S.FAILED
+    # the reason says the vehicle time is estimated, and from when (it read as a
+    # contradiction: "600 s reached" stamped at the last telemetry's 56 s)
+    last = rig.memory.vehicle.t_boot_s  # type: ignore[union-attr]
+    assert got[0][1] == (f"max time {mt:g} s of vehicle time reached (on the vehicle clock "
+                         f"estimated since the last telemetry, at {last:.1f} s): holding")
     assert setpoints(acts)[-1].hold and rig.memory.exit_code == 4
     assert rig.memory.clock.now_t_boot_s == stopped  # the timers' clock stood still
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -108,7 +109,11 @@ def test_a_link_lost_for_good_ends_the_run_at_the_max_time(tmp_path: Path) -> No
     assert code == 4, lp.output()
     st = [m for _lt, m in states(lp.session_log())]
     assert [m["state"] for m in st[-2:]] == ["link_lost", "failed"], st
-    assert st[-1]["reason"] == "max time 25 s of vehicle time reached: holding", st[-1]
+    # said on which clock: the event is stamped at the last telemetry, 15 s, not at 25 s
+    said = re.fullmatch(r"max time 25 s of vehicle time reached \(on the vehicle clock "
+                        r"estimated since the last telemetry, at (\d+\.\d) s\): holding",
+                        st[-1]["reason"])
+    assert said and 14.0 <= float(said.group(1)) <= 15.1, st[-1]
 
 
 def test_operator_leaving_guided_for_5_s_pauses_the_stream(tmp_path: Path) -> None:
