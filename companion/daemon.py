@@ -295,7 +295,7 @@ class Daemon:
                 out.append(DockSeen(ev.t_boot_s, ev.position_ned_m))
             elif isinstance(ev, StatusText):
                 out.append(StatusSeen(ev.text))
-                self._event(ev.level, f"autopilot says: {ev.text}")
+                self._event(ev.level, f"autopilot says: {ev.text}", name="autopilot")
                 self._tell("statustext", text=ev.text)
         return out
 
@@ -348,11 +348,15 @@ class Daemon:
         if v is not None:
             self._tell("setpoint", t_boot_s=sp.t_boot_s, position_ned_m=v.position_ned_m)
 
-    def _event(self, level: str, message: str, t_boot_s: float | None = None) -> None:
+    def _event(self, level: str, message: str, t_boot_s: float | None = None, *,
+               name: str = "companion") -> None:
+        """An event: to the Python logger and to ``/log`` as said by ``name`` (the
+        companion, or the autopilot for its STATUSTEXT)."""
         getattr(log, {"debug": "debug", "warning": "warning", "error": "error",
                       "fatal": "critical"}.get(level, "info"))(message)
         if self._slog is not None:
-            self._slog.event(self._last_t if t_boot_s is None else t_boot_s, level, message)
+            self._slog.event(self._last_t if t_boot_s is None else t_boot_s, level, message,
+                             name=name)
 
     def _log_plan(self, req: RequestPlan, r: PlanResult) -> None:
         self._tell("plan", trigger=req.trigger, feasible=r.feasible, message=r.message,

@@ -226,13 +226,16 @@ class SessionLog(JsonLogFile):
             "t_boot_s": float(t_boot_s), "state": str(state), "previous": str(previous),
             "reason": str(reason)}, self._clock_ns())
 
-    def event(self, t_boot_s: float, level: str, message: str) -> None:
-        """An event on ``/log`` (``foxglove.Log``; level debug, info, warning, error, fatal).
-        Foxglove's Log has no field for vehicle time: the review places events on the vehicle
-        clock through the log times of ``/vehicle/state``."""
+    def event(self, t_boot_s: float, level: str, message: str, *,
+              name: str = "companion") -> None:
+        """An event on ``/log`` (``foxglove.Log``; level debug, info, warning, error, fatal;
+        ``name`` who said it: the companion, or the autopilot for its STATUSTEXT, which was
+        named the companion's). Foxglove's Log has no field for vehicle time: the review
+        places events on the vehicle clock through the log times of ``/vehicle/state``."""
         del t_boot_s  # kept in the signature so callers state it; see the docstring
         now = self._clock_ns()
-        self._w.write_json(self._h["/log"], foxglove.log_message(now, level, str(message)), now)
+        self._w.write_json(self._h["/log"], foxglove.log_message(now, level, str(message),
+                                                                 name=name), now)
 
     def dock_estimate(self, t_boot_s: float, position_ned_m: Sequence[float],
                       source: str) -> None:

@@ -26,3 +26,5 @@ def test_an_autopilot_text_reaches_the_log_at_its_own_severity(tmp_path: Path) -
     assert logged == [(LOG_LEVELS["error"], "autopilot says: Leak detected"),
                       (LOG_LEVELS["warning"], "autopilot says: MYGCS: 255, heartbeat lost"),
                       (LOG_LEVELS["info"], "autopilot says: Arming motors")]
+    # and said by the autopilot: Foxglove's Log names who said it (it named the companion)
+    assert {m["name"] for m in open_recording(daemon._slog.path).json("/log")} == {"autopilot"}
