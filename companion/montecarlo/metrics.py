@@ -8,7 +8,8 @@
   the mouth count at the last sample;
 - RMSD: planner-only, of the planned terminal position against the dock mouth (the root of
   the mean of the squared north, east and down errors, metres), with the terminal heading
-  error beside it; closed loop, of the flown positions against the plan at the same times;
+  error beside it (so the distance over sqrt(3)); closed loop, the RMS distance of the
+  flown positions to the nearest point of the plan's path (a distance, not over sqrt(3));
 - plan time (s, wall clock of the planning call) and success.
 """
 
