@@ -41,6 +41,7 @@ MSG_ID_SET_MODE = 11  # ArduPilot acknowledges SET_MODE with this as the ACK's c
 MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MODE_FLAG_GUIDED_ENABLED = 8
 MODE_FLAG_STABILIZE_ENABLED = 16
+MODE_FLAG_MANUAL_INPUT_ENABLED = 64  # ArduSub always sets it: the pilot can take over
 MODE_FLAG_SAFETY_ARMED = 128
 
 FRAME_LOCAL_NED = 1
@@ -179,7 +180,8 @@ class AutopilotStatus:
 
     @property
     def base_mode(self) -> int:
-        flags = MODE_FLAG_CUSTOM_MODE_ENABLED | MODE_FLAG_STABILIZE_ENABLED
+        flags = (MODE_FLAG_CUSTOM_MODE_ENABLED | MODE_FLAG_STABILIZE_ENABLED
+                 | MODE_FLAG_MANUAL_INPUT_ENABLED)
         if self.mode in POSITION_MODES:
             flags |= MODE_FLAG_GUIDED_ENABLED
         if self.armed:

@@ -51,6 +51,8 @@ def test_boots_disarmed_in_manual_with_ardusub_base_mode() -> None:
     st = Autopilot(AutopilotConfig()).status(0.0)
     assert (st.mode, st.armed, st.failsafe) == (Mode.MANUAL, False, False)
     assert st.base_mode & 1 and not st.base_mode & 128 and not st.base_mode & 8
+    # as ArduSub's GCS_MAVLINK_Sub::base_mode: stabilize (16) and manual input (64) always
+    assert st.base_mode == 1 | 16 | 64
 
 
 def test_guided_needs_a_position_estimate() -> None:
