@@ -27,17 +27,14 @@ from companion.config import Scenario
 from companion.errors import ConfigError
 from companion.scenario_files import beside_config
 from sitl_sim import __version__
-from sitl_sim.autopilot import (
+from sitl_sim.autopilot import Autopilot, AutopilotConfig, AutopilotStatus, hold_in
+from sitl_sim.autopilot_messages import (
     MAV_CMD_REQUEST_MESSAGE,
     MAV_CMD_SET_MESSAGE_INTERVAL,
     MSG_ID_SET_MODE,
-    Autopilot,
-    AutopilotConfig,
-    AutopilotStatus,
     CommandLong,
     MavResult,
     PositionTarget,
-    hold_in,
 )
 from sitl_sim.beacon import Beacon
 from sitl_sim.clock import SimClock

@@ -13,8 +13,24 @@ import logging
 import math
 from dataclasses import dataclass, replace
 from enum import IntEnum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from sitl_sim.autopilot_messages import (
+    BODY_FRAMES,
+    FRAME_LOCAL_NED,
+    FRAMES,
+    IGNORE_ACCEL,
+    IGNORE_POSITION,
+    IGNORE_VELOCITY,
+    IGNORE_YAW,
+    IGNORE_YAW_RATE,
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    CommandLong,
+    MavResult,
+    PositionTarget,
+    Vec3,
+)
 from sitl_sim.control import Hold
 from sitl_sim.physics import GuidedTarget, TruthState
 
@@ -23,8 +39,6 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-Vec3 = tuple[float, float, float]
-
 VELOCITY_TIMEOUT_S = 3.0  # ArduSub's GUIDED velocity timeout (fixed in the firmware)
 SURFACE_RATE_MPS = 0.5  # climb rate in SURFACE mode (assumed)
 AT_SURFACE_DEPTH_M = 0.05
@@ -32,32 +46,11 @@ AT_SURFACE_DEPTH_M = 0.05
 FORCE_ARM_MAGIC = 2989.0
 FORCE_DISARM_MAGIC = 21196.0
 
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_REQUEST_MESSAGE = 512
-MSG_ID_SET_MODE = 11  # ArduPilot acknowledges SET_MODE with this as the ACK's command
-
 MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MODE_FLAG_GUIDED_ENABLED = 8
 MODE_FLAG_STABILIZE_ENABLED = 16
 MODE_FLAG_MANUAL_INPUT_ENABLED = 64  # ArduSub always sets it: the pilot can take over
 MODE_FLAG_SAFETY_ARMED = 128
-
-FRAME_LOCAL_NED = 1
-FRAME_LOCAL_OFFSET_NED = 7
-FRAME_BODY_NED = 8
-FRAME_BODY_OFFSET_NED = 9
-FRAME_BODY_FRD = 12
-_FRAMES = (FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED,
-           FRAME_BODY_FRD)
-_BODY_FRAMES = (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED, FRAME_BODY_FRD)
-
-IGNORE_POSITION = 1 | 2 | 4
-IGNORE_VELOCITY = 8 | 16 | 32
-IGNORE_ACCEL = 64 | 128 | 256
-IGNORE_YAW = 1024
-IGNORE_YAW_RATE = 2048
 
 
 class Mode(IntEnum):
@@ -87,15 +80,6 @@ def hold_in(mode: Mode) -> Hold:
     return HOLDS.get(mode, Hold.POSITION)
 
 
-class MavResult(IntEnum):
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
-    IN_PROGRESS = 5
-
-
 class FailsafeAction(IntEnum):
     """FS_GCS_ENABLE values of ArduSub, by name in the config."""
 
@@ -108,42 +92,6 @@ class FailsafeAction(IntEnum):
     @classmethod
     def from_name(cls, name: str) -> FailsafeAction:
         return cls[name.upper()]
-
-
-@dataclass(frozen=True, slots=True)
-class CommandLong:
-    """A decoded COMMAND_LONG."""
-
-    command: int
-    params: tuple[float, float, float, float, float, float, float]
-    confirmation: int = 0
-
-    @classmethod
-    def from_mavlink(cls, msg: Any) -> CommandLong:
-        return cls(int(msg.command), (float(msg.param1), float(msg.param2), float(msg.param3),
-                                      float(msg.param4), float(msg.param5), float(msg.param6),
-                                      float(msg.param7)), int(msg.confirmation))
-
-
-@dataclass(frozen=True, slots=True)
-class PositionTarget:
-    """A decoded SET_POSITION_TARGET_LOCAL_NED (frame and ignore bits as sent)."""
-
-    frame: int
-    type_mask: int
-    position: Vec3 = (0.0, 0.0, 0.0)
-    velocity: Vec3 = (0.0, 0.0, 0.0)
-    accel: Vec3 = (0.0, 0.0, 0.0)
-    yaw_rad: float = 0.0
-    yaw_rate_rad_s: float = 0.0
-
-    @classmethod
-    def from_mavlink(cls, msg: Any) -> PositionTarget:
-        return cls(int(msg.coordinate_frame), int(msg.type_mask),
-                   (float(msg.x), float(msg.y), float(msg.z)),
-                   (float(msg.vx), float(msg.vy), float(msg.vz)),
-                   (float(msg.afx), float(msg.afy), float(msg.afz)),
-                   float(msg.yaw), float(msg.yaw_rate))
 
 
 @dataclass(frozen=True, slots=True)
@@ -328,7 +276,7 @@ class Autopilot:
         return True
 
     def _decode_setpoint(self, sp: PositionTarget, truth: TruthState) -> GuidedTarget | None:
-        if self._mode != Mode.GUIDED or sp.frame not in _FRAMES:
+        if self._mode != Mode.GUIDED or sp.frame not in FRAMES:
             return None
         use_pos = not sp.type_mask & IGNORE_POSITION
         use_vel = not sp.type_mask & IGNORE_VELOCITY
@@ -343,7 +291,7 @@ class Autopilot:
                                            (sp.accel, use_acc), (sp.yaw_rad, use_yaw),
                                            (sp.yaw_rate_rad_s, use_rate)) if used)):
             return None
-        body = sp.frame in _BODY_FRAMES
+        body = sp.frame in BODY_FRAMES
         heading = truth.yaw_rad
         pos = vel = acc = None
         if use_pos:

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from sitl_sim.autopilot import AutopilotStatus, MavResult
+from sitl_sim.autopilot import AutopilotStatus
+from sitl_sim.autopilot_messages import MavResult
 from sitl_sim.physics import TruthState
 
 MSG_HEARTBEAT = 0

@@ -48,14 +48,8 @@ from companion.guidance_types import (
 from companion.planner import PlanResult, plan
 from companion.telemetry import VehicleState
 from sitl_sim.app import make_vehicle
-from sitl_sim.autopilot import (
-    MAV_CMD_COMPONENT_ARM_DISARM,
-    Autopilot,
-    AutopilotConfig,
-    CommandLong,
-    PositionTarget,
-    hold_in,
-)
+from sitl_sim.autopilot import Autopilot, AutopilotConfig, hold_in
+from sitl_sim.autopilot_messages import MAV_CMD_COMPONENT_ARM_DISARM, CommandLong, PositionTarget
 from sitl_sim.beacon import Beacon
 from sitl_sim.dock_judge import DockJudge, DockResult, Outcome
 from sitl_sim.physics import TruthState

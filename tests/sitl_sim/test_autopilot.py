@@ -10,13 +10,11 @@ from sitl_sim.autopilot import (
     FORCE_ARM_MAGIC,
     Autopilot,
     AutopilotConfig,
-    CommandLong,
     FailsafeAction,
-    MavResult,
     Mode,
-    PositionTarget,
     hold_in,
 )
+from sitl_sim.autopilot_messages import CommandLong, MavResult, PositionTarget
 from sitl_sim.control import Hold
 from sitl_sim.physics import TruthState
 

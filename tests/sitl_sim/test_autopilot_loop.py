@@ -9,7 +9,8 @@ import pytest
 
 from companion.config import load_scenario
 from sitl_sim.app import Emulator, RunOptions
-from sitl_sim.autopilot import AutopilotStatus, CommandLong
+from sitl_sim.autopilot import AutopilotStatus
+from sitl_sim.autopilot_messages import CommandLong
 from sitl_sim.clock import SimClock
 from sitl_sim.physics import TruthState
 from sitl_sim.sim_config import sim_config_of

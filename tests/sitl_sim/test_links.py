@@ -17,7 +17,7 @@ import pytest
 from pymavlink import mavutil
 
 from companion.errors import ConfigError
-from sitl_sim.autopilot import MavResult
+from sitl_sim.autopilot_messages import MavResult
 from sitl_sim.clock import SimClock
 from sitl_sim.faults import Faults
 from sitl_sim.links import Link, check_url, load_signing_key
