@@ -71,6 +71,11 @@ def _enu(position_ned_m: Sequence[float] | np.ndarray) -> np.ndarray:
     return ned_to_enu(np.asarray(position_ned_m, dtype=float))
 
 
+def _enu_point(position_ned_m: Sequence[float]) -> tuple[float, float, float]:
+    """One NED point in ENU, in scalars (the vehicle's pose and frame, for every sample)."""
+    return (float(position_ned_m[1]), float(position_ned_m[0]), -float(position_ned_m[2]))
+
+
 def _entity(stamp_ns: int, entity_id: str, **primitives: list[dict[str, Any]]) -> dict[str, Any]:
     entity: dict[str, Any] = {
         "timestamp": time_of(stamp_ns), "frame_id": WORLD_FRAME, "id": entity_id,
@@ -148,7 +153,7 @@ def frame_transform(stamp_ns: int, position_ned_m: Sequence[float], yaw_rad: flo
                     pitch_rad: float, roll_rad: float = 0.0) -> dict[str, Any]:
     """``foxglove.FrameTransform`` world -> vehicle."""
     return {"timestamp": time_of(stamp_ns), "parent_frame_id": WORLD_FRAME,
-            "child_frame_id": VEHICLE_FRAME, "translation": vector3(_enu(position_ned_m)),
+            "child_frame_id": VEHICLE_FRAME, "translation": vector3(_enu_point(position_ned_m)),
             "rotation": quaternion(yaw_pitch_to_quaternion_enu(yaw_rad, pitch_rad, roll_rad))}
 
 
@@ -156,7 +161,7 @@ def pose_in_frame(stamp_ns: int, position_ned_m: Sequence[float], yaw_rad: float
                   pitch_rad: float, roll_rad: float = 0.0) -> dict[str, Any]:
     """``foxglove.PoseInFrame`` of the vehicle in ``world``."""
     return {"timestamp": time_of(stamp_ns), "frame_id": WORLD_FRAME,
-            "pose": pose(_enu(position_ned_m),
+            "pose": pose(_enu_point(position_ned_m),
                          yaw_pitch_to_quaternion_enu(yaw_rad, pitch_rad, roll_rad))}
 
 

@@ -105,9 +105,9 @@ def _crossing(cfg: GuidanceConfig, dock: Vec3, plane_m: float, previous_ned_m: V
     if not a0 < plane_m <= a1:
         return None
     f = (plane_m - a0) / (a1 - a0)
-    p = np.asarray(previous_ned_m) + f * (np.asarray(position_ned_m) - np.asarray(
-        previous_ned_m))
-    return dock_frame(cfg.problem, dock, (float(p[0]), float(p[1]), float(p[2])))[1]
+    p0, p1 = previous_ned_m, position_ned_m
+    return dock_frame(cfg.problem, dock, (p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (
+        p1[1] - p0[1]), p0[2] + f * (p1[2] - p0[2])))[1]
 
 
 def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,

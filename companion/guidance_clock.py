@@ -63,25 +63,28 @@ def clock_on_telemetry(c: VehicleClock, t_boot_s: float, wall_s: float) -> Vehic
     if t_boot_s < c.last_t_boot_s - 1.0:  # a reboot: the run's time goes on from its count
         c = VehicleClock(run_start_wall_s=c.run_start_wall_s,
                          run_origin_t_boot_s=t_boot_s - (c.now_t_boot_s - c.run_origin_t_boot_s))
+    # the changes are gathered and made in one replace: this runs for every sample
+    ch: dict[str, float | bool] = {"now_t_boot_s": max(c.now_t_boot_s, t_boot_s)}
     if math.isnan(c.run_origin_t_boot_s):  # the first sample: the wall time before it counts
         before_s = wall_s - c.run_start_wall_s if c.run_start_wall_s > -math.inf else 0.0
-        c = dataclasses.replace(c, run_origin_t_boot_s=t_boot_s - max(before_s, 0.0))
+        ch["run_origin_t_boot_s"] = t_boot_s - max(before_s, 0.0)
+    rate = c.rate
     if c.anchor_wall_s == -math.inf:
-        c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
+        ch["anchor_t_boot_s"], ch["anchor_wall_s"] = t_boot_s, wall_s
     elif wall_s - c.anchor_wall_s >= RATE_WINDOW_WALL_S:
         r = (t_boot_s - c.anchor_t_boot_s) / (wall_s - c.anchor_wall_s)
         if r > 0.0:
             r = min(max(r, RATE_MIN), RATE_MAX)
             rate = r if not c.rate_known else (1.0 - RATE_SMOOTHING) * c.rate + RATE_SMOOTHING * r
-            c = dataclasses.replace(c, rate=rate, rate_known=True)
-        c = dataclasses.replace(c, anchor_t_boot_s=t_boot_s, anchor_wall_s=wall_s)
+            ch["rate"], ch["rate_known"] = rate, True
+        ch["anchor_t_boot_s"], ch["anchor_wall_s"] = t_boot_s, wall_s
     if t_boot_s >= c.last_t_boot_s:
-        c = dataclasses.replace(c, last_t_boot_s=t_boot_s, last_wall_s=wall_s)
+        ch["last_t_boot_s"], ch["last_wall_s"] = t_boot_s, wall_s
         base_t_boot_s = t_boot_s if c.base_wall_s == -math.inf else new_base_t_boot_s(
-            c, t_boot_s, wall_s)
+            c, t_boot_s, wall_s, rate)
         if base_t_boot_s is not None:
-            c = dataclasses.replace(c, base_t_boot_s=base_t_boot_s, base_wall_s=wall_s)
-    return dataclasses.replace(c, now_t_boot_s=max(c.now_t_boot_s, t_boot_s))
+            ch["base_t_boot_s"], ch["base_wall_s"] = base_t_boot_s, wall_s
+    return dataclasses.replace(c, **ch)  # type: ignore[arg-type]
 
 
 def clock_resync(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleClock:
@@ -95,17 +98,20 @@ def clock_resync(c: VehicleClock, t_boot_s: float, wall_s: float) -> VehicleCloc
     return clock_on_telemetry(c, t_boot_s, wall_s)
 
 
-def new_base_t_boot_s(c: VehicleClock, t_boot_s: float, wall_s: float) -> float | None:
+def new_base_t_boot_s(c: VehicleClock, t_boot_s: float, wall_s: float,
+                      rate: float | None = None) -> float | None:
     """The vehicle time a sample sets the base to at ``wall_s``, or None to keep the base: a
     sample less delayed than the base (ahead of its extrapolation, less the leak) becomes
     the base; one so far behind the extrapolation that the rate (or the vehicle's clock) is
     off pulls the base back to the most the estimate may lead it by, not to the sample
-    itself (the estimate never goes back, and would stand still for the whole lead)."""
+    itself (the estimate never goes back, and would stand still for the whole lead).
+    ``rate``: the clock's rate as this sample leaves it (default ``c.rate``)."""
+    rate = c.rate if rate is None else rate
     held_wall_s = wall_s - c.base_wall_s
-    extrapolated_t_boot_s = c.base_t_boot_s + held_wall_s * c.rate
-    if t_boot_s >= extrapolated_t_boot_s - held_wall_s * c.rate * BASE_LEAK:
+    extrapolated_t_boot_s = c.base_t_boot_s + held_wall_s * rate
+    if t_boot_s >= extrapolated_t_boot_s - held_wall_s * rate * BASE_LEAK:
         return t_boot_s
-    lead_max_s = max(LEAD_MAX_WALL_S * c.rate, LEAD_MAX_FLOOR_S)
+    lead_max_s = max(LEAD_MAX_WALL_S * rate, LEAD_MAX_FLOOR_S)
     if t_boot_s < extrapolated_t_boot_s - lead_max_s:
         return t_boot_s + lead_max_s
     return None

@@ -298,10 +298,13 @@ def start_of(ref: Reference, t_s: float) -> VehicleStart:
 def dock_frame(problem: DockingProblem, dock_ned_m: Vec3, p_ned_m: Vec3) -> tuple[float, float]:
     """(along, radial): the signed distance past the mouth plane along the dock axis and
     the distance from the axis."""
-    axis = problem.dock.axis_ned
-    rel = np.asarray(p_ned_m) - np.asarray(dock_ned_m)
-    along = float(rel @ axis)
-    return along, float(np.linalg.norm(rel - along * axis))
+    d = problem.dock  # in scalars: this runs several times for every telemetry sample
+    cp = math.cos(d.pitch_rad)
+    ax, ay, az = cp * math.cos(d.yaw_rad), cp * math.sin(d.yaw_rad), -math.sin(d.pitch_rad)
+    rx, ry, rz = p_ned_m[0] - dock_ned_m[0], p_ned_m[1] - dock_ned_m[1], p_ned_m[2] - dock_ned_m[2]
+    along = rx * ax + ry * ay + rz * az
+    return along, math.sqrt((rx - along * ax) ** 2 + (ry - along * ay) ** 2
+                            + (rz - along * az) ** 2)
 
 
 def nearest(traj: Trajectory, position_ned_m: Vec3) -> tuple[int, float]:

@@ -30,6 +30,7 @@ from companion.setpoint import Setpoint
 from companion.telemetry import VehicleState
 
 DOCK_FILTER = 0.5
+_MEMORY_FIELDS = tuple(f.name for f in dataclasses.fields(Memory))
 
 
 class Step:
@@ -42,7 +43,15 @@ class Step:
         self.actions: list[Action] = []
 
     def set(self, **changes: object) -> None:
-        self.m = dataclasses.replace(self.m, **changes)  # type: ignore[arg-type]
+        """``dataclasses.replace`` of the memory, without its keyword call of ``__init__``
+        (``Memory`` has no ``__post_init__``): a step makes several, for every sample."""
+        unknown = changes.keys() - _MEMORY_FIELDS
+        if unknown:
+            raise TypeError(f"Memory has no field {', '.join(sorted(unknown))}")
+        m, new = self.m, object.__new__(Memory)
+        for name in _MEMORY_FIELDS:
+            object.__setattr__(new, name, changes[name] if name in changes else getattr(m, name))
+        self.m = new
 
     @property
     def now(self) -> float:

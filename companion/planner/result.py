@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import bisect
 import enum
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -59,27 +61,28 @@ class Trajectory:
     def path_length_m(self) -> float:
         return float(np.sum(np.linalg.norm(np.diff(self.position_ned_m, axis=0), axis=1)))
 
+    @cached_property
+    def _knots(self) -> tuple[list[float], np.ndarray, list[float]]:
+        """The sample times and headings as lists, and the other interpolated columns
+        (position, velocity, acceleration, yaw rate) side by side, (N, 10): :meth:`sample`
+        runs for every telemetry sample and setpoint, one numpy operation per column was
+        most of its time."""
+        rows = np.column_stack([self.position_ned_m, self.velocity_ned_mps,
+                                self.accel_ned_mps2, self.yaw_rate_rad_s])
+        return self.t_s.tolist(), rows, self.yaw_rad.tolist()
+
     def sample(self, t_s: float) -> TrajectorySample:
         """The plan at time ``t_s`` (clamped to the plan), linearly interpolated."""
-        ts = self.t_s
-        t = min(max(float(t_s), 0.0), float(ts[-1]))
-        i = min(max(int(np.searchsorted(ts, t, side="right")) - 1, 0), ts.size - 2)
-        t0, t1 = float(ts[i]), float(ts[i + 1])
+        ts, rows, yaw = self._knots
+        t = min(max(float(t_s), 0.0), ts[-1])
+        i = min(max(bisect.bisect_right(ts, t) - 1, 0), len(ts) - 2)
+        t0, t1 = ts[i], ts[i + 1]
         f = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
-
-        def lerp(a: np.ndarray) -> np.ndarray:
-            return a[i] + f * (a[i + 1] - a[i])
-
-        p, v, a = lerp(self.position_ned_m), lerp(self.velocity_ned_mps), lerp(
-            self.accel_ned_mps2)
-        dyaw = math.remainder(float(self.yaw_rad[i + 1] - self.yaw_rad[i]), 2.0 * math.pi)
+        r = (rows[i] + f * (rows[i + 1] - rows[i])).tolist()
+        dyaw = math.remainder(yaw[i + 1] - yaw[i], 2.0 * math.pi)
         return TrajectorySample(
-            t_s=t, position_ned_m=(float(p[0]), float(p[1]), float(p[2])),
-            velocity_ned_mps=(float(v[0]), float(v[1]), float(v[2])),
-            accel_ned_mps2=(float(a[0]), float(a[1]), float(a[2])),
-            yaw_rad=float(self.yaw_rad[i] + f * dyaw),
-            yaw_rate_rad_s=float(lerp(self.yaw_rate_rad_s)),
-        )
+            t_s=t, position_ned_m=(r[0], r[1], r[2]), velocity_ned_mps=(r[3], r[4], r[5]),
+            accel_ned_mps2=(r[6], r[7], r[8]), yaw_rad=yaw[i] + f * dyaw, yaw_rate_rad_s=r[9])
 
     def csv_rows(self) -> np.ndarray:
         """The plan CSV's columns (``CSV_COLUMNS``), shape (N, 13)."""
