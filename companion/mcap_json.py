@@ -27,7 +27,7 @@ import os
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, Self
 
@@ -40,7 +40,10 @@ _LOG = logging.getLogger(__name__)
 JSON_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
 
-_OP_JSON, _OP_RAW, _OP_SCHEMA, _OP_META = 0, 1, 2, 3
+_OP_JSON, _OP_RAW, _OP_SCHEMA, _OP_META, _OP_BUILD = 0, 1, 2, 3, 4
+# A list longer than this is encoded this many items at a time by :func:`dumps_json_in_parts`:
+# about 0.1-0.3 ms of the C encoder each (a plan's 1224 x 3 positions: 1.7 ms in one call)
+PART_ITEMS = 256
 
 
 def sanitize_json(value: Any) -> Any:
@@ -63,6 +66,41 @@ def dumps_json(message: Any) -> bytes:
     except (ValueError, TypeError):
         return json.dumps(sanitize_json(message), allow_nan=False,
                           separators=(",", ":")).encode()
+
+
+def _parts(value: Any) -> Iterator[str]:
+    """The compact JSON text of ``value`` in pieces: a dict member by member, a long list
+    ``PART_ITEMS`` items at a time, everything else in one ``json.dumps``. Joined, the
+    pieces are ``json.dumps(value, allow_nan=False, separators=(",", ":"))``."""
+    if isinstance(value, dict) and all(isinstance(k, str) for k in value):
+        yield "{"
+        for i, (k, v) in enumerate(value.items()):
+            yield ("," if i else "") + json.dumps(k) + ":"
+            yield from _parts(v)
+        yield "}"
+    elif isinstance(value, list) and len(value) > PART_ITEMS:
+        yield "["
+        for a in range(0, len(value), PART_ITEMS):
+            text = json.dumps(value[a:a + PART_ITEMS], allow_nan=False, separators=(",", ":"))
+            yield ("," if a else "") + text[1:-1]
+        yield "]"
+    else:
+        yield json.dumps(value, allow_nan=False, separators=(",", ":"))
+
+
+def dumps_json_in_parts(message: Any) -> bytes:
+    """:func:`dumps_json`, the same bytes, encoded in pieces with the interpreter handed to
+    the other threads between them. ``json.dumps`` keeps it for the whole of one call: a
+    plan's trajectory took 8 ms in one, and at 20x the daemon's loop, which has a setpoint
+    due every 5 ms, waited for it."""
+    try:
+        out = []
+        for piece in _parts(message):
+            out.append(piece)
+            time.sleep(0)
+        return "".join(out).encode()
+    except (ValueError, TypeError):
+        return dumps_json(message)
 
 
 # the metadata record a finished file holds when messages were dropped: topic -> count
@@ -151,6 +189,17 @@ class McapJsonWriter:
             self._dropped[handle] += 1
             return
         self._queue.append((_OP_JSON, handle, message,
+                            time.time_ns() if log_time_ns is None else log_time_ns))
+
+    def write_json_built(self, handle: int, build: Callable[[], Any],
+                         log_time_ns: int | None = None) -> None:
+        """Queue a large JSON message that the writer thread builds (``build()``, from data
+        the caller no longer mutates) and encodes in pieces (:func:`dumps_json_in_parts`):
+        neither holds up the caller's thread for long."""
+        if len(self._queue) >= self._queue_limit or self._finished:
+            self._dropped[handle] += 1
+            return
+        self._queue.append((_OP_BUILD, handle, build,
                             time.time_ns() if log_time_ns is None else log_time_ns))
 
     def write_raw(self, handle: int, data: bytes, log_time_ns: int | None = None) -> None:
@@ -242,9 +291,20 @@ class McapJsonWriter:
         while q:
             item = q.popleft()
             op = item[0]
-            if op in (_OP_JSON, _OP_RAW):
+            if op in (_OP_JSON, _OP_RAW, _OP_BUILD):
                 h = item[1]
-                data = dumps_json(item[2]) if op == _OP_JSON else item[2]
+                if op == _OP_JSON:
+                    data = dumps_json(item[2])
+                elif op == _OP_BUILD:
+                    try:
+                        message = item[2]()
+                    except Exception:  # a builder's bug costs its message, not the log
+                        _LOG.exception("%s: %s: message not built", self.path, self._topics[h])
+                        self._dropped[h] += 1
+                        continue
+                    data = dumps_json_in_parts(message)
+                else:
+                    data = item[2]
                 s = seq[h]
                 seq[h] = s + 1
                 w.add_message(chan[h], log_time=item[3], data=data, publish_time=item[3],

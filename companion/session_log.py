@@ -167,16 +167,19 @@ class SessionLog(JsonLogFile):
         if missing:
             raise ValueError(f"plan trajectory lacks {', '.join(missing)}")
         now = self._clock_ns()
-        traj = {k: np.asarray(trajectory[k], dtype=float).tolist() for k in TRAJECTORY_KEYS}
-        self._w.write_json(self._h["/plan"], {
+        # copied here, turned into JSON on the writer thread: a plan has over a thousand
+        # samples, and the daemon's loop has a setpoint due every 5 ms at 20x
+        columns = {k: np.array(trajectory[k], dtype=float) for k in TRAJECTORY_KEYS}
+        head = {
             "t_boot_s": float(t_boot_s), "trigger": str(trigger), "status": str(status),
             "solver": str(solver), "flight_time_s": float(flight_time_s),
             "path_length_m": float(path_length_m), "cost": float(cost),
             "evaluations": int(evaluations), "iterations": int(iterations),
             "wall_time_s": float(wall_time_s),
-            "violations": {str(k): float(v) for k, v in violations.items()},
-            "trajectory": traj}, now)
-        self._path_ned_m = np.asarray(traj["position_ned_m"], dtype=float).reshape(-1, 3)
+            "violations": {str(k): float(v) for k, v in violations.items()}}
+        self._w.write_json_built(self._h["/plan"], lambda: {
+            **head, "trajectory": {k: a.tolist() for k, a in columns.items()}}, now)
+        self._path_ned_m = columns["position_ned_m"].reshape(-1, 3)
         self._estimate_ned_m = None if dock_estimate_ned_m is None else _v3(dock_estimate_ned_m)
         self._write_scene(now)
 
@@ -197,15 +200,19 @@ class SessionLog(JsonLogFile):
         the latest plan's path and the dock estimate it was asked for (when off the dock).
         A viewer that seeks shows the last message of a topic before that time alone, so no
         message leaves out what an earlier one drew."""
-        d, estimate = self._dock_scene, self._estimate_ned_m
+        d, estimate, path = self._dock_scene, self._estimate_ned_m, self._path_ned_m
         if d is not None and estimate is not None and math.dist(
                 estimate, d["position_ned_m"]) < ESTIMATE_DRAWN_M:
             estimate = None  # on the configured dock: one cone
-        entities = (foxglove.dock_scene(now, **d, estimate_ned_m=estimate)["entities"]
-                    if d is not None else [])
-        if self._path_ned_m is not None:
-            entities.append(foxglove.path_entity(now, self._path_ned_m))
-        self._w.write_json(self._h["/scene"], foxglove.scene_update(entities), now)
+
+        def build() -> dict[str, Any]:  # on the writer thread, as the plan
+            entities = (foxglove.dock_scene(now, **d, estimate_ned_m=estimate)["entities"]
+                        if d is not None else [])
+            if path is not None:
+                entities.append(foxglove.path_entity(now, path))
+            return foxglove.scene_update(entities)
+
+        self._w.write_json_built(self._h["/scene"], build, now)
 
     def setpoint(  # noqa: PLR0917 (positional: the daemon's call contract)
             self, t_boot_s: float, position_ned_m: Sequence[float],

@@ -19,7 +19,7 @@ import pytest
 from mcap.reader import make_reader
 
 from companion import foxglove
-from companion.mcap_json import McapJsonWriter, dumps_json
+from companion.mcap_json import PART_ITEMS, McapJsonWriter, _parts, dumps_json, dumps_json_in_parts
 from companion.review.reader import open_recording
 from companion.review.repair import repair
 from companion.session_log import SessionLog, session_file_name
@@ -166,6 +166,42 @@ def test_nan_is_written_as_null_and_close_is_idempotent(tmp_path: Path) -> None:
 def test_dumps_json_never_emits_nan() -> None:
     text = dumps_json({"a": [math.nan, 1.0], "b": {"c": -math.inf}})
     assert json.loads(text) == {"a": [None, 1.0], "b": {"c": None}}
+
+
+def test_a_large_message_is_encoded_in_pieces_to_the_same_bytes() -> None:
+    # a plan's JSON in one json.dumps held the interpreter for 8 ms, and the daemon's loop
+    # waited: it is encoded a slice of a long list at a time instead
+    rows = np.arange(3.0 * (2 * PART_ITEMS + 7)).reshape(-1, 3) / 7.0
+    message = {"t_boot_s": 1.5, "violations": {"depth": 0.0},
+               "trajectory": {"t_s": rows[:, 0].tolist(), "position_ned_m": rows.tolist(),
+                              "pair": (1, 2)}, "status": "feasible"}
+    assert dumps_json_in_parts(message) == dumps_json(message)
+    assert len(list(_parts(rows.tolist()))) == 5  # brackets and three slices
+    nan = {"a": [1.0] * (PART_ITEMS + 1) + [math.nan], 2: "key not a string"}
+    assert dumps_json_in_parts(nan) == dumps_json(nan)
+    assert json.loads(dumps_json_in_parts(nan))["a"][-1] is None
+
+
+def test_a_built_message_is_built_on_the_writer_thread(tmp_path: Path) -> None:
+    w = McapJsonWriter(tmp_path / "b.mcap")
+    h = w.register_json("/big", "", {})
+    builders: list[str] = []
+
+    def build() -> dict[str, object]:
+        builders.append(threading.current_thread().name)
+        return {"x": list(range(1000))}
+
+    def broken() -> dict[str, object]:
+        raise RuntimeError("a builder's bug")
+
+    w.write_json_built(h, build)
+    w.write_json_built(h, broken)  # costs its own message only
+    w.write_json(h, {"x": [1]})
+    w.finish()
+    assert builders == [f"mcap-writer:{w.path.name}"]
+    rec = open_recording(tmp_path / "b.mcap")
+    assert [m["x"][-1] for m in rec.json("/big")] == [999, 1]
+    assert w.dropped() == {"/big": 1}
 
 
 def test_every_write_is_either_written_or_counted_as_dropped(tmp_path: Path) -> None:
