@@ -33,6 +33,11 @@ ROUTES = ("graph", "turns")
 APPROACH_SPEED_MODES = ("adapt", "fixed")
 # assumed: a funnel takes a vehicle at up to 1.5 times the approach speed over ground
 ENTRY_SPEED_FACTOR = 1.5
+# The route graph has 42 points a zone and tests every pair of points against every zone:
+# 60 zones plan in 2.9 s (218 MB), 90 in 10.9 s (393 MB); 560 needed 7.7 GB for the pairs'
+# indices and products alone, and failed. Measured 2026-12-17, one plan from the paper's
+# start behind a wall of zones.
+MAX_NO_FLY_ZONES = 100
 CROSSING_ZONE_FACTOR = 5.0  # Dock.crossing_zone_m
 CROSSING_ZONE_MIN_M = 3.0
 PLAN_LEAD_MAX_S = 15.0  # the guidance caps the learnt planning latency at this (vehicle s)
@@ -259,6 +264,10 @@ def _current(r: TableReader) -> Current:
 def _no_fly(path: str, raw: Any) -> tuple[NoFlyZone, ...]:
     if not isinstance(raw, list):
         raise ConfigError(path, "[[no_fly]]", f"must be an array of tables, got {raw!r}")
+    if len(raw) > MAX_NO_FLY_ZONES:
+        raise ConfigError(path, "[[no_fly]]", f"{len(raw)} zones; the planner takes at most "
+                          f"{MAX_NO_FLY_ZONES} (its route graph grows with the cube of the "
+                          "count: 90 zones take 11 s to plan)")
     zones = []
     for i, table in enumerate(raw):
         r = TableReader(path, f"no_fly[{i}]", table)

@@ -76,6 +76,20 @@ def test_non_positive_radius_is_refused() -> None:
     refused(d, "[no_fly[1]].radius", "-2.0")
 
 
+def test_more_zones_than_the_route_graph_takes_are_refused() -> None:
+    # 560 zones asked the route graph for 7.7 GB and ended in a numpy traceback; 90 took
+    # 23 GB and the kernel killed the process before its pairs were tested in blocks
+    from companion.config import MAX_NO_FLY_ZONES  # noqa: PLC0415
+
+    d = paper_data()
+    far = [{"center": [500.0 + 20.0 * i, -300.0, 20.0], "radius": 1.0}
+           for i in range(MAX_NO_FLY_ZONES + 1)]
+    d["no_fly"] = far
+    refused(d, "[[no_fly]]", f"{MAX_NO_FLY_ZONES + 1} zones")
+    d["no_fly"] = far[:MAX_NO_FLY_ZONES]
+    assert len(parse_scenario(d, "scn.toml").no_fly) == MAX_NO_FLY_ZONES
+
+
 def test_non_positive_limit_is_refused() -> None:
     d = paper_data()
     d["vehicle"]["yaw_rate_max_deg"] = 0

@@ -23,6 +23,7 @@ DEPTH_ROOM_M = 0.3
 TURN_RADIUS_FACTOR = 1.3
 MAX_CORNER = np.radians(60.0)
 STEP = np.radians(50.0)  # segments of the route clear every grown sphere by this much
+PAIR_BLOCK_ELEMENTS = 1 << 20  # (pair, sphere) elements tested at once: ~8 MB an array
 
 
 def segment_clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray
@@ -76,13 +77,20 @@ def _pairs_clear(nodes: np.ndarray, ii: np.ndarray, jj: np.ndarray, centers: np.
     nc = nodes @ centers.T  # (N, K)
     sq = np.diag(gram)
     cc = np.einsum("kd,kd->k", centers, centers)
-    dd = np.maximum(sq[ii] + sq[jj] - 2.0 * gram[ii, jj], 1e-12)[:, None]
-    # (c - a).(b - a) and |c - a|^2 for a = nodes[ii], b = nodes[jj]
-    rd = nc[jj] - nc[ii] - (gram[ii, jj] - sq[ii])[:, None]
-    rel2 = cc[None, :] - 2.0 * nc[ii] + sq[ii][:, None]
-    f = np.clip(rd / dd, 0.0, 1.0)
-    dist2 = rel2 - 2.0 * f * rd + f * f * dd
-    return np.all(dist2 > (radii * radii)[None, :], axis=1)
+    r2 = (radii * radii)[None, :]
+    out = np.empty(ii.size, dtype=bool)
+    # in blocks of pairs: the (pairs, K) arrays grow with the cube of the sphere count
+    # (42 route points a sphere), 5.9 GB at 60 spheres in one piece
+    step = max(PAIR_BLOCK_ELEMENTS // radii.size, 1)
+    for a in range(0, ii.size, step):
+        i, j = ii[a:a + step], jj[a:a + step]
+        dd = np.maximum(sq[i] + sq[j] - 2.0 * gram[i, j], 1e-12)[:, None]
+        # (c - a).(b - a) and |c - a|^2 for a = nodes[i], b = nodes[j]
+        rd = nc[j] - nc[i] - (gram[i, j] - sq[i])[:, None]
+        rel2 = cc[None, :] - 2.0 * nc[i] + sq[i][:, None]
+        f = np.clip(rd / dd, 0.0, 1.0)
+        out[a:a + step] = np.all(rel2 - 2.0 * f * rd + f * f * dd > r2, axis=1)
+    return out
 
 
 def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,

@@ -40,6 +40,22 @@ def test_pairs_from_dot_products_agree_with_segment_clear() -> None:
     np.testing.assert_array_equal(_pairs_clear(nodes, ii, jj, centers, radii), want)
 
 
+def test_pairs_are_tested_in_blocks_with_the_same_answer(monkeypatch) -> None:
+    # in one piece the (pairs, spheres) arrays took 5.9 GB at 60 spheres
+    from companion.planner import route  # noqa: PLC0415
+
+    rng = np.random.default_rng(6)
+    centers = rng.uniform(-30.0, 30.0, (7, 3))
+    radii = rng.uniform(6.0, 12.0, 7)
+    nodes = rng.uniform(-40.0, 40.0, (120, 3))
+    ii, jj = np.triu_indices(nodes.shape[0], 1)
+    whole = _pairs_clear(nodes, ii, jj, centers, radii)
+    assert ii.size * radii.size < route.PAIR_BLOCK_ELEMENTS  # one block: the reference
+    monkeypatch.setattr(route, "PAIR_BLOCK_ELEMENTS", 100)  # 14 pairs a block, 510 blocks
+    np.testing.assert_array_equal(_pairs_clear(nodes, ii, jj, centers, radii), whole)
+    assert 0.05 < whole.mean() < 0.95
+
+
 def test_the_paper_route_runs_from_the_start_round_every_sphere_into_the_corridor(
         paper: Scenario) -> None:
     problem = problem_from_scenario(paper)
