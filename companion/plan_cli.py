@@ -10,8 +10,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from companion.atomic_write import same_file, unusable_output_file, write_all_atomic
 from companion.config import SOLVERS
 from companion.errors import CompanionError
@@ -63,12 +61,15 @@ def result_summary(result: PlanResult) -> dict[str, Any]:
 
 
 def plan_csv(result: PlanResult) -> str:
-    """The plan CSV's text (header ``CSV_COLUMNS``)."""
+    """The plan CSV's text (header ``CSV_COLUMNS``), each value the shortest text that
+    reads back as the same float64: with 9 significant digits, the surge acceleration
+    differenced from the CSV passed its limit by up to 4e-5 on plans that keep to it."""
     if result.trajectory is None:
         raise CompanionError("no trajectory to write")
     buf = io.StringIO()
     buf.write(",".join(CSV_COLUMNS) + "\n")
-    np.savetxt(buf, result.trajectory.csv_rows(), delimiter=",", fmt="%.9g")
+    for row in result.trajectory.csv_rows().tolist():
+        buf.write(",".join(map(repr, row)) + "\n")
     return buf.getvalue()
 
 

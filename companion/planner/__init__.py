@@ -71,6 +71,10 @@ NODE_SPACING_SHARE = 0.75
 NODE_PATH_FACTOR = 1.2
 MAX_AUTO_NODES = 400
 RETRY_SHARE = 0.25  # of max_evaluations, for each retry
+# A start nearer the mouth than this is a bad problem. It was 0.2 x approach_length + 1 m,
+# 4 m with the paper's 15 m, and so refused a start 20 m out on the axis of a dock with a
+# 100 m approach (and the paper's start, 103 m out, with 1000 m), which plan.
+MIN_START_DISTANCE_M = 4.0
 REPLAN_SLACK = 1.2
 REPLAN_SLACK_S = 2.0
 POOR_FACTOR = 2.0  # a cold plan flying longer than this over the straight distance at
@@ -92,9 +96,9 @@ def _bad_problem(problem: DockingProblem) -> str:
             *problem.dock.position_ned_m]
     if not all(np.isfinite(vals)):
         return "non-finite start or dock state"
-    if problem.straight_distance_m < 2.0 * problem.dock.approach_length_m * 0.1 + 1.0:
+    if problem.straight_distance_m < MIN_START_DISTANCE_M:
         return (f"start is {problem.straight_distance_m:.2f} m from the dock mouth: too close "
-                "to plan an approach")
+                f"to plan an approach (at least {MIN_START_DISTANCE_M:g} m)")
     if not lim.surge_min_mps <= problem.dock.approach_speed_mps <= lim.surge_max_mps:
         return "dock approach speed outside the surge limits"
     return ""

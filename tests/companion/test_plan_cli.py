@@ -130,6 +130,22 @@ def test_paper_csv_obeys_the_kinematics_and_the_boundary_poses(
     assert abs(gamma - math.radians(dock["pitch_deg"])) < half
 
 
+def test_the_csv_holds_the_plans_values_exactly(tmp_path: Path) -> None:
+    # with 9 significant digits the surge acceleration differenced from the CSV passed its
+    # limit by up to 4e-5 on plans that keep to it
+    from companion.config import load_scenario  # noqa: PLC0415
+    from companion.plan_cli import plan_csv  # noqa: PLC0415
+    from companion.planner import plan, problem_from_scenario  # noqa: PLC0415
+
+    result = plan(problem_from_scenario(load_scenario(PAPER)))
+    assert result.trajectory is not None
+    out = tmp_path / "p.csv"
+    out.write_text(plan_csv(result))
+    col = read_csv(out)
+    np.testing.assert_array_equal(np.column_stack([col[c] for c in COLUMNS]),
+                                  result.trajectory.csv_rows())
+
+
 def test_paper_csv_keeps_every_limit_and_clears_every_grown_sphere(
         paper_run: tuple[int, dict, Path]) -> None:
     _, _, out = paper_run

@@ -439,6 +439,22 @@ def test_start_on_the_dock_is_a_bad_problem(paper: Scenario) -> None:
     assert "too close" in result.message
 
 
+def test_a_long_approach_does_not_make_a_start_on_its_axis_too_close(paper: Scenario) -> None:
+    # "too close" was 0.2 x approach_length + 1 m: with a 100 m approach a start 20 m out
+    # on the axis, heading in, was refused as bad input; the planner flies it in 10.9 s
+    dock = dataclasses.replace(paper.dock, approach_length_m=100.0)
+    mouth = np.asarray(dock.position_ned_m)
+    start = dataclasses.replace(paper.start, position_ned_m=tuple(mouth - [20.0, 0.0, 0.0]),
+                                yaw_rad=0.0, pitch_rad=0.0)
+    result = plan(problem_from_scenario(dataclasses.replace(paper, start=start, dock=dock,
+                                                            no_fly=())))
+    assert result.feasible, result.message
+    near = dataclasses.replace(start, position_ned_m=tuple(mouth - [3.0, 0.0, 0.0]))
+    refused = plan(problem_from_scenario(dataclasses.replace(paper, start=near, dock=dock,
+                                                             no_fly=())))
+    assert refused.status is PlanStatus.BAD_PROBLEM and "at least 4 m" in refused.message
+
+
 @pytest.mark.parametrize("solver", ["nelder-mead", "route-refine"])
 def test_both_solvers_plan_an_open_water_approach(paper: Scenario, solver: str) -> None:
     sc = dataclasses.replace(paper, no_fly=())
