@@ -8,7 +8,8 @@ calls after the first, untimed one: 5 on the paper scenario, 3 on each suite sce
 the planner's own rows time it), then the reference solved twice, from
 the IDVD plan and from the planner's coarse route; the optimum is the better of the
 successful solves (IPOPT finds local optima), and the reported reference solve time is that
-of the solve initialised from the IDVD plan. Gap = IDVD flight time / optimum - 1.
+of the faster of the solves that found it (within ``SAME_OPTIMUM``). Gap = IDVD flight time
+/ optimum - 1.
 
 Run from the repository root: ``python -m benchmarks.bench_optimality [--quick]``
 (needs ``pip install '.[bench]'``).
@@ -41,6 +42,21 @@ def _best(runs: list[CollocationResult]) -> CollocationResult | None:
     return min(ok, key=lambda r: r.flight_time_s) if ok else None
 
 
+SAME_OPTIMUM = 1e-3  # relative: two solves this close in flight time found the same optimum
+
+
+def _timing(runs: list[CollocationResult], best: CollocationResult | None
+            ) -> CollocationResult | None:
+    """The solve whose time is the reference's: the fastest of those that found the kept
+    optimum. Started from the IDVD plan, IPOPT took 8-18 s on some suite problems that it
+    solved in 0.2-0.3 s to the same optimum from the coarse route."""
+    if best is None:
+        return None
+    same = [r for r in runs if r.success and
+            r.flight_time_s <= best.flight_time_s * (1.0 + SAME_OPTIMUM)]
+    return min(same, key=lambda r: r.solve_time_s)
+
+
 def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps: int = 1,
             intervals: int = 80) -> dict:
     """IDVD against the reference on one problem: one dict per variant."""
@@ -58,7 +74,7 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
         from_route = solve_min_time(problem, variant, None, intervals=intervals)
         runs.append(from_route)
         best = _best(runs)
-        timing = from_idvd or from_route
+        timing = _timing(runs, best) or from_idvd or from_route
         row = {"ref_success": best is not None,
                "ref_flight_s": best.flight_time_s if best else float("nan"),
                "ref_solve_s": timing.solve_time_s, "ref_iterations": timing.iterations,
@@ -96,6 +112,8 @@ def _suite_summary(rows: list[dict], variant: str, count: int) -> dict:
         "within_2pct": sum(x <= 0.02 for x in gaps),
         "worst_cut_m": max((g["ref_check"]["no_fly"] for g in got if "ref_check" in g),
                            default=float("nan")),
+        "worst_cone_m": max((g["ref_check"].get("cone", 0.0) for g in got if "ref_check" in g),
+                            default=float("nan")),
     }
 
 
@@ -142,8 +160,9 @@ def markdown(res: dict) -> str:
         lines.append(
             f"Suite, {s['variant']}: {s['compared']} compared; IDVD infeasible on "
             f"{s['idvd_infeasible']}, reference failed on {s['ref_failed']}; gap <= 5 % on "
-            f"{s['within_5pct']}, <= 2 % on {s['within_2pct']}; the reference's paths cut a "
-            f"grown sphere by at most {100 * s['worst_cut_m']:.1f} cm between its nodes.")
+            f"{s['within_5pct']}, <= 2 % on {s['within_2pct']}; between its nodes the "
+            f"reference's paths cut a grown sphere by at most {100 * s['worst_cut_m']:.1f} cm "
+            f"and the approach cone by at most {s['worst_cone_m']:.2f} m.")
     return "\n".join(lines)
 
 

@@ -20,13 +20,19 @@ Variants (``VARIANTS``):
   heading, pitch, surge ``u0``, ``v = w = 0`` (the start ground velocity is
   ``R [u0, 0, 0] + c``). Dock: position, heading ``psi_dock`` (unwrapped the short way),
   pitch ``theta_dock``, ``u = u_dock`` and ``v = w = 0`` on the last interval. The approach
-  cone is imposed on the nodes within ``approach_length`` of the mouth at the initial guess.
+  cone is imposed on the nodes from the first within ``approach_length`` of the mouth at
+  the initial guess to the end, and the nodes before those are held outside that distance
+  (so the path enters the ball at that node: a restriction against the true optimum,
+  which may enter a node earlier or later; between nodes a path may cut the cone a little,
+  reported as ``cone`` by :func:`check_solution`).
   Not imposed (the reference is slightly *less* constrained than IDVD, so its optimum stays
   a lower bound): zero ground acceleration at both ends, and IDVD's representation (pitch =
   flight-path angle, zero-sway heading).
-- ``loose``: planner.md's recorded reference (45.8 s there): heading and pitch at the dock
-  free, no approach cone, sway and heave within ``LOOSE_FACTOR`` times their limits; the
-  other limits, the zones, the start state and the dock position and surge as ``matched``.
+- ``loose``: heading and pitch at the dock free, sway and heave free on the last interval
+  too (so the dock's ground velocity is free), no approach cone, sway and heave within
+  ``LOOSE_FACTOR`` times their limits; the other limits, the zones, the start state and
+  the dock position and surge as ``matched``. (planner.md's recorded 45.8 s is
+  ``matched``'s optimum, not this one's.)
 - ``body-axis``: ``matched`` with sway and heave held at zero: the vehicle moves through the
   water along its body axis, as a torpedo AUV does. With independent bounds on ``u``, ``v``
   and ``w`` the ``matched`` optimum flies sway and heave at their limits for extra speed
@@ -63,13 +69,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.planner.constraints import cone_violation
 from companion.planner.problem import DockingProblem
 from companion.planner.result import Trajectory
 from companion.planner.route import initial_route, resample_polyline
 
 VARIANTS = ("matched", "loose", "body-axis", "idvd-kinematics")
-PITCH_RATE_MAX = math.radians(30.0)
+# IDVD has no pitch-rate limit; this one is for the conditioning of the solve only. At 30
+# deg/s it bound on 1-2 intervals of every paper solve (0.03-0.3 % of the optimum)
+PITCH_RATE_MAX = math.radians(120.0)
 LOOSE_FACTOR = 2.0
+# the nodes before the cone's are held this much outside approach_length: on it, IPOPT left
+# one there (the limit active), which the planner's check counts as within it
+BALL_MARGIN_M = 0.01
 PRINT_LEVEL = 0
 STATE_NAMES = ("n", "e", "d", "yaw", "pitch", "surge")
 CONTROL_NAMES = ("yaw_rate", "pitch_rate", "surge_accel", "sway", "heave")
@@ -203,9 +215,16 @@ def _pitch_rule(sin, cos, sqrt, pitch, p_dot):
 
 
 def _cone_nodes(problem: DockingProblem, positions: np.ndarray) -> tuple[int, ...]:
+    """The nodes held inside the approach cone: from the first node of the guess within
+    ``approach_length`` of the mouth to the last but one (the last is the mouth). The
+    nodes before them are held outside that distance: held to the guess' nodes alone,
+    a solution entered the ball elsewhere, 52 deg off the axis, and reached the cone 6 m
+    from the mouth."""
     dist = np.linalg.norm(positions - problem.end_position, axis=1)
     idx = np.nonzero(dist <= problem.dock.approach_length_m)[0]
-    return tuple(int(i) for i in idx if i < positions.shape[0] - 1)
+    if idx.size == 0:
+        return ()
+    return tuple(range(int(idx[0]), positions.shape[0] - 1))
 
 
 def solve_min_time(problem: DockingProblem, variant: str = "matched",
@@ -288,6 +307,11 @@ def solve_min_time(problem: DockingProblem, variant: str = "matched",
         opti.subject_to(U[3:5, -1] == 0.0)
         outward = -problem.dock.axis_ned
         cos_half = math.cos(0.5 * problem.dock.entrance_angle_rad)
+        ball2 = (problem.dock.approach_length_m + BALL_MARGIN_M) ** 2
+        first = min(cone, default=intervals)
+        for i in range(first):  # before the cone's nodes: outside the approach_length ball
+            rel = X[:3, i] - ca.DM(problem.end_position)
+            opti.subject_to(ca.dot(rel, rel) >= ball2)
         for i in cone:  # inside the cone: along >= |rel| cos(half)
             rel = X[:3, i] - ca.DM(problem.end_position)
             along = ca.dot(rel, ca.DM(outward))
@@ -380,8 +404,19 @@ def check_solution(problem: DockingProblem, result: CollocationResult,
     if problem.sphere_radii_m.size:
         d = np.linalg.norm(xs[:, None, :3] - problem.sphere_centers_ned_m[None], axis=2)
         v["no_fly"] = float(np.max(problem.sphere_radii_m[None] - d))
+    c = np.asarray(problem.current_ned_mps, dtype=float)
+    s = problem.start
+    v["start_state"] = float(np.max(np.abs(result.states[0, 3:] - np.array(
+        [s.yaw_rad, s.pitch_rad, _start_surge(problem)]))))
+    v["start_velocity"] = float(np.max(np.abs(
+        _rhs_np(result.states[0], result.controls[0], c)[:3] - problem.start_velocity)))
     if not loose:
         v["dock_yaw"] = abs(math.remainder(
             float(result.states[-1, 3]) - problem.dock.entry_yaw_rad, 2.0 * math.pi))
         v["dock_pitch"] = abs(float(result.states[-1, 4]) - problem.dock.pitch_rad)
+        v["dock_velocity"] = float(np.max(np.abs(
+            _rhs_np(result.states[-1], result.controls[-1], c)[:3] - problem.end_velocity)))
+        # the planner's own check: within approach_length of the mouth inside the cone,
+        # between the nodes too
+        v["cone"] = float(np.max(cone_violation(problem, xs[:, :3])))
     return {name: max(val, 0.0) for name, val in v.items()}

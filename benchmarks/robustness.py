@@ -57,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--solver", default=None)
     ns = ap.parse_args(argv)
+    if ns.count < 1:
+        ap.error("--count must be at least 1")
     out = run(ns.count, ns.seed, ns.solver)
     print(f"feasible {out['feasible']}/{out['count']} ({100 * out['feasible_rate']:.1f} %), "
           f"failed constraints {out['failed_constraints'] or 'none'}")

@@ -180,7 +180,8 @@ def optimality_figures(r: dict) -> list[Figure]:
             "optimality", f"suite of {s['count']}, {s['variant']}",
             f"gap median {100 * s['gap']['median']:+.1f} %, worst {100 * s['gap']['max']:+.1f} %"
             f" ({s['compared']} compared, <= 5 % on {s['within_5pct']}); reference / IDVD time"
-            f" median {s['speed_ratio']['median']:.1f}x", "1", s["gap"]["median"]))
+            f" median {s['speed_ratio']['median']:.1f}x", "1 (reference), 3 per scenario (IDVD)",
+            s["gap"]["median"]))
     rows.append(Figure("optimality", "_table", markdown(r), ""))
     return rows
 

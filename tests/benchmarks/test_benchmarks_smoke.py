@@ -135,14 +135,34 @@ def test_collocation_satisfies_its_own_constraints(paper_problem, paper_plan) ->
     res = solve_min_time(paper_problem, "matched", paper_plan.trajectory, intervals=30)
     assert res.success, res.return_status
     viol = check_solution(paper_problem, res)
-    # the boundary conditions and limits hold to the solver's tolerance; between the nodes
-    # the path may cut a sphere's surface by a few centimetres (30 coarse intervals)
+    # the boundary conditions (the start's and the dock's state and ground velocity) and
+    # the limits hold to the solver's tolerance; between the nodes the path may cut a
+    # sphere's surface or the cone by a few centimetres (30 coarse intervals)
+    assert {"start_state", "start_velocity", "dock_velocity", "cone"} <= viol.keys()
     for name, v in viol.items():
-        limit = 0.1 if name in ("no_fly", "defect_m") else 1e-5
+        limit = 0.1 if name in ("no_fly", "defect_m", "cone") else 1e-5
         assert v <= limit, (name, v)
     # a minimum-time solution is no slower than the feasible plan it started from
     assert res.flight_time_s <= paper_plan.flight_time_s + 1e-6
     assert res.states.shape == (31, 6) and res.controls.shape == (30, 5)
+
+
+def test_collocation_keeps_the_path_in_the_cone_where_it_nears_the_mouth() -> None:
+    # suite scenario 8 (seed 7): with the cone held on the guess' nodes near the mouth
+    # alone, the optimum entered the approach_length ball 52 deg off the axis, three
+    # nodes up to 8.4 m outside the cone, and its gap read 17.2 %
+    pytest.importorskip("casadi")
+    import numpy as np  # noqa: PLC0415
+
+    from benchmarks.collocation import check_solution, solve_min_time  # noqa: PLC0415
+    from companion.planner.constraints import cone_violation  # noqa: PLC0415
+    from companion.scenarios import suite  # noqa: PLC0415
+
+    problem = problem_from_scenario(suite(load_scenario(PAPER), 9, 7)[8])
+    res = solve_min_time(problem, "matched", plan(problem).trajectory)
+    assert res.success, res.return_status
+    assert float(np.max(cone_violation(problem, res.position_ned_m))) <= 1e-6  # nodes
+    assert check_solution(problem, res)["cone"] < 1.0  # between them: one interval's cut
 
 
 def test_collocation_loose_is_no_slower_than_matched(paper_problem, paper_plan) -> None:
