@@ -273,3 +273,48 @@ def test_the_optimality_benchmark_without_casadi_is_one_line_and_exit_2(
     assert bench_optimality.main([]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pip install '.[bench]'" in err, err
+
+
+def test_emulator_benchmark_tiny(tmp_path: Path) -> None:
+    from benchmarks import bench_emulator  # noqa: PLC0415
+
+    pace = bench_emulator.paced(tmp_path, 20.0, 2.0)
+    assert pace["sim_s"] > 0.0 and pace["frames_per_wall_s"] > 0.0
+    assert 10.0 < pace["achieved_speedup"] < 30.0  # paced near 20x, a slow machine allowed
+    free = bench_emulator.free_run(tmp_path, 5.0)
+    assert free["sim_s"] >= 5.0 and free["real_time_factor"] > 0.0
+    figs = run_all.emulator_figures({"paced": pace, "free_run": free, "free_reps": 1,
+                                     "real_time_factor": free["real_time_factor"],
+                                     "spread": 0.0})
+    assert [f.name for f in figs] == ["paced at 20x", "free-running real-time factor"]
+
+
+def test_montecarlo_benchmark_tiny() -> None:
+    from benchmarks import bench_montecarlo  # noqa: PLC0415
+    from companion.montecarlo import CampaignSpec  # noqa: PLC0415
+
+    sc = load_scenario(PAPER)
+    assert bench_montecarlo.campaign(sc, CampaignSpec(("standard",), 2, 0), 1, None, "t") > 0
+    closed = CampaignSpec(("standard",), 1, 0, closed_loop=True)
+    assert bench_montecarlo.campaign(sc, closed, 1, None, "c") > 0
+
+
+def test_log_cpu_and_robustness_benchmarks_tiny() -> None:
+    from benchmarks import bench_log, robustness  # noqa: PLC0415
+
+    cpu = bench_log.measure_cpu(0.5)
+    assert cpu["messages"] > 0 and cpu["size_mb"] > 0.0 and cpu["dropped"] == {}
+    rob = robustness.run(2, 7)
+    assert rob["count"] == 2 and 0 <= rob["feasible"] <= 2 and rob["plan_ms_median"] > 0.0
+    assert robustness.main(["--count", "1"]) == 0
+
+
+def test_planner_and_optimality_figures_from_tiny_runs() -> None:
+    figs = run_all.planner_figures(bench_planner.run(quick=True, reps=1, suite_count=1))
+    assert figs and not [f.text for f in figs if f.text.startswith("failed")]
+    assert any(f.name == "paper, cold" for f in figs)
+    pytest.importorskip("casadi")
+    res = bench_optimality.run(quick=True, suite_count=1, reps=1)
+    rows = run_all.optimality_figures(res)
+    assert any(f.name == "paper, matched" for f in rows) and rows[-1].name == "_table"
+    assert "| paper, matched |" in rows[-1].text
