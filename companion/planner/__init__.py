@@ -275,8 +275,8 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
         return PlanResult(
             PlanStatus.INFEASIBLE, name, None, violations, float("inf"), 0, 0,
             time.perf_counter() - t0,
-            message=(f"the current makes the final course {np.degrees(d_course):.1f} deg off "
-                     f"the dock axis (limit {np.degrees(half):.1f} deg): approach_course"))
+            message=(f"the current makes the final course {np.degrees(d_course):.3g} deg off "
+                     f"the dock axis (limit {np.degrees(half):.3g} deg): approach_course"))
     excess = entry_speed_excess(problem)
     if excess > 0.0:
         violations["entry_speed"] = excess
