@@ -309,10 +309,13 @@ def test_log_cpu_and_robustness_benchmarks_tiny() -> None:
     assert robustness.main(["--count", "1"]) == 0
 
 
-def test_planner_and_optimality_figures_from_tiny_runs() -> None:
+def test_planner_figures_from_a_tiny_run() -> None:
     figs = run_all.planner_figures(bench_planner.run(quick=True, reps=1, suite_count=1))
     assert figs and not [f.text for f in figs if f.text.startswith("failed")]
     assert any(f.name == "paper, cold" for f in figs)
+
+
+def test_optimality_figures_from_a_tiny_run() -> None:
     pytest.importorskip("casadi")
     res = bench_optimality.run(quick=True, suite_count=1, reps=1)
     rows = run_all.optimality_figures(res)
