@@ -33,10 +33,8 @@ ROUTES = ("graph", "turns")
 APPROACH_SPEED_MODES = ("adapt", "fixed")
 # assumed: a funnel takes a vehicle at up to 1.5 times the approach speed over ground
 ENTRY_SPEED_FACTOR = 1.5
-# The route graph has 42 points a zone and tests every pair of points against every zone:
-# 60 zones plan in 2.9 s (218 MB), 90 in 10.9 s (393 MB); 560 needed 7.7 GB for the pairs'
-# indices and products alone, and failed. Measured 2026-12-17, one plan from the paper's
-# start behind a wall of zones.
+# the route graph tests every pair of its points (42 a zone) against every zone: 90 zones
+# plan in 10.9 s (393 MB); 560 needed 7.7 GB for the pairs alone (2026-12-17, README)
 MAX_NO_FLY_ZONES = 100
 CROSSING_ZONE_FACTOR = 5.0  # Dock.crossing_zone_m
 CROSSING_ZONE_MIN_M = 3.0
