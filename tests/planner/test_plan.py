@@ -176,6 +176,11 @@ def test_cross_current_that_breaks_the_final_course_is_infeasible(paper: Scenari
     sc = dataclasses.replace(paper, current=Current(1.5, math.radians(90.0)))
     result = plan(problem_from_scenario(sc))
     assert result.status is PlanStatus.INFEASIBLE and "approach_course" in result.message
+    # a narrow funnel's limit is named as it is: an entrance of 0.01 deg read "limit 0.0 deg"
+    narrow = dataclasses.replace(paper.dock, entrance_angle_rad=math.radians(0.01))
+    result = plan(problem_from_scenario(dataclasses.replace(paper, dock=narrow,
+                                                            planner=fixed)))
+    assert "(limit 0.005 deg): approach_course" in result.message, result.message
 
 
 def test_adapted_entry_into_a_cross_current_is_feasible_with_its_margin(
