@@ -23,7 +23,7 @@ from companion.planner.constraints import (
     entry_speed_excess,
     final_approach_errors,
 )
-from companion.planner.dense import TOLERANCE, dense_check
+from companion.planner.dense import MAX_DENSE, TOLERANCE, dense_check
 from companion.planner.fit import fit_to_points
 from companion.planner.forms import MAX_HARMONICS, MAX_NODES, retries, route_flown, solved_problem
 from companion.planner.kinematics import (
@@ -75,6 +75,12 @@ RETRY_SHARE = 0.25  # of max_evaluations, for each retry
 # 4 m with the paper's 15 m, and so refused a start 20 m out on the axis of a dock with a
 # 100 m approach (and the paper's start, 103 m out, with 1000 m), which plan.
 MIN_START_DISTANCE_M = 4.0
+# Dense samples a metre of straight distance needs, per sample a metre asked for: the path
+# is longer than the straight line and uniform in s is not uniform in arc (a 1 km path
+# takes about 25,000 at 10 a metre). Farther, the check's samples were capped and spaced
+# wider than asked: a 40 km mission passed with 2.5 a metre and 0.78 s between samples,
+# where the plan CSV's contract has 0.5 s at most.
+DENSE_SAMPLES_PER_STRAIGHT_M = 4.0
 REPLAN_SLACK = 1.2
 REPLAN_SLACK_S = 2.0
 POOR_FACTOR = 2.0  # a cold plan flying longer than this over the straight distance at
@@ -99,6 +105,11 @@ def _bad_problem(problem: DockingProblem) -> str:
     if problem.straight_distance_m < MIN_START_DISTANCE_M:
         return (f"start is {problem.straight_distance_m:.2f} m from the dock mouth: too close "
                 f"to plan an approach (at least {MIN_START_DISTANCE_M:g} m)")
+    farthest = MAX_DENSE / (DENSE_SAMPLES_PER_STRAIGHT_M * problem.options.dense_per_m)
+    if problem.straight_distance_m > farthest:
+        return (f"start is {problem.straight_distance_m:.0f} m from the dock mouth: too far for "
+                f"the dense check's {MAX_DENSE} samples at {problem.options.dense_per_m:g} a "
+                f"metre (at most {farthest:.0f} m)")
     if not lim.surge_min_mps <= problem.dock.approach_speed_mps <= lim.surge_max_mps:
         return "dock approach speed outside the surge limits"
     return ""

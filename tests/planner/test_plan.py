@@ -444,6 +444,27 @@ def test_start_on_the_dock_is_a_bad_problem(paper: Scenario) -> None:
     assert "too close" in result.message
 
 
+def test_a_start_beyond_what_the_dense_check_can_sample_is_a_bad_problem(
+        paper: Scenario) -> None:
+    # a 40 km mission was reported feasible with its dense samples capped: 2.5 a metre and
+    # 0.78 s apart, where the check asks for 10 a metre and the CSV has 0.5 s at most
+    def from_m(d: float) -> PlanResult:
+        start = dataclasses.replace(paper.start, position_ned_m=(
+            paper.dock.position_ned_m[0] - d, paper.dock.position_ned_m[1], 10.0),
+            yaw_rad=0.0, pitch_rad=0.0)
+        return plan(problem_from_scenario(dataclasses.replace(paper, start=start, no_fly=())))
+
+    far = from_m(2600.0)
+    assert far.status is PlanStatus.BAD_PROBLEM and "too far" in far.message
+    assert "at most 2500 m" in far.message
+    near = from_m(2400.0)
+    assert near.feasible, near.message
+    assert near.trajectory is not None
+    steps = np.linalg.norm(np.diff(near.trajectory.position_ned_m, axis=0), axis=1)
+    assert steps.max() <= 1.0 / paper.planner.dense_per_m + 1e-9
+    assert np.diff(near.trajectory.t_s).max() <= 0.1 + 1e-9
+
+
 def test_a_long_approach_does_not_make_a_start_on_its_axis_too_close(paper: Scenario) -> None:
     # "too close" was 0.2 x approach_length + 1 m: with a 100 m approach a start 20 m out
     # on the axis, heading in, was refused as bad input; the planner flies it in 10.9 s
