@@ -308,8 +308,9 @@ def solve_min_time(problem: DockingProblem, variant: str = "matched",
         outward = -problem.dock.axis_ned
         cos_half = math.cos(0.5 * problem.dock.entrance_angle_rad)
         ball2 = (problem.dock.approach_length_m + BALL_MARGIN_M) ** 2
-        first = min(cone, default=intervals)
-        for i in range(first):  # before the cone's nodes: outside the approach_length ball
+        # before the cone's nodes: outside the approach_length ball (none when no node of
+        # the guess but the mouth is within it: then no node is held either way)
+        for i in range(cone[0] if cone else 0):
             rel = X[:3, i] - ca.DM(problem.end_position)
             opti.subject_to(ca.dot(rel, rel) >= ball2)
         for i in cone:  # inside the cone: along >= |rel| cos(half)
