@@ -20,6 +20,7 @@ from companion.planner.constraints import (
     CONSTRAINTS,
     TIMING_FREE,
     cone_violation,
+    describe_violations,
     entry_speed_excess,
     final_approach_errors,
 )
@@ -362,8 +363,7 @@ def _plan_once(problem: DockingProblem, warm_start: PlanResult | None, name: str
     if t_nodes >= 1e9:  # the search's marker of an unusable decision vector
         cost = float("inf")
     status = PlanStatus.FEASIBLE if feasible else PlanStatus.INFEASIBLE
-    bad = [k for k, v in violations.items() if v > 0.0]
-    message = "" if feasible else "violated: " + ", ".join(bad)
+    message = "" if feasible else "violated: " + describe_violations(violations)
     return PlanResult(status, name, _trajectory(kin), violations, cost, search.evaluations,
                       search.iterations, time.perf_counter() - t0, params=theta,
                       message=message, warm_started=warm is not None, options=problem.options,

@@ -178,3 +178,18 @@ def penalty(h: dict[str, np.ndarray]) -> np.ndarray:
 def worst(h: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Worst violation of each constraint, each shape (B,)."""
     return {name: arr.max(axis=1) for name, arr in h.items()}
+
+
+def describe_violations(violations: dict[str, float]) -> str:
+    """The violated constraints, worst first, each with its amount: ``no_fly 2.59 m,
+    pitch 2.8 deg``. Worst is the largest against its penalty scale (``SCALES``): an
+    infeasible search's last path often breaks a few limits a little besides the one that
+    made it infeasible, and the cause should read first. Angles are given in degrees."""
+    bad = sorted(((v / SCALES[k], k, v) for k, v in violations.items() if v > 0.0),
+                 reverse=True)
+    parts = []
+    for _, name, value in bad:
+        unit = VIOLATION_UNITS[name]
+        shown = math.degrees(value) if unit.startswith("rad") else value
+        parts.append(f"{name} {shown:.3g} {unit.replace('rad', 'deg')}")
+    return ", ".join(parts)

@@ -9,7 +9,7 @@ import pytest
 
 from companion.config import Scenario
 from companion.planner import CONSTRAINTS, problem_from_scenario
-from companion.planner.constraints import EXACT, Margins, hinges
+from companion.planner.constraints import EXACT, Margins, describe_violations, hinges
 from companion.planner.kinematics import Kinematics
 from companion.planner.problem import DockingProblem
 
@@ -94,3 +94,11 @@ def test_no_spheres_no_no_fly_violation(paper: Scenario) -> None:
     kin = random_kinematics(problem, np.random.default_rng(4), batch=2, nodes=10)
     assert not hinges(empty, kin, EXACT)["no_fly"].any()
     assert hinges(problem, kin, EXACT)["no_fly"].any()
+
+
+def test_violations_are_described_worst_first_against_their_scales() -> None:
+    v = dict.fromkeys(CONSTRAINTS, 0.0)
+    # against the penalty scales (0.5 m, 0.01 rad/s, 0.1 m): 0.9, 1.0 and 20
+    v.update(depth=0.45, yaw_rate=0.01, no_fly=2.0)
+    assert describe_violations(v) == "no_fly 2 m, yaw_rate 0.573 deg/s, depth 0.45 m"
+    assert describe_violations(dict.fromkeys(CONSTRAINTS, 0.0)) == ""

@@ -231,7 +231,11 @@ def test_dock_behind_a_wall_of_spheres_is_infeasible_and_names_the_zone(
     result = plan(problem_from_scenario(caged_start(paper)))
     assert result.status is PlanStatus.INFEASIBLE
     assert result.violations["no_fly"] > 0.0
-    assert "no_fly" in result.message
+    # the cause reads first, with its amount; the search's last path also breaks the
+    # depth, pitch and yaw-rate limits a little (listed in the order of CONSTRAINTS, they
+    # came first)
+    assert result.message.startswith(
+        f"violated: no_fly {result.violations['no_fly']:.3g} m, "), result.message
     # no timing mends a path through a sphere: it is reported timed at the limits
     assert result.profile == LIMIT_PROFILE
 
