@@ -31,6 +31,7 @@ from benchmarks.stats import summary, timed
 from companion.config import Scenario, load_scenario
 from companion.planner import plan, problem_from_scenario
 from companion.planner.problem import DockingProblem
+from companion.planner.result import Trajectory
 from companion.scenarios import suite
 
 
@@ -57,6 +58,17 @@ def _timing(runs: list[CollocationResult], best: CollocationResult | None
     return min(same, key=lambda r: r.solve_time_s)
 
 
+def _reference(problem: DockingProblem, variant: str, idvd: Trajectory | None, intervals: int
+               ) -> tuple[list[CollocationResult], CollocationResult | None, CollocationResult]:
+    """The reference solved from the IDVD plan (when there is one) and from the coarse
+    route: the solves, the kept optimum (None when neither converged) and the solve whose
+    time is the reference's."""
+    runs = [] if idvd is None else [solve_min_time(problem, variant, idvd, intervals=intervals)]
+    runs.append(solve_min_time(problem, variant, None, intervals=intervals))
+    best = _best(runs)
+    return runs, best, _timing(runs, best) or runs[0]
+
+
 def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps: int = 1,
             intervals: int = 80) -> dict:
     """IDVD against the reference on one problem: one dict per variant."""
@@ -66,15 +78,8 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
     out: dict = {"idvd_feasible": idvd.feasible, "idvd_flight_s": idvd.flight_time_s,
                  "idvd_solve_s": t_idvd}
     for variant in variants:
-        runs = []
-        from_idvd = None
-        if idvd.trajectory is not None:
-            from_idvd = solve_min_time(problem, variant, idvd.trajectory, intervals=intervals)
-            runs.append(from_idvd)
-        from_route = solve_min_time(problem, variant, None, intervals=intervals)
-        runs.append(from_route)
-        best = _best(runs)
-        timing = _timing(runs, best) or from_idvd or from_route
+        runs, best, timing = _reference(problem, variant, idvd.trajectory, intervals)
+        from_idvd = runs[0] if idvd.trajectory is not None else None
         row = {"ref_success": best is not None,
                "ref_flight_s": best.flight_time_s if best else float("nan"),
                "ref_solve_s": timing.solve_time_s, "ref_iterations": timing.iterations,
@@ -130,8 +135,48 @@ def run(quick: bool = False, suite_count: int | None = None, base: Scenario | No
     return {"paper": paper, "suite": suites["matched"], "suites": suites}
 
 
-def _pct(x: float) -> str:
-    return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:+.1f} %"
+MESH_VARIANTS = ("matched", "idvd-kinematics")
+
+
+def mesh_study(problem: DockingProblem, intervals: tuple[int, ...],
+               variants: tuple[str, ...] = MESH_VARIANTS) -> list[dict]:
+    """The reference's optimum and solve time on ``problem`` at each number of shooting
+    intervals: how far the table's figure (80) is from a finer mesh's. With piecewise-
+    constant controls a finer mesh has more freedom (the optimum falls towards the
+    continuous one), and between nodes a path cuts the cone and the spheres less."""
+    idvd = plan(problem)
+    rows = []
+    for variant in variants:
+        for n in intervals:
+            _, best, timing = _reference(problem, variant, idvd.trajectory, n)
+            check = check_solution(problem, best) if best is not None else {}
+            rows.append({"variant": variant, "intervals": n, "success": best is not None,
+                         "optimum_s": best.flight_time_s if best else float("nan"),
+                         "solve_s": timing.solve_time_s, "iterations": timing.iterations,
+                         "idvd_flight_s": idvd.flight_time_s,
+                         "cone_m": check.get("cone", float("nan")),
+                         "no_fly_m": check.get("no_fly", float("nan"))})
+    return rows
+
+
+def mesh_markdown(rows: list[dict]) -> str:
+    """The mesh study's table: each optimum also against the finest mesh's."""
+    lines = ["| reference | intervals | optimum | against the finest | IDVD gap | solve "
+             "| IPOPT iterations | cone cut between nodes | sphere cut |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        same = [x for x in rows if x["variant"] == r["variant"] and x["success"]]
+        finest = max(same, key=lambda x: x["intervals"])["optimum_s"] if same else float("nan")
+        lines.append(
+            f"| {r['variant']} | {r['intervals']} | {r['optimum_s']:.3f} s "
+            f"| {_pct(r['optimum_s'] / finest - 1.0, 2)} "
+            f"| {_pct(r['idvd_flight_s'] / r['optimum_s'] - 1.0, 2)} | {r['solve_s']:.2f} s "
+            f"| {r['iterations']} | {r['cone_m']:.3f} m | {100 * r['no_fly_m']:.1f} cm |")
+    return "\n".join(lines)
+
+
+def _pct(x: float, digits: int = 1) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:+.{digits}f} %"
 
 
 def markdown(res: dict) -> str:
@@ -166,17 +211,34 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
+def _intervals(ap: argparse.ArgumentParser, text: str) -> tuple[int, ...]:
+    try:
+        got = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        ap.error(f"--mesh {text!r}: want whole numbers separated by commas, e.g. 40,80,160")
+    if not got or min(got) < 2:
+        ap.error(f"--mesh {text!r}: every number of intervals must be at least 2")
+    return got
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--suite", type=int, default=None, help="suite size (default 20)")
+    ap.add_argument("--mesh", metavar="N,N,...", default=None,
+                    help="instead of the table: the paper scenario's reference at these "
+                         "numbers of shooting intervals (e.g. 40,80,160,240)")
     a = ap.parse_args(argv)
     if a.suite is not None and a.suite < 0:
         ap.error("--suite must be >= 0")
+    mesh = _intervals(ap, a.mesh) if a.mesh is not None else None
     if importlib.util.find_spec("casadi") is None:
         print("bench_optimality: the reference needs CasADi: pip install '.[bench]'",
               file=sys.stderr)
         return 2
+    if mesh is not None:
+        print(mesh_markdown(mesh_study(problem_from_scenario(load_scenario(PAPER)), mesh)))
+        return 0
     res = run(a.quick, a.suite)
     print(markdown(res))
     worst = max((v for v in res["paper"]["matched"].get("ref_check", {}).values()),

@@ -321,3 +321,22 @@ def test_optimality_figures_from_a_tiny_run() -> None:
     rows = run_all.optimality_figures(res)
     assert any(f.name == "paper, matched" for f in rows) and rows[-1].name == "_table"
     assert "| paper, matched |" in rows[-1].text
+
+
+def test_the_mesh_study_solves_each_mesh_and_names_the_finest(paper_problem) -> None:
+    pytest.importorskip("casadi")
+    rows = bench_optimality.mesh_study(paper_problem, (10, 20))
+    assert [(r["variant"], r["intervals"]) for r in rows] == [
+        ("matched", 10), ("matched", 20), ("idvd-kinematics", 10), ("idvd-kinematics", 20)]
+    assert all(r["success"] and 40.0 < r["optimum_s"] < 60.0 for r in rows), rows
+    table = bench_optimality.mesh_markdown(rows)
+    # the finest mesh is the one each optimum is set against
+    assert table.count("| 20 |") == 2 and table.count("| +0.00 % |") >= 2, table
+
+
+@pytest.mark.parametrize("bad", ["40,x", "1,80", ""])
+def test_the_mesh_study_refuses_bad_interval_counts(bad: str,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:
+        bench_optimality.main(["--mesh", bad])
+    assert stop.value.code == 2 and "--mesh" in capsys.readouterr().err
