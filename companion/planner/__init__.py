@@ -26,7 +26,14 @@ from companion.planner.constraints import (
 )
 from companion.planner.dense import MAX_DENSE, TOLERANCE, dense_check
 from companion.planner.fit import fit_to_points
-from companion.planner.forms import MAX_HARMONICS, MAX_NODES, retries, route_flown, solved_problem
+from companion.planner.forms import (
+    MAX_HARMONICS,
+    MAX_NODES,
+    retries,
+    route_flown,
+    solved_problem,
+    turns_differ,
+)
 from companion.planner.kinematics import (
     LIMIT_PROFILE,
     SEARCH_PROFILE,
@@ -252,12 +259,17 @@ def _poor(problem: DockingProblem, result: PlanResult) -> bool:
 def _finer_if_shorter(problem: DockingProblem, result: PlanResult, name: str,
                       t0: float) -> PlanResult:
     """``result`` or the shortest feasible plan of the finer forms (1.5 x the nodes, two
-    more harmonics), each solved cold on a ``RETRY_SHARE`` of the budget."""
+    more harmonics) and of the other route (:func:`turns_differ`: a dock 33 m ahead and
+    4.9 m across its axis flew a 62.8 s loop on the graph's route, 16.4 s on the turns),
+    each solved cold on a ``RETRY_SHARE`` of the budget."""
     o = problem.options
     budget = max(1, int(o.max_evaluations * RETRY_SHARE))
     evaluations, iterations = result.evaluations, result.iterations
-    for opts in (dataclasses.replace(o, nodes=min(int(o.nodes * 1.5), MAX_NODES)),
-                 dataclasses.replace(o, harmonics=min(o.harmonics + 2, MAX_HARMONICS))):
+    forms = [dataclasses.replace(o, nodes=min(int(o.nodes * 1.5), MAX_NODES)),
+             dataclasses.replace(o, harmonics=min(o.harmonics + 2, MAX_HARMONICS))]
+    if turns_differ(problem):
+        forms.append(dataclasses.replace(o, route="turns" if o.route == "graph" else "graph"))
+    for opts in forms:
         if opts == o:
             continue
         again = _plan_once(problem.with_options(opts), None, name, budget)

@@ -181,11 +181,23 @@ def bounded_turn_route(problem: DockingProblem) -> np.ndarray | None:
     none to fly (:func:`_turns_onto`, or a start in the corridor already). The planner's
     retry when the graph's route led to no feasible plan: a dock 20-35 m away that the
     vehicle must turn to (one 22 m off its beam, no zone near) has no room for the graph
-    route's lead-out and turn-ins, and was infeasible."""
+    route's lead-out and turn-ins, and was infeasible. The turns end at the corridor's
+    outer point or at the approach point itself, whichever route is shorter: with the
+    lead-out past the outer point (a start at 2 m/s 18 m before the approach point), the
+    turns onto the outer point were a loop (144 m of route against 33 m)."""
     if _in_the_corridor(problem):
         return None
     _, tail, turn_radius_m = _ends(problem)
-    return _turns_onto(problem, tail, _bounded_turn_radius_m(problem, turn_radius_m))
+    radius_m = _bounded_turn_radius_m(problem, turn_radius_m)
+    routes = [_turns_onto(problem, tail, radius_m)]
+    if len(tail) > 2:  # onto the approach point itself, without the straight before it
+        routes.append(_turns_onto(problem, tail[1:], radius_m))
+    found = [r for r in routes if r is not None]
+    return min(found, key=_length_m) if found else None
+
+
+def _length_m(route: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
 
 
 def _level_enough(problem: DockingProblem) -> bool:

@@ -363,6 +363,33 @@ def test_a_turn_round_at_the_start_is_not_flown_far_from_its_route(paper: Scenar
     assert result.flight_time_s < 260.0, result.flight_time_s
 
 
+def _just_short_of_the_corridor(paper: Scenario) -> Scenario:
+    """A dock 33 m ahead, 4.9 m across its axis from a start at 2 m/s (a daemon's replan
+    after the dock estimate moved): the lead-out point lies past the corridor's outer
+    point, a turning radius before the approach point."""
+    start = dataclasses.replace(paper.start, position_ned_m=(42.11, 6.11, 9.4),
+                                yaw_rad=math.radians(5.8), pitch_rad=0.0, speed_mps=2.0)
+    dock = dataclasses.replace(paper.dock, position_ned_m=(75.0, 11.0, 10.0), yaw_rad=0.0)
+    return dataclasses.replace(paper, start=start, dock=dock, no_fly=(),
+                               current=Current(0.2, math.radians(45.0)))
+
+
+def test_a_dock_just_short_of_the_corridor_is_flown_to_directly(paper: Scenario) -> None:
+    # the graph's route and the turns onto the corridor's outer point, behind the lead-out,
+    # both made a loop: 62.8 s (125 m of path), where Nelder-Mead flies 16.4 s; the turns
+    # onto the approach point itself are the shorter route, and a plan over twice the
+    # straight distance at the surge limit tries the other route
+    problem = problem_from_scenario(_just_short_of_the_corridor(paper))
+    turns = bounded_turn_route(problem)
+    assert turns is not None
+    assert float(np.linalg.norm(np.diff(turns, axis=0), axis=1).sum()) < 40.0
+    result = plan(problem)
+    assert result.feasible, result.message
+    assert result.flight_time_s < 20.0, result.flight_time_s
+    assert result.options is not None and result.options.route == "turns"
+    assert_trajectory_obeys_the_problem(problem, result)
+
+
 def test_a_plan_far_longer_than_its_route_tries_the_finer_forms(paper: Scenario) -> None:
     # the robustness suite's seed 7, scenario 135: 53 m past three spheres; on 64 nodes the
     # plan flies 67.2 s, over twice the straight distance at the surge limit (26.6 s); with
