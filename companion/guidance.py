@@ -15,8 +15,9 @@ executed by the caller in order: :class:`SendSetpoint`, :class:`RequestPlan` (pl
 anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`SetMode`,
 :class:`Arm`, :class:`StateChanged` (every change, with its reason), :class:`LogEvent`,
 :class:`DockEstimate`. ``memory.exit_code`` is set once a final state is reached
-(``docked`` 0, ``failed``: 3 no feasible plan, 4 gave up: the retries spent, a plan not
-back or infeasible at a retry, or ``max_time_s`` of vehicle time reached).
+(``docked`` 0, ``failed``: 3 no feasible plan, the preflight's or the first plan's, 4 gave
+up: the retries spent, a plan not back, or infeasible at a retry or after a return, or
+``max_time_s`` of vehicle time reached).
 
 States (``GuidanceState``): waiting_link -> waiting_guided (a preflight plan checks the
 scenario is feasible before anything is streamed; with ``auto_start`` it then asks for
@@ -31,7 +32,8 @@ axis by half the mouth's clearance on two reports, or all of it on one) -> docke
 report ``Dock: docked`` -- the emulator's ground truth; a real vehicle would use a dock
 latch -- or the vehicle past the throat inside the funnel radius). Side states: paused (left
 GUIDED or disarmed: nothing streamed; replans when GUIDED returns), link_lost (telemetry
-stale: nothing streamed, so the autopilot holds; replans when it returns), abort (tracking
+stale: nothing streamed, so the autopilot holds; replans when it returns; a return too near
+the dock to plan goes on with the last plan or down the axis, else backs off), abort (tracking
 error past ``abort_error_m``, the approach lost near the mouth, or a dock seen too late to
 line up on: back off to the stand-off point on the dock axis, from near the dock turning
 away from the axis first, then plan again, at most ``max_retries`` times, then hold and fail;
@@ -65,8 +67,10 @@ from companion.guidance_planning import (
     join_plan,
     lead_s,
     request_plan,
+    resume_near_dock,
     retry_line,
     take_up,
+    too_near_to_plan,
     wait_for_guided,
 )
 from companion.guidance_reference import axis_line, nose_ned_m, retime, sample
@@ -261,6 +265,13 @@ class Guidance:
         if trigger in RETURNS and m.reference is not None and m.reference.kind == "point":
             self._back_off(st, f"{reason}: on with the back-off", m.retries)  # from here
             return
+        if trigger in RETURNS and too_near_to_plan(
+                cfg, sample(coast_for(cfg, v), st.now + lead_s(cfg, m)).position_ned_m,
+                self._dock(m)):
+            why = resume_near_dock(cfg, st, v, self._dock(m), reason)
+            if why is not None:
+                self._abort(st, why)
+            return
         if trigger == "start" and join_plan(
                 st, v, m.preflight, cfg.problem.dock.position_ned_m,
                 max_gap_m=0.5 * cfg.replan_error_m, what="preflight plan", reason=reason):
@@ -334,9 +345,8 @@ class Guidance:
         t_start = st.now + lead_s(self.config, m)
         if error > cfg.replan_error_m and m.vehicle is not None:
             ref = coast_for(self.config, m.vehicle)  # off the plan: start from where the vehicle is
-        start = sample(ref, t_start).position_ned_m
-        if math.dist(start, self._dock(m)) < cfg.terminal_distance_m + 1.0:
-            st.set(last_plan_t_s=st.now)  # too near the dock to plan: the terminal run
+        if too_near_to_plan(cfg, sample(ref, t_start).position_ned_m, self._dock(m)):
+            st.set(last_plan_t_s=st.now)  # the terminal run
             return
         request_plan(self.config, st, trigger, ref)
 

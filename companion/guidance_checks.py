@@ -116,7 +116,9 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
     (:func:`companion.guidance_reference.nose_ned_m`: what the funnel catches):
 
     - a pass through the mouth plane in the entry direction within ``crossing_zone_m`` of
-      the axis: off the mouth (farther than its radius), abort; else hold;
+      the axis: off the mouth (farther than its clearance, the radius less the hull's,
+      where the hull meets the rim: the emulator judges a collision there), abort; else
+      hold;
     - a pass through the throat plane within the mouth radius: docked;
     - inside the funnel (between the planes, within the mouth radius): hold;
     - on the terminal run, within ``CONE_CHECK_M`` before the mouth: the approach against
@@ -128,8 +130,10 @@ def mouth_verdict(cfg: GuidanceConfig, dock: Vec3, previous_ned_m: Vec3 | None,
     if previous_ned_m is not None:
         r = _crossing(cfg, dock, 0.0, previous_ned_m, position_ned_m)
         if r is not None and r <= cfg.crossing_zone_m:
-            if r > cfg.mouth_radius_m:
-                return Verdict("abort", f"crossed the mouth plane {r:.2f} m off the axis")
+            clearance = cfg.mouth_radius_m - cfg.hull_radius_m
+            if r > clearance:  # the hull meets the rim
+                return Verdict("abort", f"crossed the mouth plane {r:.2f} m off the axis "
+                                        f"(clearance {clearance:.2f} m)")
             return Verdict("hold")
         r = _crossing(cfg, dock, cfg.dock_length_m, previous_ned_m, position_ned_m)
         if r is not None and r <= cfg.mouth_radius_m:

@@ -9,9 +9,12 @@ import math
 import numpy as np
 
 from companion.config import Vec3
+from companion.guidance_checks import axis_run_refused
 from companion.guidance_reference import (
     adopt,
+    axis_line,
     coast_line,
+    dock_frame,
     is_loiter,
     loiter_circle,
     loiter_path,
@@ -34,6 +37,12 @@ from companion.planner import PlanResult
 from companion.telemetry import VehicleState
 
 JOIN_HEADING_MAX_RAD = math.radians(30.0)
+# assumed: back on the terminal run, a vehicle turning faster than this share of its
+# heading-rate limit off the reference's turn is still in the turn the autopilot's hold
+# left it in, and overshoots the line in the seconds left. After 4 s link cuts 8 m out it
+# turned 7.5-7.8 deg/s (limit 10), rejoined the plan and struck the rim 2 of 3 times
+# (the third docked 0.48 m off); after 3 s position losses 4.5 m out, 1.5-2.1 deg/s, docked
+RESUME_TURN_SHARE = 0.5
 AGAIN = " (again)"  # the trigger of a plan asked once more in planning: asked no more
 # assumed: a loiter circle keeps this share of the stand-off distance before the plan's
 # end along the dock axis
@@ -113,16 +122,17 @@ def retry_line(cfg: GuidanceConfig, v: VehicleState, dock: Vec3) -> Reference:
 
 
 def join_plan(st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
-              max_gap_m: float, what: str, reason: str) -> bool:
+              max_gap_m: float, what: str, reason: str, done_max: float = 0.5) -> bool:
     """Track ``plan`` from its point nearest the vehicle when the vehicle is on it (within
-    ``max_gap_m``, heading within 30 deg, half of it still ahead): no planning delay."""
+    ``max_gap_m``, heading within 30 deg, at most ``done_max`` of it flown): no planning
+    delay."""
     if plan is None or plan.trajectory is None:
         return False
     tr = plan.trajectory
     i, gap = nearest(tr, v.position_ned_m)
     heading = abs(math.remainder(float(tr.yaw_rad[i]) - v.yaw_rad, 2.0 * math.pi))
     if gap > max_gap_m or heading > JOIN_HEADING_MAX_RAD or (
-            float(tr.t_s[i]) > 0.5 * tr.duration_s):
+            float(tr.t_s[i]) > done_max * tr.duration_s):
         return False
     t0 = v.position_t_boot_s - float(tr.t_s[i])
     st.set(reference=Reference("plan", t0, plan=plan), plan_dock_ned_m=dock,
@@ -130,6 +140,57 @@ def join_plan(st: Step, v: VehicleState, plan: PlanResult | None, dock: Vec3, *,
     st.go(GuidanceState.TRACKING, f"{reason}, on the {what} ({gap:.1f} m off, "
                                   f"{float(tr.t_s[i]):.1f} s in): tracking it")
     return True
+
+
+def too_near_to_plan(cfg: GuidanceConfig, start_ned_m: Vec3, dock: Vec3) -> bool:
+    """Whether a plan from ``start_ned_m`` would start on the terminal run (within
+    ``terminal_distance_m`` of the mouth, and a metre more): none is asked there."""
+    return math.dist(start_ned_m, dock) < cfg.terminal_distance_m + 1.0
+
+
+def resume_near_dock(cfg: GuidanceConfig, st: Step, v: VehicleState, dock: Vec3,
+                     reason: str) -> str | None:
+    """A link or GUIDED back where a plan would start on the terminal run: on with the last
+    plan when the vehicle is still on it (however much of it was flown), else down the
+    dock axis when the vehicle is before the mouth, heading within 30 deg of the run's
+    heading and able to line up (:func:`axis_run_refused`); either only while the vehicle
+    turns within ``RESUME_TURN_SHARE`` of the heading-rate limit of the reference's turn.
+    None when resumed so; else why not (the caller backs off). A plan asked there was
+    refused 3.9 m from the mouth (failed, where the emulator judged docked), or came back
+    after the coast line had been streamed into the rim."""
+    near = math.dist(v.position_ned_m, dock)
+    ref = st.m.reference
+    rate_max = RESUME_TURN_SHARE * cfg.problem.limits.yaw_rate_max_rad_s
+    if ref is not None and ref.kind == "plan" and ref.plan is not None and (
+            ref.plan.trajectory is not None):
+        tr = ref.plan.trajectory
+        i, _ = nearest(tr, v.position_ned_m)
+        turn = v.yaw_rate_rad_s - float(tr.yaw_rate_rad_s[i])
+        if abs(turn) > rate_max:
+            return (f"{reason} {near:.1f} m from the mouth, too near to plan: turning "
+                    f"{math.degrees(turn):+.1f} deg/s off the plan's turn")
+        if join_plan(st, v, ref.plan, dock, max_gap_m=cfg.replan_error_m, what="last plan",
+                     reason=f"{reason} {near:.1f} m from the mouth", done_max=1.0):
+            st.set(pending=None)
+            return None
+    if abs(v.yaw_rate_rad_s) > rate_max:
+        return (f"{reason} {near:.1f} m from the mouth, too near to plan: turning "
+                f"{math.degrees(v.yaw_rate_rad_s):+.1f} deg/s")
+    axis = axis_line(cfg, dock, st.now)
+    assert axis.yaw_rad is not None
+    along, radial = dock_frame(cfg.problem, dock, v.position_ned_m)
+    heading = abs(math.remainder(axis.yaw_rad - v.yaw_rad, 2.0 * math.pi))
+    why = axis_run_refused(cfg, dock, v)
+    if why is None and along >= 0.0 and radial > cfg.mouth_radius_m:
+        why = f"past the mouth plane {radial:.2f} m off the axis"
+    if why is None and heading > JOIN_HEADING_MAX_RAD:
+        why = f"heading {math.degrees(heading):.0f} deg off the run down the dock axis"
+    if why is not None:
+        return f"{reason} {near:.1f} m from the mouth, too near to plan: {why}"
+    st.go(GuidanceState.TERMINAL, f"{reason} {near:.1f} m from the mouth, too near to plan: "
+                                  "down the dock axis", reference=axis, plan_dock_ned_m=dock,
+          pending=None)
+    return None
 
 
 def take_up(cfg: GuidanceConfig, st: Step, p: PendingPlan, r: PlanResult, latency: float
@@ -142,8 +203,10 @@ def take_up(cfg: GuidanceConfig, st: Step, p: PendingPlan, r: PlanResult, latenc
         if not r.feasible:
             # the planner is deterministic: the same problem again gives the same answer,
             # so the retries left are not spent on it; the coast line or the back-off was
-            # streamed: hold
-            code = EXIT_NO_PLAN if st.m.retries == 0 else EXIT_GAVE_UP
+            # streamed: hold. No feasible plan (exit 3) is the first plan's answer alone:
+            # after a link or GUIDED came back mid-run, or at a retry, the run gave up (4)
+            first = p.trigger in ("start", "start" + AGAIN)
+            code = EXIT_NO_PLAN if first and st.m.retries == 0 else EXIT_GAVE_UP
             left = cfg.max_retries - st.m.retries
             fail_holding(st, f"no feasible plan ({p.trigger}): {why}: holding"
                              + (f" ({left} retries left unused)" if st.m.retries and left

@@ -2,7 +2,8 @@
 
 Exit codes: 0 docked (or stopped by SIGINT/SIGTERM), 1 the link cannot be opened, 2 bad
 input (the config, an option, a malformed connection string, an unreadable signing key),
-3 no feasible plan (nothing streamed), 4 gave up (retries spent or max time).
+3 no feasible plan (the preflight's, nothing streamed, or the first plan's), 4 gave up
+(retries spent, no plan after a return or at a retry, or max time).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from companion.arguments import positive_float
 from companion.atomic_write import unusable_output_folder
-from companion.daemon import Daemon, DaemonOptions
+from companion.daemon import Daemon, DaemonOptions, DaemonResult
 from companion.errors import CompanionError, ConfigError, LinkError, LinkSettingError, LogError
 from sitl_sim.sim_config import load_whole_scenario
 
@@ -72,13 +73,19 @@ def run(ns: argparse.Namespace) -> int:
     except CompanionError as exc:
         err.write(f"companion run: {exc}\n")
         return 1
-    where = f" (log {result.log_path})" if result.log_path else ""
-    c = daemon.counts
-    where += (f"; frames in {c['/mavlink/in']}, out {c['/mavlink/out']}, "
-              f"setpoints {c['setpoints']}")
-    if result.exit_code == 3:
-        err.write(f"companion run: no feasible plan, nothing streamed: {result.reason}{where}\n")
-    else:
-        err.write(f"companion run: {result.state.value}: {result.reason}; "
-                  f"{result.setpoints_sent} setpoints sent{where}\n")
+    err.write(final_line(result, daemon.counts) + "\n")
     return result.exit_code
+
+
+def final_line(result: DaemonResult, counts: dict[str, int]) -> str:
+    """The run's last line on stderr: how it ended, why, what was sent, where the log is.
+    "nothing streamed" only when nothing was (an infeasible first plan follows the coast
+    line and its hold; a run back from a link loss had streamed hundreds)."""
+    where = f" (log {result.log_path})" if result.log_path else ""
+    where += (f"; frames in {counts['/mavlink/in']}, out {counts['/mavlink/out']}, "
+              f"setpoints {counts['setpoints']}")
+    if result.exit_code == 3 and result.setpoints_sent == 0:
+        return f"companion run: no feasible plan, nothing streamed: {result.reason}{where}"
+    what = "no feasible plan" if result.exit_code == 3 else result.state.value
+    return (f"companion run: {what}: {result.reason}; {result.setpoints_sent} setpoints "
+            f"sent{where}")

@@ -82,6 +82,7 @@ class Rig:
     armed: bool = False
     velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)
     yaw: float = 0.0
+    yaw_rate: float = 0.0
     log: list[Action] = field(default_factory=list)
     # (time, north) of the last position sample when positions stop and attitudes go on
     position_frozen: tuple[float, float] | None = None
@@ -89,7 +90,8 @@ class Rig:
     def state(self) -> VehicleState:
         pos_t, north = self.position_frozen or (self.t, self.north)
         return VehicleState(self.t, pos_t, self.t, (north, self.east, 10.0), self.velocity,
-                            0.0, 0.0, self.yaw, 0.0, self.mode, "GUIDED" if self.mode == 4
+                            0.0, 0.0, self.yaw, self.yaw_rate, self.mode,
+                            "GUIDED" if self.mode == 4
                             else f"MODE_{self.mode}", self.armed)
 
     def step(self, *inputs: GuidanceInput, telemetry: bool = True) -> list[Action]:
@@ -979,3 +981,98 @@ def test_retiming_keeps_the_reference_abreast_of_a_late_vehicle() -> None:
     sp = setpoints(rig.log)[-1].setpoint
     assert abs(sp.position_ned_m[0] - rig.north) < 0.5, (sp.position_ned_m, rig.north)
     assert rig.memory.state == S.TRACKING
+
+
+def terminal_rig(north: float = 90.0, **kw: object) -> Rig:
+    """On the terminal run, on the plan, ``100 - north`` metres from the mouth."""
+    rig = tracking_rig(**kw)
+    req = rig.request()
+    rig.north = north
+    rig.t = req.t_start_s + north - req.problem.start.position_ned_m[0]
+    rig.step()
+    assert rig.memory.state == S.TERMINAL, changes(rig.log)
+    return rig
+
+
+def pause_and_return(rig: Rig, *, east: float = 0.0, north: float | None = None,
+                     yaw: float = 0.0) -> list[Action]:
+    rig.mode = 2
+    rig.step()
+    rig.east, rig.yaw = east, yaw
+    if north is not None:
+        rig.north = north
+    rig.log.clear()
+    rig.mode = 4
+    return rig.step()
+
+
+def test_back_on_the_plan_on_the_terminal_run_it_flies_the_rest_without_planning() -> None:
+    # a plan from inside the corridor was refused 3.9 m from the mouth (failed, where the
+    # emulator judged docked) or came back after the coast line had run into the rim
+    rig = terminal_rig()
+    acts = pause_and_return(rig)
+    assert changes(acts) == [(S.TRACKING, "GUIDED and armed again 10.0 m from the mouth, on "
+                                          "the last plan (0.0 m off, 89.9 s in): tracking it")]
+    assert not [a for a in rig.log if isinstance(a, RequestPlan)]
+    assert setpoints(acts)
+    assert changes(rig.step())[0][0] == S.TERMINAL
+    # the link back there is the same
+    rig = terminal_rig(link_timeout_s=1.0)
+    rig.advance(2.0, telemetry=False, move=False)
+    assert rig.memory.state == S.LINK_LOST
+    rig.north = 92.0
+    rig.log.clear()
+    acts = rig.step()
+    assert changes(acts)[0][1].startswith("telemetry back in GUIDED 8.0 m from the mouth, on "
+                                          "the last plan"), changes(acts)
+    assert not [a for a in rig.log if isinstance(a, RequestPlan)]
+
+
+def test_off_the_plan_on_the_terminal_run_it_runs_down_the_axis() -> None:
+    rig = terminal_rig(replan_error_m=0.2)
+    acts = pause_and_return(rig, east=0.3)
+    assert changes(acts) == [(S.TERMINAL, "GUIDED and armed again 10.0 m from the mouth, too "
+                                          "near to plan: down the dock axis")]
+    assert rig.memory.reference is not None and rig.memory.reference.kind == "axis"
+    assert not [a for a in rig.log if isinstance(a, RequestPlan)]
+    assert setpoints(acts)
+
+
+@pytest.mark.parametrize(("north", "east", "yaw_deg", "why"), [
+    (96.1, 2.0, 0.0, "2.00 m off the dock axis 3.9 m before the mouth: too near to line up"),
+    (90.0, 0.3, 90.0, "heading 90 deg off the run down the dock axis"),
+    (100.5, 2.0, 0.0, "past the mouth plane 2.00 m off the axis")])
+def test_a_return_too_near_to_plan_or_line_up_backs_off(north: float, east: float,
+                                                        yaw_deg: float, why: str) -> None:
+    rig = terminal_rig(replan_error_m=0.2)
+    acts = pause_and_return(rig, north=north, east=east, yaw=math.radians(yaw_deg))
+    got = changes(acts)
+    assert got[0][0] == S.ABORT, got
+    assert got[0][1].startswith("GUIDED and armed again") and why in got[0][1], got
+    assert rig.memory.retries == 1
+    assert not [a for a in rig.log if isinstance(a, RequestPlan)]
+
+
+def test_an_infeasible_plan_after_a_return_mid_run_gives_up_not_no_plan() -> None:
+    # exit 3 is the scenario's "no feasible plan"; 342 setpoints had been streamed
+    rig = tracking_rig(replan_error_m=3.0)
+    acts = pause_and_return(rig, east=5.0)
+    assert changes(acts) == [(S.PLANNING, "GUIDED and armed again: replan")]
+    acts = rig.answer(straight_plan(rig.north, ok=False))
+    assert changes(acts)[-1] == (S.FAILED, "no feasible plan (mode return): violated: no_fly: "
+                                           "holding")
+    assert rig.memory.exit_code == 4
+
+
+@pytest.mark.parametrize("replan_error_m", [3.0, 0.2])  # on the plan; off it, the axis run
+def test_a_return_on_the_terminal_run_still_turning_backs_off(replan_error_m: float) -> None:
+    # after 4 s link cuts 8 m out the vehicle turned 7.5-7.8 deg/s in the autopilot's hold,
+    # rejoined the plan 0.1 m off it and struck the rim 2 of 3 times
+    rig = terminal_rig(replan_error_m=replan_error_m)
+    rig.yaw_rate = math.radians(6.0)
+    acts = pause_and_return(rig, east=0.3)
+    got = changes(acts)
+    assert got[0][0] == S.ABORT and "too near to plan: turning +6.0 deg/s" in got[0][1], got
+    rig = terminal_rig(replan_error_m=replan_error_m)
+    rig.yaw_rate = math.radians(4.0)  # within half the limit (10 deg/s): resumed
+    assert changes(pause_and_return(rig, east=0.3))[0][0] in (S.TRACKING, S.TERMINAL)

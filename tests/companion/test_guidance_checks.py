@@ -39,6 +39,12 @@ def test_through_the_mouth_on_the_axis_holds_then_docks_past_the_throat(cfg) -> 
 def test_crossing_the_mouth_plane_off_the_axis_aborts(cfg) -> None:
     v = mouth_verdict(cfg, DOCK, (99.8, 0.0, 10.7), (100.2, 0.0, 10.7), terminal=True)
     assert v.outcome == "abort" and "0.70 m off the axis" in v.reason
+    # inside the mouth radius (0.6 m) but past its clearance (0.505 m with the hull's
+    # 0.095 m): the hull meets the rim, which the emulator judges a collision; it held
+    rim = mouth_verdict(cfg, DOCK, (99.8, 0.0, 10.55), (100.2, 0.0, 10.55), terminal=True)
+    assert rim.outcome == "abort" and "0.55 m off the axis (clearance 0.51 m)" in rim.reason
+    inside = mouth_verdict(cfg, DOCK, (99.8, 0.0, 10.5), (100.2, 0.0, 10.5), terminal=True)
+    assert inside.outcome == "hold"
     beside = mouth_verdict(cfg, DOCK, (99.9, 2.9, 10.0), (100.1, 2.9, 10.0), terminal=False)
     assert beside.outcome == "abort"  # beside the rim: still an attempt at the dock
     # farther out than the crossing zone (3 m) a pass is manoeuvring, not judged

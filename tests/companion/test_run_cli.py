@@ -201,3 +201,21 @@ def test_ctrl_c_to_the_process_group_exits_0_without_a_traceback(tmp_path: Path,
     assert err.count("\n") == 1, err
     (log,) = logs.glob("*.mcap")
     assert open_recording(log).clean
+
+
+def test_the_last_line_says_nothing_streamed_only_when_nothing_was() -> None:
+    from companion.daemon import DaemonResult  # noqa: PLC0415
+    from companion.guidance import GuidanceState  # noqa: PLC0415
+    from companion.run_cli import final_line  # noqa: PLC0415
+
+    counts = {"/mavlink/in": 10, "/mavlink/out": 5, "setpoints": 0}
+
+    def line(code: int, sent: int) -> str:
+        result = DaemonResult(code, GuidanceState.FAILED, "why", None, 10, 5, sent, 0)
+        return final_line(result, {**counts, "setpoints": sent})
+
+    assert line(3, 0).startswith("companion run: no feasible plan, nothing streamed: why;")
+    # the first plan infeasible, after its coast line and the hold: it said "nothing
+    # streamed" with 342 setpoints sent
+    assert line(3, 342).startswith("companion run: no feasible plan: why; 342 setpoints sent")
+    assert line(4, 342).startswith("companion run: failed: why; 342 setpoints sent")

@@ -97,6 +97,27 @@ def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(
     assert not during, f"want no setpoint while the link is lost, got {during[:5]}"
 
 
+def test_a_position_lost_on_the_terminal_run_is_flown_in_on_the_plan(tmp_path: Path) -> None:
+    # back 4.4 m from the mouth, the daemon planned from there: the planner refused a
+    # start so near, and the daemon failed (exit 3) where the emulator judged it docked;
+    # a little farther out, the coast line streamed meanwhile ran into the rim
+    fault = "position_loss_start_s = 34.0\nposition_loss_duration_s = 3.0"
+    with loop(tmp_path, with_sections(sim=f"[sim.faults]\n{fault}")) as lp:
+        lp.start_emulator(speedup=5.0)
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    log = lp.session_log()
+    st = [m for _lt, m in states(log)]
+    lost = [i for i, m in enumerate(st) if m["state"] == "link_lost"]
+    assert len(lost) == 1 and st[lost[0] - 1]["state"] == "terminal", st
+    back = st[lost[0] + 1]
+    assert back["state"] == "tracking" and "m from the mouth, on the last plan" in (
+        back["reason"]), back
+    triggers = [m["trigger"] for _lt, m in read_topics(log, "/plan")["/plan"]]
+    assert "link return" not in triggers, triggers
+
+
 def test_a_link_lost_for_good_ends_the_run_at_the_max_time(tmp_path: Path) -> None:
     # the telemetry stops at 15 s and never comes back: the run's time goes on at the
     # vehicle clock's last rate (5 vehicle s per wall s), so --max-time 25 ends the daemon;
