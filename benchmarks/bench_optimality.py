@@ -26,7 +26,13 @@ import sys
 import numpy as np
 
 from benchmarks.bench_planner import PAPER, SUITE_SEED
-from benchmarks.collocation import VARIANTS, CollocationResult, check_solution, solve_min_time
+from benchmarks.collocation import (
+    INTERVALS,
+    VARIANTS,
+    CollocationResult,
+    check_solution,
+    solve_min_time,
+)
 from benchmarks.stats import summary, timed
 from companion.config import Scenario, load_scenario
 from companion.planner import plan, problem_from_scenario
@@ -70,7 +76,7 @@ def _reference(problem: DockingProblem, variant: str, idvd: Trajectory | None, i
 
 
 def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps: int = 1,
-            intervals: int = 80) -> dict:
+            intervals: int = INTERVALS) -> dict:
     """IDVD against the reference on one problem: one dict per variant."""
     idvd = plan(problem)
     t_idvd = statistics.median(timed(lambda: plan(problem), reps)) if reps > 1 else (
@@ -141,7 +147,7 @@ MESH_VARIANTS = ("matched", "idvd-kinematics")
 def mesh_study(problem: DockingProblem, intervals: tuple[int, ...],
                variants: tuple[str, ...] = MESH_VARIANTS) -> list[dict]:
     """The reference's optimum and solve time on ``problem`` at each number of shooting
-    intervals: how far the table's figure (80) is from a finer mesh's. With piecewise-
+    intervals: how far the table's figure (``INTERVALS``) is from another mesh's. With piecewise-
     constant controls a finer mesh has more freedom (the optimum falls towards the
     continuous one), and between nodes a path cuts the cone and the spheres less."""
     idvd = plan(problem)

@@ -82,6 +82,12 @@ LOOSE_FACTOR = 2.0
 # the nodes before the cone's are held this much outside approach_length: on it, IPOPT left
 # one there (the limit active), which the planner's check counts as within it
 BALL_MARGIN_M = 0.01
+# shooting intervals: the coarsest mesh whose optimum is within 0.1 % of the next finer one's
+# and whose paths cut the approach cone between nodes by less than the mouth's clearance
+# (0.5 m). At 80 the suite's paths cut it by up to 1.58 m (matched) and 1.28 m
+# (idvd-kinematics); at 160 by 0.27 and 0.39 m; the paper optimum moved 0.11 % and 0.02 %
+# from 80 to 160, 0.03 % and 0.01 % from 160 to 240 (``bench_optimality --mesh``)
+INTERVALS = 160
 PRINT_LEVEL = 0
 STATE_NAMES = ("n", "e", "d", "yaw", "pitch", "surge")
 CONTROL_NAMES = ("yaw_rate", "pitch_rate", "surge_accel", "sway", "heave")
@@ -228,8 +234,8 @@ def _cone_nodes(problem: DockingProblem, positions: np.ndarray) -> tuple[int, ..
 
 
 def solve_min_time(problem: DockingProblem, variant: str = "matched",
-                   initial: Trajectory | None = None, *, intervals: int = 80, substeps: int = 2,
-                   max_iter: int = 3000) -> CollocationResult:
+                   initial: Trajectory | None = None, *, intervals: int = INTERVALS,
+                   substeps: int = 2, max_iter: int = 3000) -> CollocationResult:
     """Minimum-time solution of ``problem`` (see the module docstring), initialised from
     ``initial`` (an IDVD plan's trajectory) or from the planner's coarse route."""
     import casadi as ca  # noqa: PLC0415 (optional dependency: imported only when used)
