@@ -11,7 +11,7 @@ import argparse
 import contextlib
 import json
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from companion.atomic_write import same_file, unusable_output_file, unusable_output_folder
@@ -176,6 +176,20 @@ def _open_truth(path: str, session: Recording) -> Recording:
     return truth
 
 
+@contextlib.contextmanager
+def _content_errors(where: str) -> Iterator[None]:
+    """A log whose topics hold messages other than this companion's (another writer's
+    encoding, JSON without the fields it writes, values of the wrong type or shape) is bad
+    input: one line naming the file and what was wrong, not a traceback."""
+    try:
+        yield
+    except LogError as exc:
+        raise LogError(f"{where}: {exc}") from exc
+    except (KeyError, ValueError, TypeError, AttributeError, IndexError) as exc:
+        raise LogError(f"{where}: a message is not what a companion session log holds "
+                       f"({type(exc).__name__}: {exc})") from exc
+
+
 def run_review(ns: argparse.Namespace) -> int:
     """Run a parsed review command; returns the exit code."""
     out, err = sys.stdout, sys.stderr
@@ -193,12 +207,15 @@ def run_review(ns: argparse.Namespace) -> int:
             raise LogError(f"{ns.log}: not a companion session log (no session record and "
                            "no session topic; an emulator truth log goes after --truth)")
         truth = _open_truth(ns.truth, rec) if ns.truth else None
-        data = load_session(rec, truth)
-        summary = summarize(data)
+        where = ns.log + (f" (or --truth {ns.truth})" if ns.truth else "")
+        with _content_errors(where):
+            data = load_session(rec, truth)
+            summary = summarize(data)
         made = _make_folders([(opt, f) for opt, f in (("--csv", ns.csv), ("--plots", ns.plots))
                               if f])
         try:
-            notes = _run_exports(ns, rec, data)
+            with _content_errors(where):
+                notes = _run_exports(ns, rec, data)
         except LogError:
             _remove_empty(made)  # a folder made for an export that then failed
             raise

@@ -126,12 +126,24 @@ class Recording:
         return self.counts.get(topic, 0)
 
     def json(self, topic: str) -> list[dict[str, Any]]:
-        """The decoded JSON messages of a topic (empty if absent)."""
+        """The decoded JSON messages of a topic (empty if absent). LogError when the
+        channel's messages are not JSON objects: another writer's topic of the same name
+        (Foxglove's own ``/log`` in protobuf, say), not this companion's."""
         m = self.messages.get(topic)
         if m is None:
             return []
+        info = self.channels.get(topic)
+        if info is not None and info.message_encoding != "json":
+            raise LogError(f"{topic}: message encoding {info.message_encoding!r}, not json: "
+                           "not this companion's topic")
         loads = json.loads
-        return [loads(d) for d in m.data]
+        try:
+            out = [loads(d) for d in m.data]
+        except (ValueError, UnicodeDecodeError) as exc:  # JSONDecodeError is a ValueError
+            raise LogError(f"{topic}: a message is not JSON ({exc})") from exc
+        if not all(isinstance(x, dict) for x in out):
+            raise LogError(f"{topic}: a message is not a JSON object")
+        return out
 
     def raw(self, topic: str) -> TopicMessages:
         return self.messages.get(topic) or TopicMessages(np.zeros(0, np.int64), [])

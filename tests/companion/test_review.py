@@ -653,3 +653,38 @@ def test_an_unreadable_truth_log_names_truth(tmp_path, content) -> None:
     code, out, err = _run(str(SESSION), "--truth", str(truth))
     assert code == 2 and out == "" and err.count("\n") == 1, err
     assert f"--truth {truth}: " in err, err
+
+
+def _one_topic_log(path: Path, topic: str, encoding: str, data: bytes) -> Path:
+    from mcap.writer import Writer  # noqa: PLC0415
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="test")
+        schema = w.register_schema(name="x", encoding="jsonschema" if encoding == "json"
+                                   else "protobuf", data=b"{}")
+        channel = w.register_channel(topic=topic, message_encoding=encoding,
+                                     schema_id=schema)
+        w.add_message(channel_id=channel, log_time=1, data=data, publish_time=0)
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize(("topic", "encoding", "data", "why"), [
+    # Foxglove's own foxglove.Log in protobuf on a topic of this companion's name
+    ("/log", "protobuf", b"\x08\x01\x12\x03abc", "/log: message encoding 'protobuf', not json"),
+    ("/vehicle/state", "json", b"{not json", "/vehicle/state: a message is not JSON"),
+    ("/link/stats", "json", b"3", "/link/stats: a message is not a JSON object"),
+    ("/vehicle/state", "json", b'{"foo": 1}', "(KeyError: 't_boot_s')"),
+    ("/plan", "json", b"{}", "(KeyError: 'trigger')"),
+    ("/log", "json", b'{"level": "high"}', "(ValueError: invalid literal"),
+])
+def test_a_log_of_other_messages_on_the_session_topics_is_bad_input(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], topic: str, encoding: str,
+        data: bytes, why: str) -> None:
+    # each ended in a traceback (exit 1): JSONDecodeError, KeyError, ValueError, TypeError
+    log = _one_topic_log(tmp_path / "other.mcap", topic, encoding, data)
+    assert review_main([str(log)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"companion review: {log}: "), err
+    assert why in err, err

@@ -41,6 +41,17 @@ def assert_docked(result: dict[str, Any], out: str) -> None:
     assert result["approach_angle_deg"] < 20.0, result
 
 
+def docked_at_5x(tmp_path: Path, text: str) -> Path:
+    """Fly ``text`` with the emulator at 5x; assert the daemon ended 0 and the vehicle
+    docked; the session log."""
+    with loop(tmp_path, text) as lp:
+        lp.start_emulator(speedup=5.0)
+        result = lp.wait_result(90.0)
+        assert lp.wait_daemon(20.0) == 0, lp.output()
+    assert_docked(result, lp.output())
+    return lp.session_log()
+
+
 def states(log: Path) -> list[tuple[int, dict[str, Any]]]:
     return read_topics(log, "/guidance/state")["/guidance/state"]
 
@@ -71,15 +82,10 @@ def test_docks_with_5_percent_packet_loss_each_way(tmp_path: Path) -> None:
 ], ids=["blackout", "position-lost"])
 def test_telemetry_blackout_stops_the_stream_then_replans_and_docks(
         tmp_path: Path, fault: str, lost_why: str) -> None:
-    text = with_sections(companion="link_timeout_s = 1.0", sim=f"[sim.faults]\n{fault}")
-    with loop(tmp_path, text) as lp:
-        # one link loss is asserted: at 20x the 1 s timeout is 50 ms of wall time, a stall
-        # a busy machine can give a process and a second, spurious loss; at 5x it is 200 ms
-        lp.start_emulator(speedup=5.0)
-        result = lp.wait_result(90.0)
-        assert lp.wait_daemon(20.0) == 0, lp.output()
-    assert_docked(result, lp.output())
-    log = lp.session_log()
+    # one link loss is asserted: at 20x the 1 s timeout is 50 ms of wall time, a stall
+    # a busy machine can give a process and a second, spurious loss; at 5x it is 200 ms
+    log = docked_at_5x(tmp_path, with_sections(companion="link_timeout_s = 1.0",
+                                               sim=f"[sim.faults]\n{fault}"))
     st = [m for _lt, m in states(log)]
     lost = [m for m in st if m["state"] == "link_lost"]
     assert len(lost) == 1, st
@@ -102,12 +108,7 @@ def test_a_position_lost_on_the_terminal_run_is_flown_in_on_the_plan(tmp_path: P
     # start so near, and the daemon failed (exit 3) where the emulator judged it docked;
     # a little farther out, the coast line streamed meanwhile ran into the rim
     fault = "position_loss_start_s = 34.0\nposition_loss_duration_s = 3.0"
-    with loop(tmp_path, with_sections(sim=f"[sim.faults]\n{fault}")) as lp:
-        lp.start_emulator(speedup=5.0)
-        result = lp.wait_result(90.0)
-        assert lp.wait_daemon(20.0) == 0, lp.output()
-    assert_docked(result, lp.output())
-    log = lp.session_log()
+    log = docked_at_5x(tmp_path, with_sections(sim=f"[sim.faults]\n{fault}"))
     st = [m for _lt, m in states(log)]
     lost = [i for i, m in enumerate(st) if m["state"] == "link_lost"]
     assert len(lost) == 1 and st[lost[0] - 1]["state"] == "terminal", st
