@@ -96,6 +96,7 @@ class DaemonResult:
     frames_out: int
     setpoints_sent: int
     bad_data: int
+    log_error: str = ""  # what stopped the session log's writing (a full disk), if anything
 
 
 def check_companion_files(scenario: Scenario) -> None:
@@ -269,9 +270,11 @@ class Daemon:
             if slog is not None:
                 slog.close()
         st = link.stats()
+        err = slog.error if slog is not None else None
         return DaemonResult(code, self.memory.state, self.memory.reason,
                             slog.path if slog is not None else None, st.frames_in,
-                            st.frames_out, st.setpoints_sent, st.bad_data)
+                            st.frames_out, st.setpoints_sent, st.bad_data,
+                            "" if err is None else str(err))
 
     def _wait_s(self) -> float:
         m = self.memory

@@ -20,6 +20,7 @@ caller handed the message over, unless the caller passes its own.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import json
 import logging
 import math
@@ -249,9 +250,23 @@ class McapJsonWriter:
             except (OSError, ValueError) as exc:
                 self._error = exc
                 _LOG.error("%s: cannot finish the log: %s", self.path, exc)
-        self._file.close()
+        try:
+            self._file.close()  # flushes what is buffered: a full disk fails here too
+        except OSError as exc:
+            self._error = self._error or exc
+            _LOG.error("%s: cannot close the log: %s", self.path, exc)
+        if self._error is not None:
+            self._remove_if_empty()
         if lost:
             _LOG.warning("%s: %d messages dropped (queue full)", self.path, sum(lost.values()))
+
+    def _remove_if_empty(self) -> None:
+        """A log that failed before a byte reached the disk (a full disk from the start) is
+        an empty file no reader can open: removed, the error already said."""
+        with contextlib.suppress(OSError):
+            if self.path.stat().st_size == 0:
+                self.path.unlink()
+                _LOG.error("%s: removed: nothing could be written", self.path)
 
     def __enter__(self) -> McapJsonWriter:
         return self
@@ -348,6 +363,11 @@ class JsonLogFile:
     def dropped(self) -> dict[str, int]:
         """Messages dropped because the writer fell behind, per topic (normally empty)."""
         return self._w.dropped()
+
+    @property
+    def error(self) -> BaseException | None:
+        """What stopped the writing (a full disk, say), or None."""
+        return self._w.error
 
     def close(self) -> None:
         """Finish the file (summary and footer). Idempotent."""

@@ -82,6 +82,9 @@ def final_line(result: DaemonResult, counts: dict[str, int]) -> str:
     "nothing streamed" only when nothing was (an infeasible first plan follows the coast
     line and its hold; a run back from a link loss had streamed hundreds)."""
     where = f" (log {result.log_path})" if result.log_path else ""
+    if result.log_path and result.log_error:
+        gone = "" if result.log_path.exists() else ", nothing of it kept"
+        where = f" (log {result.log_path} not written whole: {result.log_error}{gone})"
     where += (f"; frames in {counts['/mavlink/in']}, out {counts['/mavlink/out']}, "
               f"setpoints {counts['setpoints']}")
     if result.exit_code == 3 and result.setpoints_sent == 0:

@@ -166,6 +166,7 @@ class Emulator:
             raise
         self.on_step: list[StepHook] = []
         self.result: DockResult | None = None
+        self.write_errors: list[str] = []  # outputs the run could not write (a full disk)
         self.truth: TruthRecorder | None = None
         if options.truth_log_path is not None:
             try:
@@ -215,6 +216,10 @@ class Emulator:
             self.close()
             if self.truth is not None:
                 self.truth.close(self.result_dict() if self.result is not None else None)
+                err = self.truth.log.error
+                if err is not None:
+                    self.write_errors.append(f"--log {self.options.truth_log_path}: "
+                                             f"cannot be written ({err})")
         return self.result
 
     # ------------------------------------------------------------------ one step
@@ -253,7 +258,12 @@ class Emulator:
             return
         self.result = verdict
         if self.options.result_path is not None:
-            write_json_atomic(self.options.result_path, self.result_dict())
+            try:
+                write_json_atomic(self.options.result_path, self.result_dict())
+            except OSError as exc:  # a full disk, say: the run and its STATUSTEXT go on
+                self.write_errors.append(f"--result {self.options.result_path}: cannot be "
+                                         f"written ({exc.strerror or exc})")
+                log.error("%s", self.write_errors[-1])
         if self.truth is not None:
             self.truth.outcome(self.result_dict())
         if self.options.exit_on_dock and verdict.outcome != Outcome.TIMEOUT:

@@ -107,4 +107,6 @@ def main(argv: list[str] | None = None) -> int:
     if result is not None:
         print(f"sitl-sim: {result.outcome} at {result.sim_time_s:.1f} s "
               f"({result.reason})", file=sys.stderr)
-    return 0
+    for why in emulator.write_errors:
+        print(f"sitl-sim: error: {why}", file=sys.stderr)
+    return 1 if emulator.write_errors else 0

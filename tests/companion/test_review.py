@@ -670,7 +670,7 @@ def _one_topic_log(path: Path, topic: str, encoding: str, data: bytes) -> Path:
     return path
 
 
-@pytest.mark.parametrize(("topic", "encoding", "data", "why"), [
+@pytest.mark.parametrize("case", [
     # Foxglove's own foxglove.Log in protobuf on a topic of this companion's name
     ("/log", "protobuf", b"\x08\x01\x12\x03abc", "/log: message encoding 'protobuf', not json"),
     ("/vehicle/state", "json", b"{not json", "/vehicle/state: a message is not JSON"),
@@ -680,9 +680,10 @@ def _one_topic_log(path: Path, topic: str, encoding: str, data: bytes) -> Path:
     ("/log", "json", b'{"level": "high"}', "(ValueError: invalid literal"),
 ])
 def test_a_log_of_other_messages_on_the_session_topics_is_bad_input(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str], topic: str, encoding: str,
-        data: bytes, why: str) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        case: tuple[str, str, bytes, str]) -> None:
     # each ended in a traceback (exit 1): JSONDecodeError, KeyError, ValueError, TypeError
+    topic, encoding, data, why = case
     log = _one_topic_log(tmp_path / "other.mcap", topic, encoding, data)
     assert review_main([str(log)]) == 2
     err = capsys.readouterr().err

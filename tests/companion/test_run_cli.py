@@ -219,3 +219,8 @@ def test_the_last_line_says_nothing_streamed_only_when_nothing_was() -> None:
     # streamed" with 342 setpoints sent
     assert line(3, 342).startswith("companion run: no feasible plan: why; 342 setpoints sent")
     assert line(4, 342).startswith("companion run: failed: why; 342 setpoints sent")
+    # a full disk: the log's error is said, the run's own exit code kept
+    full = DaemonResult(4, GuidanceState.FAILED, "why", Path("/nonexistent/s.mcap"), 10, 5,
+                        3, 0, "[Errno 28] No space left on device")
+    assert ("(log /nonexistent/s.mcap not written whole: [Errno 28] No space left on device, "
+            "nothing of it kept)") in final_line(full, counts)

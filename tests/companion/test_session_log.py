@@ -347,3 +347,48 @@ def test_truth_log_round_trip_and_outcome_needs_its_key(tmp_path: Path) -> None:
     assert rec.json("/truth/outcome") == [{"time_s": 3.0, "result": {
         "outcome": "missed", "sim_time_s": 3.0, "mouth_offset_m": 0.9}}]
     assert validate_all(tmp_path / "t.mcap") == 3
+
+
+class _FullDisk:
+    """A buffered file on a full disk: writes are taken into the buffer, and every flush
+    and close raises ENOSPC, as the kernel's answer comes back."""
+
+    def __init__(self, f: object) -> None:
+        self._f = f
+
+    def write(self, data: bytes) -> int:
+        return len(data)
+
+    def flush(self) -> None:
+        import errno  # noqa: PLC0415
+
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    close = flush
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._f, name)
+
+
+def test_a_full_disk_from_the_start_stops_the_log_quietly_and_leaves_no_empty_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # finish() raised OSError from the file's close (the daemon ended in a traceback, exit
+    # 1 instead of its own code) and left a 0-byte .mcap no reader could open
+    path = tmp_path / "s.mcap"
+    real_open = Path.open
+    opened: list[object] = []
+
+    def full_open(self: Path, *a: object, **k: object) -> object:
+        f = real_open(self, *a, **k)  # type: ignore[call-overload]
+        opened.append(f)
+        return _FullDisk(f) if self == path else f
+
+    monkeypatch.setattr(Path, "open", full_open)
+    w = McapJsonWriter(path)
+    h = w.register_json("/x", "x", {"type": "object"})
+    w.write_json(h, {"a": 1}, 1)
+    w.finish()  # no exception
+    for f in opened:
+        f.close()  # type: ignore[attr-defined]
+    assert isinstance(w.error, OSError) and w.error.errno == 28, w.error
+    assert not path.exists(), "an empty log is removed"

@@ -77,3 +77,26 @@ def test_a_timeouts_text_says_how_near_it_came_not_nan(tmp_path: Path) -> None:
     text = out.status_text()
     assert text == f"Dock: timeout closest {out.closest_approach_m:.2f}m", text
     assert "nan" not in text and len(text) <= 50
+
+
+def test_a_result_that_cannot_be_written_is_named_and_the_run_ends(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # a full disk raised out of the run: a traceback, no verdict printed, exit 1 unexplained
+    import errno  # noqa: PLC0415
+
+    from sitl_sim import app  # noqa: PLC0415
+
+    def full(path: Path, data: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(app, "write_json_atomic", full)
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text())
+    sc = load_scenario(cfg)
+    result = tmp_path / "r.json"
+    emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=None, max_time_s=1.0,
+                                                         result_path=result))
+    out = emu.run()
+    assert out is not None and out.outcome == "timeout"
+    assert emu.write_errors == [f"--result {result}: cannot be written (No space left on "
+                                "device)"]
