@@ -23,10 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from companion.errors import LinkSettingError
+from companion.input_files import UnusableInputError, read_input_bytes
 
 logger = logging.getLogger(__name__)
 
 KEY_LENGTH = 32
+MAX_KEY_FILE_BYTES = 1 << 16  # assumed: a passphrase file is far smaller
 SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
 
 
@@ -55,9 +57,11 @@ def load_signing_key(path: str | os.PathLike[str]) -> bytes:
     """Read a key file (see the module docstring); raises :class:`SigningKeyError`."""
     p = Path(path)
     try:
-        data = p.read_bytes()
+        data = read_input_bytes(p, MAX_KEY_FILE_BYTES)
     except OSError as exc:
         raise SigningKeyError(f"cannot read: {exc.strerror or exc}", p) from None
+    except UnusableInputError as exc:
+        raise SigningKeyError(str(exc), p) from None
     if len(data) == KEY_LENGTH:
         logger.info("signing key %s: 32 raw bytes", p)
         return data

@@ -16,7 +16,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from companion.config import MAX_CONFIG_BYTES
 from companion.errors import ConfigError
+from companion.input_files import UnusableInputError, read_input_bytes
 from companion.table_reader import TableReader
 
 _PACKAGED = "remus100.toml"
@@ -322,9 +324,11 @@ def load_vehicle_params(path: str | Path | None = None) -> VehicleParams:
     else:
         shown = str(path)
         try:
-            text = Path(path).read_text(encoding="utf-8")
+            text = read_input_bytes(path, MAX_CONFIG_BYTES).decode("utf-8")
         except OSError as exc:
             raise ConfigError(shown, "file", f"cannot be read ({exc.strerror or exc})") from exc
+        except UnusableInputError as exc:
+            raise ConfigError(shown, "file", str(exc)) from exc
         except UnicodeDecodeError as exc:
             raise ConfigError(shown, "file", "is not UTF-8 text") from exc
     try:
