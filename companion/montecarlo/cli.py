@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 from contextlib import suppress
 from pathlib import Path
+from typing import Any
 
 from companion.config import SOLVERS
 from companion.daemon import check_companion_files
@@ -159,21 +160,47 @@ def run(ns: argparse.Namespace) -> int:
             "runs": ns.runs, "seed": ns.seed, "solver": ns.solver or sc.planner.solver,
             "closed_loop": ns.closed_loop, "udp": ns.udp,
             "workers": _workers(ns) or os.cpu_count(), "dask": ns.dask, "wall_time_s": wall}
+    written: list[Path] = []
+    try:
+        return _write(ns, out, written, name=sc.name, rows=rows, spec=spec, summary=summary,
+                      meta=meta, wall=wall)
+    except KeyboardInterrupt:
+        # the runs are done: the files written are kept, each whole (hours of runs are not
+        # thrown away), and the line says which; none written, the folder made goes too
+        if bar:
+            bar.close()
+        kept = ", ".join(str(p) for p in written)
+        err.write(f"{PROG}: interrupted while writing the campaign's files: "
+                  + (f"kept {kept} (each whole)\n" if written else "none written\n"))
+        if not written:
+            with suppress(OSError):
+                for q in made:
+                    q.rmdir()
+        raise
+
+
+def _write(ns: argparse.Namespace, out: Path, written: list[Path], *, name: str,
+           rows: list[dict[str, Any]], spec: CampaignSpec, summary: dict[str, Any],
+           meta: dict[str, Any], wall: float) -> int:
+    """The campaign's files, its table and its last line; each file written is appended to
+    ``written``."""
+    err = sys.stderr
     try:
         paths = write_campaign(out, rows, spec.columns, summary, meta,
-                               markdown=render_markdown(summary))
+                               markdown=render_markdown(summary), written=written)
     except CampaignWriteError as exc:
         err.write(f"{PROG}: --out {ns.out}: {exc}\n")
         return 2
     from companion.montecarlo.plots import save_fig6  # noqa: PLC0415 (slow import)
 
     try:
-        save_fig6(rows, out / FIGURE_PNG, title=f"{sc.name}: {_runs(ns.runs)} per experiment"
+        save_fig6(rows, out / FIGURE_PNG, title=f"{name}: {_runs(ns.runs)} per experiment"
                   f"{' (closed loop)' if ns.closed_loop else ''}")
     except OSError as exc:
         lost = CampaignWriteError(out / FIGURE_PNG, exc, list(paths.values()))
         err.write(f"{PROG}: --out {ns.out}: {lost}\n")
         return 2
+    written.append(out / FIGURE_PNG)
     sys.stdout.write(render_table(summary) + "\n")
     for exp, s in summary.items():
         if s["failures"]:

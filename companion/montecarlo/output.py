@@ -80,11 +80,11 @@ class CampaignWriteError(OSError):
 
 def write_campaign(out_dir: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str],
                    summary: dict[str, Any], meta: dict[str, Any], *,
-                   markdown: str = "") -> dict[str, Path]:
+                   markdown: str = "", written: list[Path] | None = None) -> dict[str, Path]:
     """Write rows.csv, rows.json, summary.json (and summary.md if ``markdown``) into
     ``out_dir``, the rows first (a campaign's data, hours of runs); their paths. Each file
-    is written atomically; a failure raises :class:`CampaignWriteError` naming the file
-    and those written before it."""
+    is written atomically, and appended to ``written`` once it is; a failure raises
+    :class:`CampaignWriteError` naming the file and those written before it."""
     files = {"rows_csv": (out_dir / ROWS_CSV, rows_csv(rows, columns)),
              "rows_json": (out_dir / ROWS_JSON, json.dumps(
                  jsonable([{c: r.get(c) for c in columns} for r in rows]),
@@ -94,11 +94,11 @@ def write_campaign(out_dir: Path, rows: Sequence[dict[str, Any]], columns: Seque
                  allow_nan=False) + "\n")}
     if markdown:
         files["summary_md"] = (out_dir / SUMMARY_MD, markdown + "\n")
-    written: list[Path] = []
+    written = [] if written is None else written
     for path, text in files.values():
         try:
             write_text_atomic(path, text)
         except OSError as exc:
-            raise CampaignWriteError(path, exc, written) from exc
+            raise CampaignWriteError(path, exc, list(written)) from exc
         written.append(path)
     return {name: path for name, (path, _text) in files.items()}

@@ -332,3 +332,33 @@ def test_the_udp_loop_runs_one_flight_at_a_time_unless_told() -> None:
     assert workers(p.parse_args([str(PAPER), "--closed-loop", "--udp", "--workers", "2"])) == 2
     assert workers(p.parse_args([str(PAPER), "--closed-loop"])) is None  # the core count
     assert montecarlo_cli._runs(1) == "1 run" and montecarlo_cli._runs(3) == "3 runs"
+
+
+@pytest.mark.parametrize("at", [1, 3], ids=["in-the-rows", "in-the-summary"])
+def test_a_ctrl_c_while_the_files_are_written_keeps_those_written_and_says_which(
+        fast_config: Path, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch,
+        at: int) -> None:
+    # the runs done, a Ctrl-C while the figure was drawn left 4 files and said only
+    # "interrupted", where the README promised none; the runs are kept, and named
+    real, calls = output.write_text_atomic, []
+
+    def interrupted_at(path, text) -> None:
+        calls.append(path)
+        if len(calls) == at:
+            raise KeyboardInterrupt
+        real(path, text)
+
+    monkeypatch.setattr(output, "write_text_atomic", interrupted_at)
+    out = tmp_path / "a" / "m"
+    code = main(["montecarlo", str(fast_config), "--experiment", "standard", "--runs", "2",
+                 "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 130 and err[-1] == "interrupted", err
+    if at == 1:  # nothing written: the folders the campaign made go too
+        assert err[0].endswith("interrupted while writing the campaign's files: none written")
+        assert not out.parent.exists()
+    else:
+        kept = [out / "rows.csv", out / "rows.json"]
+        assert err[0].endswith(f"kept {kept[0]}, {kept[1]} (each whole)"), err
+        assert sorted(p.name for p in out.iterdir()) == ["rows.csv", "rows.json"]
+        assert len(kept[0].read_text().splitlines()) == 3  # header and both runs
