@@ -19,7 +19,7 @@ from companion.atomic_write import same_file, unusable_output_file
 from companion.config import load_scenario
 from companion.errors import CompanionError, ConfigError, LinkError
 from sitl_sim import __version__
-from sitl_sim.app import Emulator, RunOptions, install_signal_handlers
+from sitl_sim.app import DivergedError, Emulator, RunOptions, install_signal_handlers
 from sitl_sim.links import check_url
 from sitl_sim.sim_config import sim_config_of
 
@@ -103,7 +103,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl-sim: error: {exc}", file=sys.stderr)
         return 1
     install_signal_handlers(emulator)
-    result = emulator.run()
+    try:
+        result = emulator.run()
+    except DivergedError as exc:
+        print(f"sitl-sim: error: {exc}", file=sys.stderr)
+        return 1
     if result is not None:
         print(f"sitl-sim: {result.outcome} at {result.sim_time_s:.1f} s "
               f"({result.reason})", file=sys.stderr)

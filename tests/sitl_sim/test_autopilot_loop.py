@@ -100,3 +100,21 @@ def test_a_result_that_cannot_be_written_is_named_and_the_run_ends(
     assert out is not None and out.outcome == "timeout"
     assert emu.write_errors == [f"--result {result}: cannot be written (No space left on "
                                 "device)"]
+
+
+def test_a_vehicle_whose_state_diverges_ends_the_run_with_the_reason(tmp_path: Path) -> None:
+    # a hull weight of 1e6 N (within the vehicle file's bounds) crashed the emulator in
+    # msg.pack (struct.error) or on a NaN, with a traceback
+    from sitl_sim.app import DivergedError  # noqa: PLC0415
+
+    packaged = Path(__file__).resolve().parents[2] / "sitl_sim" / "data" / "remus100.toml"
+    text = packaged.read_text(encoding="utf-8")
+    heavy = tmp_path / "heavy.toml"
+    heavy.write_text("\n".join("weight = 1e6" if line.startswith("weight =") else line
+                               for line in text.splitlines()) + "\n", encoding="utf-8")
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text(sim=f'vehicle_file = "{heavy}"'))
+    sc = load_scenario(cfg)
+    emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=None, max_time_s=5.0))
+    with pytest.raises(DivergedError, match="the vehicle's speed is .* m/s .at most 100."):
+        emu.run()
