@@ -41,6 +41,10 @@ ANGLE = Bound(360.0, " deg", "angles")
 # - any other number at most a million of its unit: 1000 km, 11.6 days, far past any
 #   docking, far inside float32 and within time_boot_ms (uint32 ms: 49.7 days).
 ANY = Bound(1.0e6, "", "any number")
+# - and a number that must be positive at least a millionth of its unit, the mirror of that
+#   bound: a heading-rate limit of 1e-320 deg/s (positive, subnormal) made the planner's
+#   turning radius infinite and ended in a NaN traceback
+POSITIVE_MIN = 1.0e-6
 
 
 class TableReader:
@@ -144,6 +148,9 @@ class TableReader:
             raise self.error(name, f"must be finite, got {value!r}")
         if positive and value <= 0.0:
             raise self.error(name, f"must be > 0, got {value!r}")
+        if positive and value < POSITIVE_MIN:
+            raise self.error(name, f"must be >= {POSITIVE_MIN:g} (a millionth of its unit: "
+                                   f"smaller is no physical value), got {value!r}")
         if non_negative and value < 0.0:
             raise self.error(name, f"must be >= 0, got {value!r}")
         if low is not None and value < low:

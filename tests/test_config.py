@@ -329,3 +329,13 @@ def test_a_config_error_crosses_processes_whole() -> None:
     back = pickle.loads(pickle.dumps(err))
     assert type(back) is ConfigError and str(back) == str(err)
     assert (back.path, back.key, back.problem) == (err.path, err.key, err.problem)
+
+
+def test_a_positive_limit_below_a_millionth_of_its_unit_is_refused() -> None:
+    # 1e-320 deg/s (positive, subnormal) made the planner's turning radius infinite: a NaN
+    # traceback in the bounded turns
+    d = paper_data()
+    d["vehicle"]["yaw_rate_max_deg"] = 1e-320
+    refused(d, "[vehicle].yaw_rate_max_deg", "must be >= 1e-06 (a millionth of its unit")
+    d["vehicle"]["yaw_rate_max_deg"] = 1e-6
+    assert parse_scenario(d, "scn.toml").vehicle.yaw_rate_max_rad_s > 0.0

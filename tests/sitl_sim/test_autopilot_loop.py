@@ -116,5 +116,5 @@ def test_a_vehicle_whose_state_diverges_ends_the_run_with_the_reason(tmp_path: P
     cfg.write_text(scenario_text(sim=f'vehicle_file = "{heavy}"'))
     sc = load_scenario(cfg)
     emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=None, max_time_s=5.0))
-    with pytest.raises(DivergedError, match="the vehicle's speed is .* m/s .at most 100."):
+    with pytest.raises(DivergedError, match=r"the vehicle.s speed is .* m/s \(at most 100\)"):
         emu.run()
