@@ -70,6 +70,9 @@ def _network_address(url: str) -> tuple[str, int] | None:
     host, sep, port_text = url[len(prefix):].rpartition(":")
     if not sep or not host:
         raise LinkSettingError(f"MAVLink connection {url!r}: want {prefix}HOST:PORT")
+    if ":" in host:  # pymavlink's UDP and TCP links open IPv4 sockets only
+        raise LinkSettingError(f"MAVLink connection {url!r}: host {host!r} has a ':': want "
+                               f"{prefix}HOST:PORT with an IPv4 address or a name")
     try:
         port = int(port_text)
     except ValueError:

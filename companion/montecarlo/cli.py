@@ -90,6 +90,8 @@ def _check(ns: argparse.Namespace) -> str:
         why = closed_loop_unavailable(ns.udp)
         if why:
             return why
+    if ns.dask is not None and not ns.dask.strip():  # it ran locally, as if not given
+        return "--dask '': is empty, want a scheduler address (HOST:PORT)"
     if ns.dask and importlib.util.find_spec("distributed") is None:
         return "--dask needs the optional extra: pip install 'idvd-companion[dask]'"
     why = unusable_campaign_folder(ns.out, ns.config)

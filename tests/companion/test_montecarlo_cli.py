@@ -362,3 +362,14 @@ def test_a_ctrl_c_while_the_files_are_written_keeps_those_written_and_says_which
         assert err[0].endswith(f"kept {kept[0]}, {kept[1]} (each whole)"), err
         assert sorted(p.name for p in out.iterdir()) == ["rows.csv", "rows.json"]
         assert len(kept[0].read_text().splitlines()) == 3  # header and both runs
+
+
+def test_an_empty_dask_address_is_bad_input(fast_config: Path, tmp_path: Path,
+                                            capsys) -> None:
+    # it ran the campaign locally, exit 0, as if --dask had not been given
+    code = main(["montecarlo", str(fast_config), "--runs", "1", "--dask", "",
+                 "--out", str(tmp_path / "o"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err == "companion montecarlo: --dask '': is empty, want a scheduler " \
+                                "address (HOST:PORT)", err
+    assert not (tmp_path / "o").exists()

@@ -88,6 +88,9 @@ def test_a_bad_option_value_is_exit_2(tmp_path: Path) -> None:
     ("udpin:127.0.0.1:notaport", "'notaport' is not a number"),
     ("udpin:127.0.0.1:99999", "out of range"),
     ("udpout:127.0.0.1", "want udpout:HOST:PORT"),
+    # a second port, and IPv6: exit 1 "unknown host" after a session log was made
+    ("udpin:127.0.0.1:45008:9", "host '127.0.0.1:45008' has a ':'"),
+    ("udpin:[::1]:45009", "host '[::1]' has a ':'"),
 ])
 def test_a_malformed_connection_string_is_bad_input(tmp_path: Path, url: str, named: str
                                                    ) -> None:
