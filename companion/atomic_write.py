@@ -99,7 +99,13 @@ def write_set_atomic(files: Mapping[Path, Content]) -> None:
 
 def _write_then_rename(files: list[tuple[str, Path, Content]]) -> None:
     """(name for errors, target, content): every content to a temporary file, then every
-    temporary renamed over its target (see :func:`write_all_atomic`)."""
+    temporary renamed over its target (see :func:`write_all_atomic`). A target that is
+    a folder is refused before anything is written: found at its rename, it left the
+    files renamed before it (a folder ``timeline.png`` in a review's plots folder left
+    four of its five figures)."""
+    for name, path, _data in files:
+        if Path(os.path.realpath(path)).is_dir():
+            raise OSError(errno.EISDIR, f"{name}: cannot replace (Is a directory)")
     temps: list[tuple[Path, Path]] = []
     try:
         for name, path, data in files:

@@ -150,3 +150,15 @@ def test_the_data_is_synced_to_disk_before_the_rename(
         write_set_atomic({target: b"new data"})
     assert seen == [(8, "old")], "synced whole, before it replaced the old file"
     assert target.read_text() == "new data"
+
+
+def test_a_set_with_a_folder_where_a_file_goes_writes_none_of_it(tmp_path: Path) -> None:
+    # found at its rename, the folder left the files renamed before it: a folder
+    # timeline.png in a review's plots folder left four of its five figures
+    from companion.atomic_write import write_set_atomic  # noqa: PLC0415
+
+    (tmp_path / "b.png").mkdir()
+    files = {tmp_path / "a.png": b"a", tmp_path / "b.png": b"b", tmp_path / "c.png": b"c"}
+    with pytest.raises(OSError, match=r"b\.png: cannot replace \(Is a directory\)"):
+        write_set_atomic(files)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.png"]
