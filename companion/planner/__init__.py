@@ -116,8 +116,8 @@ def _bad_problem(problem: DockingProblem) -> str:
     farthest = MAX_DENSE / (DENSE_SAMPLES_PER_STRAIGHT_M * problem.options.dense_per_m)
     if problem.straight_distance_m > farthest:
         return (f"start is {problem.straight_distance_m:.0f} m from the dock mouth: too far for "
-                f"the dense check's {MAX_DENSE} samples at {problem.options.dense_per_m:g} a "
-                f"metre (at most {farthest:.0f} m)")
+                f"the dense check's {MAX_DENSE} samples at [planner].dense_per_m = "
+                f"{problem.options.dense_per_m:g} a metre (at most {farthest:.0f} m)")
     if not lim.surge_min_mps <= problem.dock.approach_speed_mps <= lim.surge_max_mps:
         return "dock approach speed outside the surge limits"
     return ""

@@ -488,6 +488,9 @@ def test_a_start_beyond_what_the_dense_check_can_sample_is_a_bad_problem(
     far = from_m(2600.0)
     assert far.status is PlanStatus.BAD_PROBLEM and "too far" in far.message
     assert "at most 2500 m" in far.message
+    # the key that sets the limit is named: a review's dense_per_m = 1000 read as a fault
+    # of [start] and [dock] alone
+    assert "at [planner].dense_per_m = 10 a metre" in far.message, far.message
     near = from_m(2400.0)
     assert near.feasible, near.message
     assert near.trajectory is not None
