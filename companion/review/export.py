@@ -60,7 +60,9 @@ def mavlink_header(frame: bytes) -> dict[str, Any]:
 
 
 def _file_name(topic: str) -> str:
-    return topic.strip("/").replace("/", "_") or "root"
+    """A topic's file stem: its name with the slashes made underscores, and any character a
+    file name may not hold (a NUL) too."""
+    return topic.strip("/").replace("/", "_").replace("\0", "_") or "root"
 
 
 def write_csv(rows: list[dict[str, Any]], f: BinaryIO) -> None:
@@ -97,8 +99,18 @@ def csv_tables(rec: Recording) -> dict[str, Callable[[BinaryIO], None]]:
             rows = _json_rows
         else:
             rows = _raw_rows
-        tables[f"{_file_name(topic)}.csv"] = partial(_write_rows, rows, msgs)
+        tables[_free_name(tables, _file_name(topic))] = partial(_write_rows, rows, msgs)
     return tables
+
+
+def _free_name(tables: dict[str, object], stem: str) -> str:
+    """``stem.csv``, or ``stem_2.csv`` (3, ...) when a table has that name already: the
+    topics ``/vehicle/state`` and ``/vehicle_state`` both map to ``vehicle_state``, and one
+    overwrote the other, silently."""
+    name, k = f"{stem}.csv", 2
+    while name in tables:
+        name, k = f"{stem}_{k}.csv", k + 1
+    return name
 
 
 def _write_rows(rows: Callable[[TopicMessages], list[dict[str, Any]]], msgs: TopicMessages,

@@ -689,3 +689,24 @@ def test_a_log_of_other_messages_on_the_session_topics_is_bad_input(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"companion review: {log}: "), err
     assert why in err, err
+
+
+def test_topics_that_map_to_one_csv_name_each_get_a_file(tmp_path: Path) -> None:
+    # /vehicle/state and /vehicle_state were both vehicle_state.csv: one was lost, silently
+    from mcap.writer import Writer  # noqa: PLC0415
+
+    from companion.review.export import csv_tables  # noqa: PLC0415
+
+    path = tmp_path / "two.mcap"
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="test")
+        schema = w.register_schema(name="x", encoding="jsonschema", data=b"{}")
+        for i, topic in enumerate(("/vehicle/state", "/vehicle_state", "/a\0b")):
+            channel = w.register_channel(topic=topic, message_encoding="json",
+                                         schema_id=schema)
+            w.add_message(channel_id=channel, log_time=1, data=json.dumps({"i": i}).encode(),
+                          publish_time=0)
+        w.finish()
+    tables = csv_tables(open_recording(path))
+    assert sorted(tables) == ["a_b.csv", "vehicle_state.csv", "vehicle_state_2.csv"]
