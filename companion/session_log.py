@@ -60,9 +60,16 @@ def _opt(x: float | None) -> float | None:
 ESTIMATE_DRAWN_M = 0.01  # a dock estimate this far from the configured dock gets its cone
 
 
+NAME_CHARS_MAX = 100  # of the scenario name in a log's file name (a file name has 255 bytes)
+
+
 def session_file_name(scenario_name: str, utc: dt.datetime) -> str:
-    """``<UTC time>_<scenario name>.mcap`` with a file-system-safe name."""
+    """``<UTC time>_<scenario name>.mcap`` with a file-system-safe name, cut to
+    ``NAME_CHARS_MAX`` characters (a 300-character name failed only after the preflight
+    plan and the link were up: "File name too long"; the full name is in the log's
+    ``session`` record)."""
     safe = re.sub(r"[^A-Za-z0-9._-]+", "-", scenario_name).strip("-.") or "scenario"
+    safe = safe[:NAME_CHARS_MAX].rstrip("-.") or "scenario"
     return f"{utc.strftime('%Y%m%dT%H%M%SZ')}_{safe}.mcap"
 
 

@@ -93,6 +93,10 @@ def test_file_is_named_by_utc_time_and_scenario(tmp_path: Path) -> None:
     utc = dt.datetime(2026, 3, 4, 5, 6, 7, tzinfo=dt.UTC)
     assert session_file_name("paper", utc) == "20260304T050607Z_paper.mcap"
     assert session_file_name("a b/../c", utc) == "20260304T050607Z_a-b-..-c.mcap"
+    # a 300-character name: "File name too long" once the preflight and the link were up
+    long = session_file_name("x" * 300, utc)
+    assert long == f"20260304T050607Z_{'x' * 100}.mcap"
+    SessionLog.open(tmp_path / "long", "x" * 300, "", "v", {}, now_utc=utc).close()
     log = SessionLog.open(tmp_path / "logs", "paper", "", "v", {}, now_utc=utc)
     again = SessionLog.open(tmp_path / "logs", "paper", "", "v", {}, now_utc=utc)
     log.close()
