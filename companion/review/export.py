@@ -15,7 +15,7 @@ import csv
 import io
 import json
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Container
 from functools import partial
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -103,7 +103,7 @@ def csv_tables(rec: Recording) -> dict[str, Callable[[BinaryIO], None]]:
     return tables
 
 
-def _free_name(tables: dict[str, object], stem: str) -> str:
+def _free_name(tables: Container[str], stem: str) -> str:
     """``stem.csv``, or ``stem_2.csv`` (3, ...) when a table has that name already: the
     topics ``/vehicle/state`` and ``/vehicle_state`` both map to ``vehicle_state``, and one
     overwrote the other, silently."""
