@@ -17,6 +17,14 @@ from sitl_sim.sim_config import sim_config_of
 from tests.sitl.emulator_harness import scenario_text
 
 
+def _emulator(tmp_path: Path, sim: str = "", **options: object) -> Emulator:
+    """An emulator without links on the harness' scenario (``sim``: its [sim] keys)."""
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(scenario_text(sim=sim))
+    sc = load_scenario(cfg)
+    return Emulator(sc, sim_config_of(sc), [], RunOptions(**options))  # type: ignore[arg-type]
+
+
 def test_hooks_see_every_step_and_max_time_gives_a_timeout(tmp_path: Path) -> None:
     cfg = tmp_path / "s.toml"
     cfg.write_text(scenario_text())
@@ -90,12 +98,8 @@ def test_a_result_that_cannot_be_written_is_named_and_the_run_ends(
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(app, "write_json_atomic", full)
-    cfg = tmp_path / "s.toml"
-    cfg.write_text(scenario_text())
-    sc = load_scenario(cfg)
     result = tmp_path / "r.json"
-    emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=None, max_time_s=1.0,
-                                                         result_path=result))
+    emu = _emulator(tmp_path, speedup=None, max_time_s=1.0, result_path=result)
     out = emu.run()
     assert out is not None and out.outcome == "timeout"
     assert emu.write_errors == [f"--result {result}: cannot be written (No space left on "
@@ -112,9 +116,6 @@ def test_a_vehicle_whose_state_diverges_ends_the_run_with_the_reason(tmp_path: P
     heavy = tmp_path / "heavy.toml"
     heavy.write_text("\n".join("weight = 1e6" if line.startswith("weight =") else line
                                for line in text.splitlines()) + "\n", encoding="utf-8")
-    cfg = tmp_path / "s.toml"
-    cfg.write_text(scenario_text(sim=f'vehicle_file = "{heavy}"'))
-    sc = load_scenario(cfg)
-    emu = Emulator(sc, sim_config_of(sc), [], RunOptions(speedup=None, max_time_s=5.0))
+    emu = _emulator(tmp_path, f'vehicle_file = "{heavy}"', speedup=None, max_time_s=5.0)
     with pytest.raises(DivergedError, match=r"the vehicle.s speed is .* m/s \(at most 100\)"):
         emu.run()
