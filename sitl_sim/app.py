@@ -24,7 +24,7 @@ import numpy as np
 
 from companion.atomic_write import write_text_atomic
 from companion.config import Scenario
-from companion.errors import CompanionError, ConfigError
+from companion.errors import ConfigError
 from companion.scenario_files import beside_config
 from sitl_sim import __version__
 from sitl_sim.autopilot import Autopilot, AutopilotConfig, AutopilotStatus, hold_in
@@ -38,6 +38,7 @@ from sitl_sim.autopilot_messages import (
 )
 from sitl_sim.beacon import Beacon
 from sitl_sim.clock import SimClock
+from sitl_sim.divergence import DivergedError, diverged
 from sitl_sim.dock_judge import DockJudge, DockResult, Outcome
 from sitl_sim.faults import Faults
 from sitl_sim.links import Link, load_signing_key
@@ -56,31 +57,6 @@ BATCH_WALL_S = 0.01
 # (--exit-on-dock): sent this many times, each copy drawn for loss on its own, so that one
 # lost datagram under [sim.faults] loss_out does not leave the daemon waiting for ever
 OUTCOME_REPORTS = 3
-# a vehicle state past these has diverged (an AUV flies a few m/s; GLOBAL_POSITION_INT
-# packs its velocity as int16 cm/s, 327 m/s at most): physically implausible parameters
-# (a hull weight of 1e6 N, within the vehicle file's bounds) crashed the emulator in
-# ``msg.pack`` or on a NaN
-MAX_SPEED_MPS = 100.0
-MAX_RATE_RAD_S = 50.0
-
-
-class DivergedError(CompanionError):
-    """The simulated vehicle's state left the physical range: the run ends."""
-
-
-def diverged(truth: TruthState) -> str:
-    """Why ``truth`` is not a state the emulator can fly on from, or ""."""
-    values = (*truth.position_ned_m, *truth.velocity_ned_mps, *truth.velocity_body_mps,
-              *truth.rates_body_rad_s, truth.roll_rad, truth.pitch_rad, truth.yaw_rad)
-    if not all(math.isfinite(x) for x in values):
-        return "a value of the vehicle's state is not finite"
-    speed = math.hypot(*truth.velocity_ned_mps)
-    if speed > MAX_SPEED_MPS:
-        return f"the vehicle's speed is {speed:.3g} m/s (at most {MAX_SPEED_MPS:g})"
-    rate = max(abs(x) for x in truth.rates_body_rad_s)
-    if rate > MAX_RATE_RAD_S:
-        return f"the vehicle's turn rate is {rate:.3g} rad/s (at most {MAX_RATE_RAD_S:g})"
-    return ""
 FREE_RUN_BATCH = 50
 IDLE_SLEEP_MAX_S = 0.002
 

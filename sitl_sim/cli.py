@@ -19,7 +19,8 @@ from companion.atomic_write import same_file, unusable_output_file
 from companion.config import load_scenario
 from companion.errors import CompanionError, ConfigError, LinkError
 from sitl_sim import __version__
-from sitl_sim.app import DivergedError, Emulator, RunOptions, install_signal_handlers
+from sitl_sim.app import Emulator, RunOptions, install_signal_handlers
+from sitl_sim.divergence import DivergedError
 from sitl_sim.links import check_url
 from sitl_sim.sim_config import sim_config_of
 

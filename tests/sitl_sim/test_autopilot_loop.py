@@ -109,7 +109,7 @@ def test_a_result_that_cannot_be_written_is_named_and_the_run_ends(
 def test_a_vehicle_whose_state_diverges_ends_the_run_with_the_reason(tmp_path: Path) -> None:
     # a hull weight of 1e6 N (within the vehicle file's bounds) crashed the emulator in
     # msg.pack (struct.error) or on a NaN, with a traceback
-    from sitl_sim.app import DivergedError  # noqa: PLC0415
+    from sitl_sim.divergence import DivergedError  # noqa: PLC0415
 
     packaged = Path(__file__).resolve().parents[2] / "sitl_sim" / "data" / "remus100.toml"
     text = packaged.read_text(encoding="utf-8")
