@@ -216,8 +216,8 @@ def run_review(ns: argparse.Namespace) -> int:
         try:
             with _content_errors(where):
                 notes = _run_exports(ns, rec, data)
-        except LogError:
-            _remove_empty(made)  # a folder made for an export that then failed
+        except (LogError, KeyboardInterrupt):
+            _remove_empty(made)  # a folder made for an export that then failed or was stopped
             raise
     except (CompanionError, OSError) as exc:
         err.write(f"companion review: {exc}\n")

@@ -710,3 +710,18 @@ def test_topics_that_map_to_one_csv_name_each_get_a_file(tmp_path: Path) -> None
         w.finish()
     tables = csv_tables(open_recording(path))
     assert sorted(tables) == ["a_b.csv", "vehicle_state.csv", "vehicle_state_2.csv"]
+
+
+def test_a_ctrl_c_while_the_plots_are_drawn_leaves_no_folder_the_review_made(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # it left the empty plots folder it had made
+    from companion.review import plots  # noqa: PLC0415
+
+    def interrupted(*_a: object) -> list[Path]:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "save_plots", interrupted)
+    out = tmp_path / "a" / "p"
+    with pytest.raises(KeyboardInterrupt):
+        review_main([str(SESSION), "--plots", str(out)])
+    assert not (tmp_path / "a").exists()
