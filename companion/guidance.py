@@ -16,8 +16,7 @@ anywhere, answer with :class:`PlanDone`; the stream goes on meanwhile), :class:`
 :class:`Arm`, :class:`StateChanged` (every change, with its reason), :class:`LogEvent`,
 :class:`DockEstimate`. ``memory.exit_code`` is set once a final state is reached
 (``docked`` 0, ``failed``: 3 no feasible plan, the preflight's or the first plan's, 4 gave
-up: the retries spent, a plan not back, or infeasible at a retry or after a return, or
-``max_time_s`` of vehicle time reached).
+up: the retries spent, a plan not back or infeasible later, or ``max_time_s`` reached).
 
 States (``GuidanceState``): waiting_link -> waiting_guided (a preflight plan checks the
 scenario is feasible before anything is streamed; with ``auto_start`` it then asks for
@@ -265,12 +264,8 @@ class Guidance:
         if trigger in RETURNS and m.reference is not None and m.reference.kind == "point":
             self._back_off(st, f"{reason}: on with the back-off", m.retries)  # from here
             return
-        if trigger in RETURNS and too_near_to_plan(
-                cfg, sample(coast_for(cfg, v), st.now + lead_s(cfg, m)).position_ned_m,
-                self._dock(m)):
-            why = resume_near_dock(cfg, st, v, self._dock(m), reason)
-            if why is not None:
-                self._abort(st, why)
+        if trigger in RETURNS and resume_near_dock(cfg, st, v, self._dock(m), reason,
+                                                   abort=self._abort):
             return
         if trigger == "start" and join_plan(
                 st, v, m.preflight, cfg.problem.dock.position_ned_m,

@@ -5,6 +5,7 @@ line flown meanwhile, and joining a plan the vehicle is already on. Pure functio
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from companion.guidance_reference import (
     loiter_path,
     nearest,
     nose_aim,
+    sample,
     start_of,
 )
 from companion.guidance_step import Step, auto_start, fail_holding
@@ -149,15 +151,28 @@ def too_near_to_plan(cfg: GuidanceConfig, start_ned_m: Vec3, dock: Vec3) -> bool
 
 
 def resume_near_dock(cfg: GuidanceConfig, st: Step, v: VehicleState, dock: Vec3,
-                     reason: str) -> str | None:
-    """A link or GUIDED back where a plan would start on the terminal run: on with the last
-    plan when the vehicle is still on it (however much of it was flown), else down the
-    dock axis when the vehicle is before the mouth, heading within 30 deg of the run's
-    heading and able to line up (:func:`axis_run_refused`); either only while the vehicle
-    turns within ``RESUME_TURN_SHARE`` of the heading-rate limit of the reference's turn.
-    None when resumed so; else why not (the caller backs off). A plan asked there was
-    refused 3.9 m from the mouth (failed, where the emulator judged docked), or came back
-    after the coast line had been streamed into the rim."""
+                     reason: str, *, abort: Callable[[Step, str], None]) -> bool:
+    """Whether a link or GUIDED back was handled here: where a plan would start on the
+    terminal run (:func:`too_near_to_plan`, the coast line one planning latency ahead), no
+    plan is asked (one was refused 3.9 m from the mouth, failed where the emulator judged
+    docked, or came back after the coast line had been streamed into the rim); else
+    False, plan as usual. Handled: :func:`_resumed` there, or ``abort`` with its reason."""
+    ahead = sample(coast_for(cfg, v), st.now + lead_s(cfg, st.m)).position_ned_m
+    if not too_near_to_plan(cfg, ahead, dock):
+        return False
+    why = _resumed(cfg, st, v, dock, reason)
+    if why is not None:
+        abort(st, why)
+    return True
+
+
+def _resumed(cfg: GuidanceConfig, st: Step, v: VehicleState, dock: Vec3,
+             reason: str) -> str | None:
+    """On with the last plan when the vehicle is still on it (however much of it was
+    flown), else down the dock axis when the vehicle is before the mouth, heading within
+    30 deg of the run's heading and able to line up (:func:`axis_run_refused`); either
+    only while the vehicle turns within ``RESUME_TURN_SHARE`` of the heading-rate limit of
+    the reference's turn. None when resumed so; else why not."""
     near = math.dist(v.position_ned_m, dock)
     ref = st.m.reference
     rate_max = RESUME_TURN_SHARE * cfg.problem.limits.yaw_rate_max_rad_s
