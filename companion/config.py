@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from companion.errors import ConfigError
-from companion.input_files import UnusableInputError, read_input_bytes
+from companion.input_files import UnusableInputError, read_input_text
 from companion.scenario_geometry import check_geometry
 from companion.table_reader import ANGLE, POSITION, REQUIRED, SPEED, TableReader
 
@@ -37,8 +37,6 @@ ENTRY_SPEED_FACTOR = 1.5
 # the route graph tests every pair of its points (42 a zone) against every zone: 90 zones
 # plan in 10.9 s (393 MB); 560 needed 7.7 GB for the pairs alone (2026-12-17, README)
 MAX_NO_FLY_ZONES = 100
-# assumed: a scenario or vehicle file larger than this is not one (100 zones take 10 KB)
-MAX_CONFIG_BYTES = 1 << 20
 CROSSING_ZONE_FACTOR = 5.0  # Dock.crossing_zone_m
 CROSSING_ZONE_MIN_M = 3.0
 PLAN_LEAD_MAX_S = 15.0  # the guidance caps the learnt planning latency at this (vehicle s)
@@ -389,16 +387,10 @@ def parse_scenario(data: Mapping[str, Any], path: str = "<memory>", text: str = 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     p = Path(path)
-    if not str(path):
-        raise ConfigError("''", "file", "is an empty name, want a scenario file")
     try:
-        text = read_input_bytes(p, MAX_CONFIG_BYTES).decode("utf-8")
-    except OSError as exc:
-        raise ConfigError(str(p), "file", f"cannot be read ({exc.strerror or exc})") from exc
+        text = read_input_text(path)
     except UnusableInputError as exc:
-        raise ConfigError(str(p), "file", str(exc)) from exc
-    except UnicodeDecodeError as exc:
-        raise ConfigError(str(p), "file", "is not UTF-8 text") from exc
+        raise ConfigError(str(path) or "''", "file", str(exc)) from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -270,11 +270,10 @@ class Daemon:
             if slog is not None:
                 slog.close()
         st = link.stats()
-        err = slog.error if slog is not None else None
         return DaemonResult(code, self.memory.state, self.memory.reason,
                             slog.path if slog is not None else None, st.frames_in,
                             st.frames_out, st.setpoints_sent, st.bad_data,
-                            "" if err is None else str(err))
+                            str(slog.error or "") if slog is not None else "")
 
     def _wait_s(self) -> float:
         m = self.memory

@@ -13,7 +13,10 @@ import os
 import stat
 from pathlib import Path
 
-__all__ = ["UnusableInputError", "read_input_bytes"]
+__all__ = ["MAX_TEXT_BYTES", "UnusableInputError", "read_input_bytes", "read_input_text"]
+
+# assumed: a scenario or vehicle file larger than this is not one (100 zones take 10 KB)
+MAX_TEXT_BYTES = 1 << 20
 
 
 class UnusableInputError(ValueError):
@@ -48,3 +51,17 @@ def read_input_bytes(path: str | os.PathLike[str], max_bytes: int) -> bytes:
     if len(data) > max_bytes:  # grew while it was read
         raise UnusableInputError(f"is more than the {max_bytes} bytes such a file may have")
     return data
+
+
+def read_input_text(path: str | os.PathLike[str], max_bytes: int = MAX_TEXT_BYTES) -> str:
+    """The UTF-8 text of the regular file ``path`` (a scenario, a vehicle file);
+    :class:`UnusableInputError` says why not: an empty name, a file that cannot be read,
+    is not regular, is too large or is not UTF-8."""
+    if not os.fspath(path):
+        raise UnusableInputError("is an empty name, want a file name")
+    try:
+        return read_input_bytes(path, max_bytes).decode("utf-8")
+    except OSError as exc:
+        raise UnusableInputError(f"cannot be read ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise UnusableInputError("is not UTF-8 text") from exc

@@ -268,8 +268,7 @@ class Emulator:
                 write_json_atomic(self.options.result_path, self.result_dict())
             except OSError as exc:  # a full disk, say: the run and its STATUSTEXT go on
                 self.write_errors.append(f"--result {self.options.result_path}: cannot be "
-                                         f"written ({exc.strerror or exc})")
-                log.error("%s", self.write_errors[-1])
+                                         f"written ({exc.strerror or exc})")  # said at the end
         if self.truth is not None:
             self.truth.outcome(self.result_dict())
         if self.options.exit_on_dock and verdict.outcome != Outcome.TIMEOUT:

@@ -16,9 +16,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from companion.config import MAX_CONFIG_BYTES
 from companion.errors import ConfigError
-from companion.input_files import UnusableInputError, read_input_bytes
+from companion.input_files import UnusableInputError, read_input_text
 from companion.table_reader import TableReader
 
 _PACKAGED = "remus100.toml"
@@ -324,13 +323,9 @@ def load_vehicle_params(path: str | Path | None = None) -> VehicleParams:
     else:
         shown = str(path)
         try:
-            text = read_input_bytes(path, MAX_CONFIG_BYTES).decode("utf-8")
-        except OSError as exc:
-            raise ConfigError(shown, "file", f"cannot be read ({exc.strerror or exc})") from exc
+            text = read_input_text(path)
         except UnusableInputError as exc:
             raise ConfigError(shown, "file", str(exc)) from exc
-        except UnicodeDecodeError as exc:
-            raise ConfigError(shown, "file", "is not UTF-8 text") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

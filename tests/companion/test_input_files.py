@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from companion.config import MAX_CONFIG_BYTES, load_scenario
+from companion.config import load_scenario
 from companion.errors import ConfigError
-from companion.input_files import UnusableInputError, read_input_bytes
+from companion.input_files import MAX_TEXT_BYTES, UnusableInputError, read_input_bytes
 from companion.signing import SigningKeyError, load_signing_key
 from sitl_sim.vehicle_params import load_vehicle_params
 
@@ -53,7 +53,7 @@ def test_every_input_file_reader_refuses_a_fifo_with_one_line(fifo: Path,
     with pytest.raises(SigningKeyError, match="is a FIFO, not a regular file"):
         load_signing_key(fifo)
     big = tmp_path / "big.toml"
-    big.write_bytes(b"#" * (MAX_CONFIG_BYTES + 1))
+    big.write_bytes(b"#" * (MAX_TEXT_BYTES + 1))
     with pytest.raises(ConfigError, match="more than the 1048576"):
         load_scenario(big)
     with pytest.raises(ConfigError, match="is an empty name"):
