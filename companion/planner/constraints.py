@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
+from companion.config import VehicleLimits
 from companion.planner.kinematics import Kinematics
 from companion.planner.problem import DockingProblem
 
@@ -80,16 +82,19 @@ def entry_speed_excess(problem: DockingProblem) -> float:
 BOUNDED = ("depth", "surge", "sway", "heave", "pitch", "yaw_rate")
 
 
-def _bounds(problem: DockingProblem, f: float) -> tuple[np.ndarray, np.ndarray]:
+@lru_cache(maxsize=64)
+def _bounds(limits: VehicleLimits, f: float) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper limits (6, 1) of the quantities of ``BOUNDED``. Surge and the yaw rate
     are ridden by the speed profile, which keeps its own margin: the optimiser sees their
-    true limits; sway, heave and pitch are tightened by ``f``."""
-    lim = problem.limits
+    true limits; sway, heave and pitch are tightened by ``f``. (Cached: read-only.)"""
+    lim = limits
     hi = np.array([[lim.depth_max_m], [lim.surge_max_mps], [lim.sway_max_mps * f],
                    [lim.heave_max_mps * f], [lim.pitch_max_rad * f],
                    [lim.yaw_rate_max_rad_s]])
     lo = -hi
     lo[0, 0], lo[1, 0] = lim.depth_min_m, lim.surge_min_mps
+    lo.setflags(write=False)
+    hi.setflags(write=False)
     return lo, hi
 
 
@@ -123,7 +128,7 @@ def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
     q[:, 1:4] = kin.body.transpose(0, 2, 1)
     q[:, 4] = kin.pitch
     q[:, 5] = kin.yaw_rate
-    lo, hi = _bounds(problem, f)
+    lo, hi = _bounds(problem.limits, f)
     bounded = np.maximum(np.maximum(lo - q, q - hi), 0.0)
     out = {name: bounded[:, i] for i, name in enumerate(BOUNDED)}
     out["surge_accel"] = np.maximum(np.abs(kin.surge_accel) - problem.limits.accel_max_mps2,
@@ -161,12 +166,22 @@ def turn_slack(problem: DockingProblem, kin: Kinematics) -> np.ndarray:
     return TURN_FACTOR * lim.yaw_rate_max_rad_s / max(slow, 0.1) - np.abs(kin.turn_per_m)
 
 
+@lru_cache(maxsize=64)
+def _residual_scales(layout: tuple[tuple[str, int], ...]) -> np.ndarray:
+    """The factor (M,) of every column of :func:`residuals` for hinges of ``layout`` (name,
+    columns): ``1 / (SCALES[name] sqrt(N))``, N the widest (read-only, cached)."""
+    n = max(cols for _, cols in layout)
+    scale = 1.0 / np.sqrt(n)
+    out = np.concatenate([np.full(cols, scale / SCALES[name]) for name, cols in layout])
+    out.setflags(write=False)
+    return out
+
+
 def residuals(h: dict[str, np.ndarray]) -> np.ndarray:
     """The scaled hinges of every constraint, concatenated, (B, M): ``penalty`` is their
     sum of squares (each family weighted by 1 / N, so the penalty is a mean over the path)."""
-    n = max(arr.shape[1] for arr in h.values())
-    scale = 1.0 / np.sqrt(n)
-    return np.concatenate([arr * (scale / SCALES[name]) for name, arr in h.items()], axis=1)
+    layout = tuple((name, arr.shape[1]) for name, arr in h.items())
+    return np.concatenate(list(h.values()), axis=1) * _residual_scales(layout)
 
 
 def penalty(h: dict[str, np.ndarray]) -> np.ndarray:

@@ -118,17 +118,15 @@ def path_derivatives(basis: ReferenceBasis, b: np.ndarray, h: np.ndarray
 
 
 def _speed_caps(problem: DockingProblem, tangent: np.ndarray, yaw_per_m: np.ndarray,
-                yaw: np.ndarray | None, profile: ProfileMargins
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """Greatest and least ground speed at each node (B, N) from the speed and rate limits."""
+                yaw: np.ndarray | None, profile: ProfileMargins) -> np.ndarray:
+    """Greatest ground speed at each node (B, N) from the speed and rate limits. (The
+    surge minimum is not a cap: the search's penalty keeps to it.)"""
     lim = problem.limits
     c = problem.current_ned_mps
     tc = tangent @ c
     cc = float(c @ c)
     umax = lim.surge_max_mps * profile.speed
     hi = tc + np.sqrt(np.maximum(umax * umax - cc + tc * tc, 0.0))
-    disc_lo = lim.surge_min_mps**2 - cc + tc * tc
-    lo = np.where(disc_lo > 0.0, tc + np.sqrt(np.maximum(disc_lo, 0.0)), 0.0)
     rate_cap = lim.yaw_rate_max_rad_s * profile.rate / np.maximum(np.abs(yaw_per_m), 1e-9)
     hi = np.minimum(hi, rate_cap)
     if yaw is not None:  # quintic heading: sway v = V a - b must stay within the limit
@@ -137,11 +135,9 @@ def _speed_caps(problem: DockingProblem, tangent: np.ndarray, yaw_per_m: np.ndar
         bb = -sy * c[0] + cy * c[1]
         vmax = lim.sway_max_mps * profile.speed
         safe_a = np.where(np.abs(a) < 1e-9, 1e-9, a)
-        v1, v2 = (bb - vmax) / safe_a, (bb + vmax) / safe_a
-        lo_s, hi_s = np.minimum(v1, v2), np.maximum(v1, v2)
+        hi_s = np.maximum((bb - vmax) / safe_a, (bb + vmax) / safe_a)
         hi = np.minimum(hi, np.where(np.abs(a) < 1e-9, np.inf, hi_s))
-        lo = np.maximum(lo, np.where(np.abs(a) < 1e-9, 0.0, lo_s))
-    return np.maximum(hi, MIN_SPEED_MPS), lo
+    return np.maximum(hi, MIN_SPEED_MPS)
 
 
 def speed_profile(arc_m: np.ndarray, cap_mps: np.ndarray, v_start: float, v_end: float,
@@ -154,7 +150,7 @@ def speed_profile(arc_m: np.ndarray, cap_mps: np.ndarray, v_start: float, v_end:
     cap2[:, 0] = v_start * v_start
     cap2[:, -1] = v_end * v_end
     budget = np.zeros(arc_m.shape)
-    np.cumsum(2.0 * accel_mps2 * np.diff(arc_m, axis=1), axis=1, out=budget[:, 1:])
+    np.cumsum(2.0 * accel_mps2 * (arc_m[:, 1:] - arc_m[:, :-1]), axis=1, out=budget[:, 1:])
     fwd = budget + np.minimum.accumulate(cap2 - budget, axis=1)
     bwd = -budget + np.minimum.accumulate((cap2 + budget)[:, ::-1], axis=1)[:, ::-1]
     v2 = np.minimum(fwd, bwd)
@@ -176,7 +172,7 @@ class _Geometry:
 def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray) -> _Geometry:
     b, h = boundary_vectors(problem, theta)
     p, ps, pss = path_derivatives(basis, b, h)
-    ds = np.diff(basis.s)
+    ds = basis.ds
     speed_s = np.maximum(np.sqrt(_dot(ps, ps)), 1e-9)
     tangent = ps / speed_s[..., None]
     arc = np.zeros(speed_s.shape)
@@ -206,15 +202,17 @@ def zero_sway_yaw(water: np.ndarray) -> np.ndarray:
 
 
 def _flight_path_pitch(velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pitch = flight-path angle of the ground velocity (eq. 14), and its cosine and sine."""
+    """Pitch = flight-path angle of the ground velocity (eq. 14), and its cosine and sine
+    (1 and 0 where the vehicle is still)."""
+    vd = velocity[..., 2]
     vh = np.hypot(velocity[..., 0], velocity[..., 1])
-    pitch = np.arctan2(-velocity[..., 2], vh)
-    norm = np.sqrt(vh * vh + velocity[..., 2] ** 2)
+    pitch = np.arctan2(-vd, vh)
+    norm = np.sqrt(vh * vh + vd * vd)
+    if norm.size and norm.min() > 0.0:  # the usual case: no sample at rest
+        return pitch, vh / norm, -vd / norm
     still = norm <= 0.0
     safe = np.where(still, 1.0, norm)
-    cp = np.where(still, 1.0, vh / safe)
-    sp = np.where(still, 0.0, -velocity[..., 2] / safe)
-    return pitch, cp, sp
+    return pitch, np.where(still, 1.0, vh / safe), np.where(still, 0.0, -vd / safe)
 
 
 def _zero_sway_rates(velocity: np.ndarray, accel: np.ndarray, water: np.ndarray
@@ -227,7 +225,10 @@ def _zero_sway_rates(velocity: np.ndarray, accel: np.ndarray, water: np.ndarray
     wh2 = wn * wn + we * we
     yaw_rate = (wn * accel[..., 1] - we * accel[..., 0]) / np.maximum(wh2, 1e-9)
     wh = np.sqrt(wh2)
-    body = np.stack([cp * wh - sp * wd, 0.0 * wh, sp * wh + cp * wd], axis=-1)  # NaN stays
+    body = np.empty(water.shape)
+    np.subtract(cp * wh, sp * wd, out=body[..., 0])
+    np.multiply(0.0, wh, out=body[..., 1])  # a NaN stays one
+    np.add(sp * wh, cp * wd, out=body[..., 2])
     return pitch, yaw_rate, body
 
 
@@ -308,7 +309,9 @@ def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_li
     cross_t = np.abs(w[..., 0] * g.tangent[..., 1] - w[..., 1] * g.tangent[..., 0]) / wh2
     a_surge = (acc_lim - du_turn) / np.maximum(du_gain, 1e-6)
     a_rate = np.where(cross_t > 1e-9, 0.5 * rate_lim / np.maximum(cross_t, 1e-9), np.inf)
-    a_node = np.clip(np.minimum(a_surge, a_rate), MIN_ACCEL_FRACTION * acc_lim, acc_lim)
+    # np.clip, in two ufuncs (clip's dispatch costs as much as the rest of a line here)
+    a_node = np.minimum(np.maximum(np.minimum(a_surge, a_rate), MIN_ACCEL_FRACTION * acc_lim),
+                        acc_lim)
     return np.minimum(a_node[:, 1:], a_node[:, :-1])
 
 
@@ -322,11 +325,12 @@ def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
     speed cap and the acceleration budget are lowered there and the profile recomputed.
     ``profile`` sets how close to each limit the profile aims.
     """
-    theta = np.atleast_2d(theta)
+    theta = np.asarray(theta)
+    if theta.ndim != 2:
+        theta = np.atleast_2d(theta)
     g = _geometry(problem, basis, theta)
-    cap, _ = _speed_caps(problem, g.tangent, g.yaw_per_m, g.yaw_quintic, profile)
-    v_start = float(np.linalg.norm(problem.start_velocity))
-    v_end = float(np.linalg.norm(problem.end_velocity))
+    cap = _speed_caps(problem, g.tangent, g.yaw_per_m, g.yaw_quintic, profile)
+    v_start, v_end = problem.start_speed_mps, problem.entry_speed_mps
     lim = problem.limits
     rate_lim = lim.yaw_rate_max_rad_s * profile.rate
     acc_lim = lim.accel_max_mps2 * profile.accel

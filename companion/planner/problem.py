@@ -92,6 +92,11 @@ class DockingProblem:
         return _frozen(self.start.velocity_ned_mps)
 
     @cached_property
+    def start_speed_mps(self) -> float:
+        """Ground speed at the start."""
+        return float(np.linalg.norm(self.start_velocity))
+
+    @cached_property
     def start_turn_accel(self) -> np.ndarray:
         """The start acceleration's part across the start velocity (the path's curvature
         at the start, shape (3,)). Its along-track part is the speed profile's. Scaled down

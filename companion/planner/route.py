@@ -9,6 +9,8 @@ gives the shortest polyline; the planner fits the reference functions to it.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -93,14 +95,29 @@ def _pairs_clear(nodes: np.ndarray, ii: np.ndarray, jj: np.ndarray, centers: np.
     return out
 
 
+@lru_cache(maxsize=32)
+def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.triu_indices(n, 1)`` (the pairs i < j, row by row), cached read-only: a route of
+    3 spheres has 131 points and 8,515 pairs, and the indices cost as much to build as
+    the graph search."""
+    ii, jj = np.triu_indices(n, 1)
+    ii.setflags(write=False)
+    jj.setflags(write=False)
+    return ii, jj
+
+
 def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
               radii: np.ndarray) -> list[int] | None:
     """Indices of the shortest clear polyline from ``src`` to ``dst`` over ``nodes``."""
     n = nodes.shape[0]
-    ii, jj = np.triu_indices(n, 1)
+    ii, jj = _upper_pairs(n)
     clear = _pairs_clear(nodes, ii, jj, centers, radii)
-    length = np.linalg.norm(nodes[ii[clear]] - nodes[jj[clear]], axis=1)
-    graph = csr_matrix((length, (ii[clear], jj[clear])), shape=(n, n))
+    ic, jc = ii[clear], jj[clear]
+    length = np.linalg.norm(nodes[ic] - nodes[jc], axis=1)
+    # the edges are sorted by row already: the CSR arrays directly, not through COO
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.bincount(ic, minlength=n), out=indptr[1:])
+    graph = csr_matrix((length, jc.astype(np.int32), indptr), shape=(n, n))
     dist, prev = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
     if not np.isfinite(dist[dst]):
         return None
