@@ -97,10 +97,13 @@ POOR_FACTOR = 2.0  # a cold plan flying longer than this over the straight dista
 
 
 def _trajectory(kin: Kinematics) -> Trajectory:
-    return Trajectory(t_s=kin.t_s[0], position_ned_m=kin.position[0],
-                      velocity_ned_mps=kin.velocity[0], accel_ned_mps2=kin.accel[0],
-                      yaw_rad=kin.yaw[0], pitch_rad=kin.pitch[0],
-                      yaw_rate_rad_s=kin.yaw_rate[0], body_velocity_mps=kin.body[0])
+    """The first trajectory of ``kin``, each array contiguous (the kinematics hold some as
+    views of component-major arrays)."""
+    c = np.ascontiguousarray
+    return Trajectory(t_s=c(kin.t_s[0]), position_ned_m=c(kin.position[0]),
+                      velocity_ned_mps=c(kin.velocity[0]), accel_ned_mps2=c(kin.accel[0]),
+                      yaw_rad=c(kin.yaw[0]), pitch_rad=c(kin.pitch[0]),
+                      yaw_rate_rad_s=c(kin.yaw_rate[0]), body_velocity_mps=c(kin.body[0]))
 
 
 def _bad_problem(problem: DockingProblem) -> str:

@@ -49,8 +49,9 @@ LIMIT_PROFILE = ProfileMargins(speed=1.0, rate=1.0, accel=1.0)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot product over the last axis of (B, N, 3) arrays, shape (B, N)."""
-    return np.einsum("bnd,bnd->bn", a, b)
+    """Dot product of component-major vectors (B, 3, N), shape (B, N). Summed in the order
+    ``einsum`` sums three terms, (x + z) + y, which this replaced: the same bits."""
+    return (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]
 
 
 def n_params(harmonics: int) -> int:
@@ -110,28 +111,30 @@ def boundary_vectors(problem: DockingProblem, theta: np.ndarray) -> tuple[np.nda
 
 def path_derivatives(basis: ReferenceBasis, b: np.ndarray, h: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Path and its first two s-derivatives, each shape (B, N, 3)."""
+    """Path and its first two s-derivatives, component-major: each shape (B, 3, N)."""
     coef = np.concatenate([b, h], axis=1) if h.shape[1] else b
-    out = basis.stacked @ coef  # (B, 3 N, 3)
+    out = coef.transpose(0, 2, 1) @ basis.stacked_t  # (B, 3, 3 N)
     n = basis.s.size
-    return out[:, :n], out[:, n:2 * n], out[:, 2 * n:]
+    return out[:, :, :n], out[:, :, n:2 * n], out[:, :, 2 * n:]
 
 
-def _speed_caps(problem: DockingProblem, tangent: np.ndarray, yaw_per_m: np.ndarray,
-                yaw: np.ndarray | None, profile: ProfileMargins) -> np.ndarray:
+def _speed_caps(problem: DockingProblem, g: _Geometry, profile: ProfileMargins
+                ) -> np.ndarray:
     """Greatest ground speed at each node (B, N) from the speed and rate limits. (The
     surge minimum is not a cap: the search's penalty keeps to it.)"""
     lim = problem.limits
     c = problem.current_ned_mps
-    tc = tangent @ c
+    # node-major and contiguous, as the product has always been taken (BLAS rounds a
+    # strided operand differently)
+    tc = np.ascontiguousarray(g.tangent.transpose(0, 2, 1)) @ c
     cc = float(c @ c)
     umax = lim.surge_max_mps * profile.speed
     hi = tc + np.sqrt(np.maximum(umax * umax - cc + tc * tc, 0.0))
-    rate_cap = lim.yaw_rate_max_rad_s * profile.rate / np.maximum(np.abs(yaw_per_m), 1e-9)
+    rate_cap = lim.yaw_rate_max_rad_s * profile.rate / np.maximum(np.abs(g.yaw_per_m), 1e-9)
     hi = np.minimum(hi, rate_cap)
-    if yaw is not None:  # quintic heading: sway v = V a - b must stay within the limit
-        sy, cy = np.sin(yaw), np.cos(yaw)
-        a = -sy * tangent[..., 0] + cy * tangent[..., 1]
+    if g.yaw_quintic is not None:  # quintic heading: sway v = V a - b must stay within it
+        sy, cy = np.sin(g.yaw_quintic), np.cos(g.yaw_quintic)
+        a = -sy * g.tangent[:, 0] + cy * g.tangent[:, 1]
         bb = -sy * c[0] + cy * c[1]
         vmax = lim.sway_max_mps * profile.speed
         safe_a = np.where(np.abs(a) < 1e-9, 1e-9, a)
@@ -161,6 +164,9 @@ def speed_profile(arc_m: np.ndarray, cap_mps: np.ndarray, v_start: float, v_end:
 
 @dataclass(frozen=True)
 class _Geometry:
+    """A batch of paths: ``position`` (B, N, 3); the unit tangent and the curvature vector
+    dT/dS component-major, (B, 3, N); arc length, heading rate per metre (B, N)."""
+
     position: np.ndarray
     tangent: np.ndarray
     kappa: np.ndarray
@@ -170,15 +176,17 @@ class _Geometry:
 
 
 def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray) -> _Geometry:
+    # component-major (B, 3, N) inside: a component is then a contiguous row, and numpy's
+    # operations on rows cost a third of those on every third element of (B, N, 3)
     b, h = boundary_vectors(problem, theta)
     p, ps, pss = path_derivatives(basis, b, h)
     ds = basis.ds
     speed_s = np.maximum(np.sqrt(_dot(ps, ps)), 1e-9)
-    tangent = ps / speed_s[..., None]
+    tangent = ps / speed_s[:, None]
     arc = np.zeros(speed_s.shape)
     np.cumsum(0.5 * (speed_s[:, 1:] + speed_s[:, :-1]) * ds, axis=1, out=arc[:, 1:])
-    kappa = (pss - _dot(pss, tangent)[..., None] * tangent) / (
-        speed_s[..., None] ** 2)  # curvature vector dT/dS
+    kappa = (pss - _dot(pss, tangent)[:, None] * tangent) / (
+        speed_s[:, None] ** 2)  # curvature vector dT/dS
     yaw_q = None
     if problem.options.heading == "quintic":
         hb = np.zeros((theta.shape[0], 6))
@@ -188,10 +196,11 @@ def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray)
         yaw_q = hb @ basis.Q[0].T
         yaw_per_m = (hb @ basis.Q[1].T) / speed_s
     else:  # course rate per metre: the heading rate per unit speed without current
-        th2 = tangent[..., 0] ** 2 + tangent[..., 1] ** 2
-        yaw_per_m = (tangent[..., 0] * kappa[..., 1] - tangent[..., 1] * kappa[..., 0]) / (
-            np.maximum(th2, 1e-6))
-    return _Geometry(p, tangent, kappa, arc, yaw_q, yaw_per_m)
+        t0, t1 = tangent[:, 0], tangent[:, 1]
+        th2 = t0 ** 2 + t1 ** 2
+        yaw_per_m = (t0 * kappa[:, 1] - t1 * kappa[:, 0]) / np.maximum(th2, 1e-6)
+    position = np.ascontiguousarray(p.transpose(0, 2, 1))
+    return _Geometry(position, tangent, kappa, arc, yaw_q, yaw_per_m)
 
 
 def zero_sway_yaw(water: np.ndarray) -> np.ndarray:
@@ -201,11 +210,14 @@ def zero_sway_yaw(water: np.ndarray) -> np.ndarray:
     return np.unwrap(yaw, axis=-1) if yaw.ndim else yaw
 
 
-def _flight_path_pitch(velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pitch = flight-path angle of the ground velocity (eq. 14), and its cosine and sine
-    (1 and 0 where the vehicle is still)."""
-    vd = velocity[..., 2]
-    vh = np.hypot(velocity[..., 0], velocity[..., 1])
+Components = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _flight_path_pitch(vn: np.ndarray, ve: np.ndarray, vd: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pitch = flight-path angle of the ground velocity (eq. 14), from its components, and
+    its cosine and sine (1 and 0 where the vehicle is still)."""
+    vh = np.hypot(vn, ve)
     pitch = np.arctan2(-vd, vh)
     norm = np.sqrt(vh * vh + vd * vd)
     if norm.size and norm.min() > 0.0:  # the usual case: no sample at rest
@@ -215,34 +227,26 @@ def _flight_path_pitch(velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     return pitch, np.where(still, 1.0, vh / safe), np.where(still, 0.0, -vd / safe)
 
 
-def _zero_sway_rates(velocity: np.ndarray, accel: np.ndarray, water: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pitch, yaw rate and body velocities with the heading along the water-relative
-    velocity, without forming the heading angle: ``cos(yaw) |w_h| = w_n`` and
-    ``sin(yaw) |w_h| = w_e``, so ``[u, v, w] = [cp |w_h| - sp w_d, 0, sp |w_h| + cp w_d]``."""
-    pitch, cp, sp = _flight_path_pitch(velocity)
-    wn, we, wd = water[..., 0], water[..., 1], water[..., 2]
+def _zero_sway_rates(velocity: Components, accel: Components, water: Components,
+                     body: Components) -> tuple[np.ndarray, np.ndarray]:
+    """Pitch and yaw rate with the heading along the water-relative velocity, and the body
+    velocities written into ``body`` (u, v, w), all from components, without forming the
+    heading angle: ``cos(yaw) |w_h| = w_n`` and ``sin(yaw) |w_h| = w_e``, so
+    ``[u, v, w] = [cp |w_h| - sp w_d, 0, sp |w_h| + cp w_d]``."""
+    pitch, cp, sp = _flight_path_pitch(*velocity)
+    wn, we, wd = water
     wh2 = wn * wn + we * we
-    yaw_rate = (wn * accel[..., 1] - we * accel[..., 0]) / np.maximum(wh2, 1e-9)
+    yaw_rate = (wn * accel[1] - we * accel[0]) / np.maximum(wh2, 1e-9)
     wh = np.sqrt(wh2)
-    body = np.empty(water.shape)
-    np.subtract(cp * wh, sp * wd, out=body[..., 0])
-    np.multiply(0.0, wh, out=body[..., 1])  # a NaN stays one
-    np.add(sp * wh, cp * wd, out=body[..., 2])
-    return pitch, yaw_rate, body
+    np.subtract(cp * wh, sp * wd, out=body[0])
+    np.multiply(0.0, wh, out=body[1])  # a NaN stays one
+    np.add(sp * wh, cp * wd, out=body[2])
+    return pitch, yaw_rate
 
 
-def _attitude(velocity: np.ndarray, accel: np.ndarray, water: np.ndarray,
-              yaw: np.ndarray | None, yaw_rate: np.ndarray | None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pitch, yaw rate and body velocities: zero sway without ``yaw``, else that heading
-    (its rate ``yaw_rate``)."""
-    if yaw is None:
-        return _zero_sway_rates(velocity, accel, water)
-    if yaw_rate is None:
-        raise ValueError("a given heading needs its rate")
-    pitch = np.arctan2(-velocity[..., 2], np.hypot(velocity[..., 0], velocity[..., 1]))
-    return pitch, yaw_rate, ned_to_body(yaw, pitch, water)
+def _split(x: np.ndarray) -> Components:
+    """The components of vectors (..., 3)."""
+    return x[..., 0], x[..., 1], x[..., 2]
 
 
 def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarray,
@@ -258,8 +262,15 @@ def inverse_dynamics(velocity: np.ndarray, accel: np.ndarray, current: np.ndarra
     the body velocities through the water ``[u, v, w] = R^T (p_dot - c)`` (shape (..., 3)).
     """
     water = velocity - current
-    pitch, yaw_rate, body = _attitude(velocity, accel, water, yaw, yaw_rate)
-    return (zero_sway_yaw(water) if yaw is None else yaw), pitch, yaw_rate, body
+    if yaw is None:
+        body = np.empty(water.shape)
+        pitch, rate = _zero_sway_rates(_split(velocity), _split(accel), _split(water),
+                                       _split(body))
+        return zero_sway_yaw(water), pitch, rate, body
+    if yaw_rate is None:
+        raise ValueError("a given heading needs its rate")
+    pitch = _flight_path_pitch(*_split(velocity))[0]
+    return yaw, pitch, yaw_rate, ned_to_body(yaw, pitch, water)
 
 
 def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinematics:
@@ -275,17 +286,27 @@ def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinemati
     a_tan = np.empty(speed.shape)
     a_tan[:, 0], a_tan[:, -1] = seg[:, 0], seg[:, -1]
     a_tan[:, 1:-1] = 0.5 * (seg[:, 1:] + seg[:, :-1])
-    velocity = speed[..., None] * g.tangent
-    accel = a_tan[..., None] * g.tangent + v2[..., None] * g.kappa
-    water = velocity - c
-    pitch, yaw_rate, body = _attitude(
-        velocity, accel, water, g.yaw_quintic,
-        None if g.yaw_quintic is None else speed * g.yaw_per_m)
+    # component-major (B, 3, N); the Kinematics holds (B, N, 3) views of them
+    velocity = speed[:, None] * g.tangent
+    accel = a_tan[:, None] * g.tangent + v2[:, None] * g.kappa
+    water = velocity - c[:, None]
+    if g.yaw_quintic is None:
+        body_c = np.empty(water.shape)
+        pitch, yaw_rate = _zero_sway_rates(
+            (velocity[:, 0], velocity[:, 1], velocity[:, 2]),
+            (accel[:, 0], accel[:, 1], accel[:, 2]), (water[:, 0], water[:, 1], water[:, 2]),
+            (body_c[:, 0], body_c[:, 1], body_c[:, 2]))
+        body = body_c.transpose(0, 2, 1)
+    else:
+        pitch = _flight_path_pitch(velocity[:, 0], velocity[:, 1], velocity[:, 2])[0]
+        yaw_rate = speed * g.yaw_per_m
+        body = ned_to_body(g.yaw_quintic, pitch, water.transpose(0, 2, 1))
     u = body[..., 0]
     surge_accel = (u[:, 1:] - u[:, :-1]) / np.maximum(dt, 1e-9)
-    return Kinematics(position=g.position, velocity=velocity, accel=accel, speed=speed,
-                      arc_m=g.arc, t_s=t, pitch=pitch, yaw_rate=yaw_rate, body=body,
-                      surge_accel=surge_accel, turn_per_m=g.yaw_per_m, water=water,
+    return Kinematics(position=g.position, velocity=velocity.transpose(0, 2, 1),
+                      accel=accel.transpose(0, 2, 1), speed=speed, arc_m=g.arc, t_s=t,
+                      pitch=pitch, yaw_rate=yaw_rate, body=body, surge_accel=surge_accel,
+                      turn_per_m=g.yaw_per_m, water=water.transpose(0, 2, 1),
                       yaw_given=g.yaw_quintic)
 
 
@@ -300,13 +321,14 @@ def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_li
     (the most the profile will ever fly) leaves this budget for ``a_t``.
     """
     c = problem.current_ned_mps
-    w = cap[..., None] * g.tangent - c
+    w = cap[:, None] * g.tangent - c[:, None]  # (B, 3, N)
+    w0, w1 = w[:, 0], w[:, 1]
     wn = np.maximum(np.sqrt(_dot(w, w)), 1e-6)
-    wh2 = np.maximum(w[..., 0] ** 2 + w[..., 1] ** 2, 1e-6)
+    wh2 = np.maximum(w0 ** 2 + w1 ** 2, 1e-6)
     v2 = cap * cap
     du_turn = v2 * np.abs(_dot(w, g.kappa)) / wn
     du_gain = np.abs(_dot(w, g.tangent)) / wn
-    cross_t = np.abs(w[..., 0] * g.tangent[..., 1] - w[..., 1] * g.tangent[..., 0]) / wh2
+    cross_t = np.abs(w0 * g.tangent[:, 1] - w1 * g.tangent[:, 0]) / wh2
     a_surge = (acc_lim - du_turn) / np.maximum(du_gain, 1e-6)
     a_rate = np.where(cross_t > 1e-9, 0.5 * rate_lim / np.maximum(cross_t, 1e-9), np.inf)
     # np.clip, in two ufuncs (clip's dispatch costs as much as the rest of a line here)
@@ -329,7 +351,7 @@ def evaluate(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray,
     if theta.ndim != 2:
         theta = np.atleast_2d(theta)
     g = _geometry(problem, basis, theta)
-    cap = _speed_caps(problem, g.tangent, g.yaw_per_m, g.yaw_quintic, profile)
+    cap = _speed_caps(problem, g, profile)
     v_start, v_end = problem.start_speed_mps, problem.entry_speed_mps
     lim = problem.limits
     rate_lim = lim.yaw_rate_max_rad_s * profile.rate

@@ -90,6 +90,7 @@ class ReferenceBasis:
     H: np.ndarray
     Q: np.ndarray
     stacked: np.ndarray  # [G | H] for orders 0..2, shape (3 N, 8 + harmonics)
+    stacked_t: np.ndarray  # its transpose, contiguous: shape (8 + harmonics, 3 N)
     ds: np.ndarray  # the steps of s, shape (N - 1,)
 
     @property
@@ -110,10 +111,11 @@ def basis_at(s: np.ndarray, harmonics: int) -> ReferenceBasis:
     q = (np.ascontiguousarray(base[:, :, :6]).reshape(ORDERS * n, 6) @ qinv).reshape(
         ORDERS, n, 6)
     stacked = np.concatenate([g[:3], h[:3]], axis=2).reshape(3 * n, 8 + harmonics)
+    stacked_t = np.ascontiguousarray(stacked.T)
     ds = np.diff(s)
-    for a in (s, g, h, q, stacked, ds):
+    for a in (s, g, h, q, stacked, stacked_t, ds):
         a.setflags(write=False)
-    return ReferenceBasis(s=s, G=g, H=h, Q=q, stacked=stacked, ds=ds)
+    return ReferenceBasis(s=s, G=g, H=h, Q=q, stacked=stacked, stacked_t=stacked_t, ds=ds)
 
 
 @lru_cache(maxsize=16)
