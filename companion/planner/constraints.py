@@ -106,7 +106,8 @@ def cone_violation(problem: DockingProblem, position_ned_m: np.ndarray,
     outside the cone the violation is the distance to its surface, behind the mouth plane
     the distance to the mouth."""
     rel = position_ned_m - problem.end_position
-    dist2 = np.einsum("...d,...d->...", rel, rel)
+    r0, r1, r2 = rel[..., 0], rel[..., 1], rel[..., 2]
+    dist2 = (r0 * r0 + r2 * r2) + r1 * r1  # in einsum's order: the same bits as before
     along = rel @ -problem.dock.axis_ned
     perp = np.sqrt(np.maximum(dist2 - along * along, 0.0))
     tan_half = math.tan(0.5 * problem.dock.entrance_angle_rad * cone_factor)
@@ -145,7 +146,8 @@ def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
     centers = problem.sphere_centers_ned_m
     if centers.shape[0]:
         flat = pos.reshape(-1, 3)
-        d2 = (np.einsum("md,md->m", flat, flat) - 2.0 * (centers @ flat.T)
+        f0, f1, f2 = flat[:, 0], flat[:, 1], flat[:, 2]
+        d2 = (((f0 * f0 + f2 * f2) + f1 * f1) - 2.0 * (centers @ flat.T)
               + np.einsum("kd,kd->k", centers, centers)[:, None])
         grown = problem.sphere_radii_m + margins.sphere_m
         cut = np.broadcast_to(grown, (centers.shape[0],))[:, None] - np.sqrt(

@@ -153,7 +153,8 @@ def speed_profile(arc_m: np.ndarray, cap_mps: np.ndarray, v_start: float, v_end:
     cap2[:, 0] = v_start * v_start
     cap2[:, -1] = v_end * v_end
     budget = np.zeros(arc_m.shape)
-    np.cumsum(2.0 * accel_mps2 * (arc_m[:, 1:] - arc_m[:, :-1]), axis=1, out=budget[:, 1:])
+    np.add.accumulate(2.0 * accel_mps2 * (arc_m[:, 1:] - arc_m[:, :-1]), axis=1,
+                      out=budget[:, 1:])
     fwd = budget + np.minimum.accumulate(cap2 - budget, axis=1)
     bwd = -budget + np.minimum.accumulate((cap2 + budget)[:, ::-1], axis=1)[:, ::-1]
     v2 = np.minimum(fwd, bwd)
@@ -184,7 +185,8 @@ def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray)
     speed_s = np.maximum(np.sqrt(_dot(ps, ps)), 1e-9)
     tangent = ps / speed_s[:, None]
     arc = np.zeros(speed_s.shape)
-    np.cumsum(0.5 * (speed_s[:, 1:] + speed_s[:, :-1]) * ds, axis=1, out=arc[:, 1:])
+    # running sums by np.add.accumulate: np.cumsum's, without its dispatch
+    np.add.accumulate(0.5 * (speed_s[:, 1:] + speed_s[:, :-1]) * ds, axis=1, out=arc[:, 1:])
     kappa = (pss - _dot(pss, tangent)[:, None] * tangent) / (
         speed_s[:, None] ** 2)  # curvature vector dT/dS
     yaw_q = None
@@ -279,7 +281,7 @@ def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinemati
     darc = g.arc[:, 1:] - g.arc[:, :-1]
     dt = 2.0 * darc / (speed[:, 1:] + speed[:, :-1])
     t = np.zeros(speed.shape)
-    np.cumsum(dt, axis=1, out=t[:, 1:])
+    np.add.accumulate(dt, axis=1, out=t[:, 1:])
     # tangential acceleration V dV/dS = 0.5 dV^2/dS, per segment, averaged onto the nodes
     v2 = speed * speed
     seg = 0.5 * (v2[:, 1:] - v2[:, :-1]) / np.maximum(darc, 1e-12)
