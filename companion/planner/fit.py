@@ -42,10 +42,12 @@ def fit_to_points(problem: DockingProblem, points: np.ndarray, taus: np.ndarray
     scale = np.linalg.norm(free, axis=0) + 1e-12
     a, a2 = free / scale, free2 / scale
     gram = a.T @ a + mu * (a2.T @ a2) + RIDGE * np.eye(a.shape[1])
-    for i in range(taus.size):
-        rhs = a.T @ (points - fixed[i]) - mu * (a2.T @ fixed2[i])
-        x = np.linalg.solve(gram, rhs) / scale[:, None]  # (2 + H, 3)
-        theta[i, 1:4] = x[0]
-        theta[i, 4:7] = x[1]
-        theta[i, 7:] = x[2:].reshape(-1)
+    rhs = a.T @ (points - fixed) - mu * (a2.T @ fixed2)  # (T, 2 + H, 3)
+    k = gram.shape[0]
+    # one solve for every tau_f: the right-hand sides side by side, (2 + H, 3 T)
+    x = np.linalg.solve(gram, rhs.transpose(1, 0, 2).reshape(k, -1)).reshape(k, taus.size, 3)
+    x = x.transpose(1, 0, 2) / scale[:, None]  # (T, 2 + H, 3)
+    theta[:, 1:4] = x[:, 0]
+    theta[:, 4:7] = x[:, 1]
+    theta[:, 7:] = x[:, 2:].reshape(taus.size, -1)
     return theta
