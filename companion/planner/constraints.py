@@ -136,9 +136,12 @@ def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
                                     0.0)
     half = 0.5 * problem.dock.entrance_angle_rad
     d_course, d_gamma = final_approach_errors(problem)
-    out["approach_course"] = np.full((batch, 1), max(d_course - half * f, 0.0))
-    out["approach_pitch"] = np.full((batch, 1), max(d_gamma - half * f, 0.0))
-    out["entry_speed"] = np.full((batch, 1), max(entry_speed_excess(problem), 0.0))
+    static = np.empty((batch, 3))  # fixed by the boundary conditions: one column each
+    static[:] = (max(d_course - half * f, 0.0), max(d_gamma - half * f, 0.0),
+                 max(entry_speed_excess(problem), 0.0))
+    out["approach_course"] = static[:, 0:1]
+    out["approach_pitch"] = static[:, 1:2]
+    out["entry_speed"] = static[:, 2:3]
     pos = kin.position
     out["approach_cone"] = cone_violation(problem, pos, margins.cone_factor)
     # |p - c|^2 = |p|^2 - 2 p.c + |c|^2, without a (B, N, K, 3) difference, and laid out
@@ -147,11 +150,11 @@ def hinges(problem: DockingProblem, kin: Kinematics, margins: Margins
     if centers.shape[0]:
         flat = pos.reshape(-1, 3)
         f0, f1, f2 = flat[:, 0], flat[:, 1], flat[:, 2]
+        c0, c1, c2 = centers[:, 0], centers[:, 1], centers[:, 2]
         d2 = (((f0 * f0 + f2 * f2) + f1 * f1) - 2.0 * (centers @ flat.T)
-              + np.einsum("kd,kd->k", centers, centers)[:, None])
-        grown = problem.sphere_radii_m + margins.sphere_m
-        cut = np.broadcast_to(grown, (centers.shape[0],))[:, None] - np.sqrt(
-            np.maximum(d2, 0.0))
+              + ((c0 * c0 + c2 * c2) + c1 * c1)[:, None])
+        grown = problem.sphere_radii_m + margins.sphere_m  # (K,)
+        cut = grown[:, None] - np.sqrt(np.maximum(d2, 0.0))
         out["no_fly"] = np.maximum(cut.max(axis=0), 0.0).reshape(batch, n)
     else:
         out["no_fly"] = np.zeros((batch, n))

@@ -49,9 +49,9 @@ LIMIT_PROFILE = ProfileMargins(speed=1.0, rate=1.0, accel=1.0)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Dot product of component-major vectors (B, 3, N), shape (B, N). Summed in the order
+    """Dot product of component-major vectors (3, B, N), shape (B, N). Summed in the order
     ``einsum`` sums three terms, (x + z) + y, which this replaced: the same bits."""
-    return (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]
+    return (a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]
 
 
 def n_params(harmonics: int) -> int:
@@ -111,11 +111,13 @@ def boundary_vectors(problem: DockingProblem, theta: np.ndarray) -> tuple[np.nda
 
 def path_derivatives(basis: ReferenceBasis, b: np.ndarray, h: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Path and its first two s-derivatives, component-major: each shape (B, 3, N)."""
+    """Path and its first two s-derivatives, component-major: each shape (3, B, N), each
+    component a contiguous (B, N) array."""
     coef = np.concatenate([b, h], axis=1) if h.shape[1] else b
-    out = coef.transpose(0, 2, 1) @ basis.stacked_t  # (B, 3, 3 N)
-    n = basis.s.size
-    return out[:, :, :n], out[:, :, n:2 * n], out[:, :, 2 * n:]
+    rows = np.ascontiguousarray(coef.transpose(2, 0, 1)).reshape(-1, coef.shape[1])  # (3 B, K)
+    shape = (3, coef.shape[0], basis.s.size)
+    p, ps, pss = ((rows @ basis.stacked_t[order]).reshape(shape) for order in range(3))
+    return p, ps, pss
 
 
 def _speed_caps(problem: DockingProblem, g: _Geometry, profile: ProfileMargins
@@ -126,7 +128,7 @@ def _speed_caps(problem: DockingProblem, g: _Geometry, profile: ProfileMargins
     c = problem.current_ned_mps
     # node-major and contiguous, as the product has always been taken (BLAS rounds a
     # strided operand differently)
-    tc = np.ascontiguousarray(g.tangent.transpose(0, 2, 1)) @ c
+    tc = np.ascontiguousarray(g.tangent.transpose(1, 2, 0)) @ c
     cc = float(c @ c)
     umax = lim.surge_max_mps * profile.speed
     hi = tc + np.sqrt(np.maximum(umax * umax - cc + tc * tc, 0.0))
@@ -134,7 +136,7 @@ def _speed_caps(problem: DockingProblem, g: _Geometry, profile: ProfileMargins
     hi = np.minimum(hi, rate_cap)
     if g.yaw_quintic is not None:  # quintic heading: sway v = V a - b must stay within it
         sy, cy = np.sin(g.yaw_quintic), np.cos(g.yaw_quintic)
-        a = -sy * g.tangent[:, 0] + cy * g.tangent[:, 1]
+        a = -sy * g.tangent[0] + cy * g.tangent[1]
         bb = -sy * c[0] + cy * c[1]
         vmax = lim.sway_max_mps * profile.speed
         safe_a = np.where(np.abs(a) < 1e-9, 1e-9, a)
@@ -166,7 +168,7 @@ def speed_profile(arc_m: np.ndarray, cap_mps: np.ndarray, v_start: float, v_end:
 @dataclass(frozen=True)
 class _Geometry:
     """A batch of paths: ``position`` (B, N, 3); the unit tangent and the curvature vector
-    dT/dS component-major, (B, 3, N); arc length, heading rate per metre (B, N)."""
+    dT/dS component-major, (3, B, N); arc length, heading rate per metre (B, N)."""
 
     position: np.ndarray
     tangent: np.ndarray
@@ -177,18 +179,17 @@ class _Geometry:
 
 
 def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray) -> _Geometry:
-    # component-major (B, 3, N) inside: a component is then a contiguous row, and numpy's
-    # operations on rows cost a third of those on every third element of (B, N, 3)
+    # component-major (3, B, N) inside: a component is then a contiguous (B, N) array, and
+    # numpy's operations on those cost a third of those on every third element of (B, N, 3)
     b, h = boundary_vectors(problem, theta)
     p, ps, pss = path_derivatives(basis, b, h)
     ds = basis.ds
     speed_s = np.maximum(np.sqrt(_dot(ps, ps)), 1e-9)
-    tangent = ps / speed_s[:, None]
+    tangent = ps / speed_s
     arc = np.zeros(speed_s.shape)
     # running sums by np.add.accumulate: np.cumsum's, without its dispatch
     np.add.accumulate(0.5 * (speed_s[:, 1:] + speed_s[:, :-1]) * ds, axis=1, out=arc[:, 1:])
-    kappa = (pss - _dot(pss, tangent)[:, None] * tangent) / (
-        speed_s[:, None] ** 2)  # curvature vector dT/dS
+    kappa = (pss - _dot(pss, tangent) * tangent) / speed_s ** 2  # curvature vector dT/dS
     yaw_q = None
     if problem.options.heading == "quintic":
         hb = np.zeros((theta.shape[0], 6))
@@ -198,10 +199,10 @@ def _geometry(problem: DockingProblem, basis: ReferenceBasis, theta: np.ndarray)
         yaw_q = hb @ basis.Q[0].T
         yaw_per_m = (hb @ basis.Q[1].T) / speed_s
     else:  # course rate per metre: the heading rate per unit speed without current
-        t0, t1 = tangent[:, 0], tangent[:, 1]
+        t0, t1 = tangent[0], tangent[1]
         th2 = t0 ** 2 + t1 ** 2
-        yaw_per_m = (t0 * kappa[:, 1] - t1 * kappa[:, 0]) / np.maximum(th2, 1e-6)
-    position = np.ascontiguousarray(p.transpose(0, 2, 1))
+        yaw_per_m = (t0 * kappa[1] - t1 * kappa[0]) / np.maximum(th2, 1e-6)
+    position = np.ascontiguousarray(p.transpose(1, 2, 0))
     return _Geometry(position, tangent, kappa, arc, yaw_q, yaw_per_m)
 
 
@@ -288,27 +289,26 @@ def _timed(problem: DockingProblem, g: _Geometry, speed: np.ndarray) -> Kinemati
     a_tan = np.empty(speed.shape)
     a_tan[:, 0], a_tan[:, -1] = seg[:, 0], seg[:, -1]
     a_tan[:, 1:-1] = 0.5 * (seg[:, 1:] + seg[:, :-1])
-    # component-major (B, 3, N); the Kinematics holds (B, N, 3) views of them
-    velocity = speed[:, None] * g.tangent
-    accel = a_tan[:, None] * g.tangent + v2[:, None] * g.kappa
-    water = velocity - c[:, None]
+    # component-major (3, B, N); the Kinematics holds (B, N, 3) views of them
+    velocity = speed * g.tangent
+    accel = a_tan * g.tangent + v2 * g.kappa
+    water = velocity - c[:, None, None]
     if g.yaw_quintic is None:
         body_c = np.empty(water.shape)
         pitch, yaw_rate = _zero_sway_rates(
-            (velocity[:, 0], velocity[:, 1], velocity[:, 2]),
-            (accel[:, 0], accel[:, 1], accel[:, 2]), (water[:, 0], water[:, 1], water[:, 2]),
-            (body_c[:, 0], body_c[:, 1], body_c[:, 2]))
-        body = body_c.transpose(0, 2, 1)
+            (velocity[0], velocity[1], velocity[2]), (accel[0], accel[1], accel[2]),
+            (water[0], water[1], water[2]), (body_c[0], body_c[1], body_c[2]))
+        body = body_c.transpose(1, 2, 0)
     else:
-        pitch = _flight_path_pitch(velocity[:, 0], velocity[:, 1], velocity[:, 2])[0]
+        pitch = _flight_path_pitch(velocity[0], velocity[1], velocity[2])[0]
         yaw_rate = speed * g.yaw_per_m
-        body = ned_to_body(g.yaw_quintic, pitch, water.transpose(0, 2, 1))
+        body = ned_to_body(g.yaw_quintic, pitch, water.transpose(1, 2, 0))
     u = body[..., 0]
     surge_accel = (u[:, 1:] - u[:, :-1]) / np.maximum(dt, 1e-9)
-    return Kinematics(position=g.position, velocity=velocity.transpose(0, 2, 1),
-                      accel=accel.transpose(0, 2, 1), speed=speed, arc_m=g.arc, t_s=t,
+    return Kinematics(position=g.position, velocity=velocity.transpose(1, 2, 0),
+                      accel=accel.transpose(1, 2, 0), speed=speed, arc_m=g.arc, t_s=t,
                       pitch=pitch, yaw_rate=yaw_rate, body=body, surge_accel=surge_accel,
-                      turn_per_m=g.yaw_per_m, water=water.transpose(0, 2, 1),
+                      turn_per_m=g.yaw_per_m, water=water.transpose(1, 2, 0),
                       yaw_given=g.yaw_quintic)
 
 
@@ -323,14 +323,14 @@ def _accel_budget(problem: DockingProblem, g: _Geometry, cap: np.ndarray, acc_li
     (the most the profile will ever fly) leaves this budget for ``a_t``.
     """
     c = problem.current_ned_mps
-    w = cap[:, None] * g.tangent - c[:, None]  # (B, 3, N)
-    w0, w1 = w[:, 0], w[:, 1]
+    w = cap * g.tangent - c[:, None, None]  # (3, B, N)
+    w0, w1 = w[0], w[1]
     wn = np.maximum(np.sqrt(_dot(w, w)), 1e-6)
     wh2 = np.maximum(w0 ** 2 + w1 ** 2, 1e-6)
     v2 = cap * cap
     du_turn = v2 * np.abs(_dot(w, g.kappa)) / wn
     du_gain = np.abs(_dot(w, g.tangent)) / wn
-    cross_t = np.abs(w0 * g.tangent[:, 1] - w1 * g.tangent[:, 0]) / wh2
+    cross_t = np.abs(w0 * g.tangent[1] - w1 * g.tangent[0]) / wh2
     a_surge = (acc_lim - du_turn) / np.maximum(du_gain, 1e-6)
     a_rate = np.where(cross_t > 1e-9, 0.5 * rate_lim / np.maximum(cross_t, 1e-9), np.inf)
     # np.clip, in two ufuncs (clip's dispatch costs as much as the rest of a line here)

@@ -90,7 +90,7 @@ class ReferenceBasis:
     H: np.ndarray
     Q: np.ndarray
     stacked: np.ndarray  # [G | H] for orders 0..2, shape (3 N, 8 + harmonics)
-    stacked_t: np.ndarray  # its transpose, contiguous: shape (8 + harmonics, 3 N)
+    stacked_t: np.ndarray  # its transpose for each order, contiguous: (3, 8 + harmonics, N)
     ds: np.ndarray  # the steps of s, shape (N - 1,)
 
     @property
@@ -111,7 +111,7 @@ def basis_at(s: np.ndarray, harmonics: int) -> ReferenceBasis:
     q = (np.ascontiguousarray(base[:, :, :6]).reshape(ORDERS * n, 6) @ qinv).reshape(
         ORDERS, n, 6)
     stacked = np.concatenate([g[:3], h[:3]], axis=2).reshape(3 * n, 8 + harmonics)
-    stacked_t = np.ascontiguousarray(stacked.T)
+    stacked_t = np.ascontiguousarray(stacked.T.reshape(8 + harmonics, 3, n).transpose(1, 0, 2))
     ds = np.diff(s)
     for a in (s, g, h, q, stacked, stacked_t, ds):
         a.setflags(write=False)
