@@ -86,11 +86,12 @@ def _pairs_clear(nodes: np.ndarray, ii: np.ndarray, jj: np.ndarray, centers: np.
     step = max(PAIR_BLOCK_ELEMENTS // radii.size, 1)
     for a in range(0, ii.size, step):
         i, j = ii[a:a + step], jj[a:a + step]
-        dd = np.maximum(sq[i] + sq[j] - 2.0 * gram[i, j], 1e-12)[:, None]
+        gij, si, nci = gram[i, j], sq[i], nc[i]  # each gathered once
+        dd = np.maximum(si + sq[j] - 2.0 * gij, 1e-12)[:, None]
         # (c - a).(b - a) and |c - a|^2 for a = nodes[i], b = nodes[j]
-        rd = nc[j] - nc[i] - (gram[i, j] - sq[i])[:, None]
-        rel2 = cc[None, :] - 2.0 * nc[i] + sq[i][:, None]
-        f = np.clip(rd / dd, 0.0, 1.0)
+        rd = nc[j] - nci - (gij - si)[:, None]
+        rel2 = cc[None, :] - 2.0 * nci + si[:, None]
+        f = np.minimum(np.maximum(rd / dd, 0.0), 1.0)  # np.clip, without its dispatch
         out[a:a + step] = np.all(rel2 - 2.0 * f * rd + f * f * dd > r2, axis=1)
     return out
 
