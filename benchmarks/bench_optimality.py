@@ -4,8 +4,10 @@ The flight-time gap to the reference of :mod:`benchmarks.collocation` (CasADi + 
 the solve times of both.
 
 For each problem: the IDVD plan (default solver, cold; its time is the median of ``reps``
-calls after the first, untimed one: 5 on the paper scenario, 3 on each suite scenario, as
-the planner's own rows time it), then the reference solved twice, from
+calls after the first, untimed one: 21 on the paper scenario and 5 on each suite scenario,
+as the planner's own rows time it; 5 and 3 until 2026-12-17, when one run timed the same
+paper plan at 6.6 ms in its planner rows and 9.9 ms here, a 5-call median caught in a slow
+second of this shared machine), then the reference solved twice, from
 the IDVD plan and from the planner's coarse route; the optimum is the better of the
 successful solves (IPOPT finds local optima), and the reported reference solve time is that
 of the faster of the solves that found it (within ``SAME_OPTIMUM``). Gap = IDVD flight time
@@ -25,7 +27,7 @@ import sys
 
 import numpy as np
 
-from benchmarks.bench_planner import PAPER, SUITE_SEED
+from benchmarks.bench_planner import PAPER, PAPER_REPS, SUITE_SEED
 from benchmarks.collocation import (
     INTERVALS,
     VARIANTS,
@@ -82,7 +84,7 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
     t_idvd = statistics.median(timed(lambda: plan(problem), reps)) if reps > 1 else (
         idvd.wall_time_s)
     out: dict = {"idvd_feasible": idvd.feasible, "idvd_flight_s": idvd.flight_time_s,
-                 "idvd_solve_s": t_idvd}
+                 "idvd_solve_s": t_idvd, "idvd_reps": max(reps, 1)}
     for variant in variants:
         runs, best, timing = _reference(problem, variant, idvd.trajectory, intervals)
         from_idvd = runs[0] if idvd.trajectory is not None else None
@@ -104,7 +106,7 @@ def compare(problem: DockingProblem, variants: tuple[str, ...] = VARIANTS, reps:
 SUITE_VARIANTS = ("matched", "body-axis", "idvd-kinematics")
 # timed calls per suite scenario; the first call of a scenario, which builds the bases of
 # its dense check, is untimed (alone, it took 1-15 % longer, one 75 %)
-SUITE_REPS = 3
+SUITE_REPS = 5
 
 
 def _suite_summary(rows: list[dict], variant: str, count: int) -> dict:
@@ -129,16 +131,19 @@ def _suite_summary(rows: list[dict], variant: str, count: int) -> dict:
 
 
 def run(quick: bool = False, suite_count: int | None = None, base: Scenario | None = None,
-        reps: int = 5) -> dict:
-    """The paper scenario against every variant, the suite against ``SUITE_VARIANTS``:
-    ``suite`` is the matched summary, ``suites`` has one per variant."""
+        reps: int | None = None) -> dict:
+    """The paper scenario against every variant (the IDVD plan timed ``reps`` times:
+    ``PAPER_REPS``, 5 with ``quick``), the suite against ``SUITE_VARIANTS``: ``suite`` is the
+    matched summary, ``suites`` has one per variant."""
     base = base or load_scenario(PAPER)
     count = suite_count if suite_count is not None else (3 if quick else 20)
-    paper = compare(problem_from_scenario(base), VARIANTS, reps)
+    paper_reps = reps if reps is not None else (5 if quick else PAPER_REPS)
+    paper = compare(problem_from_scenario(base), VARIANTS, paper_reps)
     rows = [compare(problem_from_scenario(sc), SUITE_VARIANTS, SUITE_REPS)
             for sc in suite(base, count, SUITE_SEED)]
     suites = {v: _suite_summary(rows, v, count) for v in SUITE_VARIANTS}
-    return {"paper": paper, "suite": suites["matched"], "suites": suites}
+    return {"paper": paper, "suite": suites["matched"], "suites": suites,
+            "suite_reps": SUITE_REPS}
 
 
 MESH_VARIANTS = ("matched", "idvd-kinematics")

@@ -174,14 +174,15 @@ def optimality_figures(r: dict) -> list[Figure]:
             "optimality", f"paper, {variant}",
             f"IDVD {p['idvd_flight_s']:.2f} s vs optimum {v['ref_flight_s']:.2f} s: gap "
             f"{100 * gap:+.1f} %; solve {_ms(p['idvd_solve_s'])} vs {_ms(v['ref_solve_s'])} "
-            f"({v.get('speed_ratio', float('nan')):.1f}x)", "1 (reference), 5 (IDVD)", gap))
+            f"({v.get('speed_ratio', float('nan')):.1f}x)",
+            f"1 (reference), {p.get('idvd_reps', 1)} (IDVD)", gap))
     for s in r["suites"].values():
         rows.append(Figure(
             "optimality", f"suite of {s['count']}, {s['variant']}",
             f"gap median {100 * s['gap']['median']:+.1f} %, worst {100 * s['gap']['max']:+.1f} %"
             f" ({s['compared']} compared, <= 5 % on {s['within_5pct']}); reference / IDVD time"
-            f" median {s['speed_ratio']['median']:.1f}x", "1 (reference), 3 per scenario (IDVD)",
-            s["gap"]["median"]))
+            f" median {s['speed_ratio']['median']:.1f}x",
+            f"1 (reference), {r.get('suite_reps', 1)} per scenario (IDVD)", s["gap"]["median"]))
     rows.append(Figure("optimality", "_table", markdown(r), ""))
     return rows
 

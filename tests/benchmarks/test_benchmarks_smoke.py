@@ -321,6 +321,11 @@ def test_optimality_figures_from_a_tiny_run() -> None:
     rows = run_all.optimality_figures(res)
     assert any(f.name == "paper, matched" for f in rows) and rows[-1].name == "_table"
     assert "| paper, matched |" in rows[-1].text
+    # the repetitions column says how many calls each IDVD time is the median of
+    by_name = {f.name: f for f in rows}
+    assert by_name["paper, matched"].reps == "1 (reference), 1 (IDVD)"
+    assert by_name["suite of 1, matched"].reps == (
+        f"1 (reference), {bench_optimality.SUITE_REPS} per scenario (IDVD)")
 
 
 def test_the_mesh_study_solves_each_mesh_and_names_the_finest(paper_problem) -> None:
