@@ -48,6 +48,9 @@ SEARCH_PROFILE = ProfileMargins(speed=0.998, rate=0.98, accel=0.98)
 LIMIT_PROFILE = ProfileMargins(speed=1.0, rate=1.0, accel=1.0)
 
 
+Components = tuple[np.ndarray, np.ndarray, np.ndarray]  # the n, e, d parts of vectors
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot product of component-major vectors (3, B, N), shape (B, N). Summed in the order
     ``einsum`` sums three terms, (x + z) + y, which this replaced: the same bits."""
@@ -211,9 +214,6 @@ def zero_sway_yaw(water: np.ndarray) -> np.ndarray:
     the result."""
     yaw = np.arctan2(water[..., 1], water[..., 0])
     return np.unwrap(yaw, axis=-1) if yaw.ndim else yaw
-
-
-Components = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _flight_path_pitch(vn: np.ndarray, ve: np.ndarray, vd: np.ndarray

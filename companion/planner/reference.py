@@ -89,8 +89,7 @@ class ReferenceBasis:
     G: np.ndarray
     H: np.ndarray
     Q: np.ndarray
-    stacked: np.ndarray  # [G | H] for orders 0..2, shape (3 N, 8 + harmonics)
-    stacked_t: np.ndarray  # its transpose for each order, contiguous: (3, 8 + harmonics, N)
+    stacked_t: np.ndarray  # [G | H] of orders 0..2, transposed: (3, 8 + harmonics, N)
     ds: np.ndarray  # the steps of s, shape (N - 1,)
 
     @property
@@ -110,12 +109,13 @@ def basis_at(s: np.ndarray, harmonics: int) -> ReferenceBasis:
         g.reshape(ORDERS * n, 8) @ e).reshape(ORDERS, n, harmonics)
     q = (np.ascontiguousarray(base[:, :, :6]).reshape(ORDERS * n, 6) @ qinv).reshape(
         ORDERS, n, 6)
-    stacked = np.concatenate([g[:3], h[:3]], axis=2).reshape(3 * n, 8 + harmonics)
-    stacked_t = np.ascontiguousarray(stacked.T.reshape(8 + harmonics, 3, n).transpose(1, 0, 2))
+    # per order, the matrix that maps the coefficients to the nodes, laid out so that
+    # ``rows @ stacked_t[order]`` gives each component's (B, N) block directly
+    stacked_t = np.ascontiguousarray(np.concatenate([g[:3], h[:3]], axis=2).transpose(0, 2, 1))
     ds = np.diff(s)
-    for a in (s, g, h, q, stacked, stacked_t, ds):
+    for a in (s, g, h, q, stacked_t, ds):
         a.setflags(write=False)
-    return ReferenceBasis(s=s, G=g, H=h, Q=q, stacked=stacked, stacked_t=stacked_t, ds=ds)
+    return ReferenceBasis(s=s, G=g, H=h, Q=q, stacked_t=stacked_t, ds=ds)
 
 
 @lru_cache(maxsize=16)
