@@ -31,7 +31,7 @@ from companion.atomic_write import unusable_output_folder
 from companion.daemon import Daemon, DaemonOptions, check_companion_files
 from companion.errors import CompanionError
 from companion.review.cli_review import review_main
-from sitl_sim.app import check_emulator_files
+from sitl_sim.parts import check_emulator_files
 from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 
 PROGRESS_PERIOD_S = 5.0

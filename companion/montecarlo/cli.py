@@ -32,7 +32,7 @@ from companion.montecarlo.output import (
 )
 from companion.montecarlo.progress import ProgressBar
 from companion.montecarlo.summary import render_markdown, render_table, summarise
-from sitl_sim.app import check_emulator_files
+from sitl_sim.parts import check_emulator_files
 from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 
 PROG = "companion montecarlo"

@@ -47,11 +47,11 @@ from companion.guidance_types import (
 )
 from companion.planner import PlanResult, plan
 from companion.telemetry import VehicleState
-from sitl_sim.app import make_vehicle
 from sitl_sim.autopilot import Autopilot, AutopilotConfig, hold_in
 from sitl_sim.autopilot_messages import MAV_CMD_COMPONENT_ARM_DISARM, CommandLong, PositionTarget
 from sitl_sim.beacon import Beacon
 from sitl_sim.dock_judge import DockJudge, DockResult, Outcome
+from sitl_sim.parts import make_vehicle
 from sitl_sim.physics import TruthState
 from sitl_sim.sim_config import SimConfig, sim_config_of
 

@@ -26,7 +26,7 @@ from companion.montecarlo.plots import CLOSED_LOOP_PANELS, fig6
 from companion.montecarlo.scenario_toml import scenario_toml
 from companion.montecarlo.udp_loop import fly_udp
 from companion.scenario_files import with_absolute_files
-from sitl_sim.app import check_emulator_files
+from sitl_sim.parts import check_emulator_files
 from sitl_sim.sim_config import sim_config_of
 from tests.toml_text import with_keys
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from companion.review.reader import open_recording
-from sitl_sim.app import signing_key_of
 from sitl_sim.cli import main
+from sitl_sim.parts import signing_key_of
 from sitl_sim.sim_config import load_whole_scenario, sim_config_of
 from tests.sitl.emulator_harness import ROOT, free_udp_port, scenario_text
 

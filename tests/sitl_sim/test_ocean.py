@@ -11,8 +11,8 @@ import pytest
 
 from companion.config import parse_scenario
 from companion.table_reader import SPEED
-from sitl_sim.app import ocean_params
 from sitl_sim.ocean import Ocean, OceanParams
+from sitl_sim.parts import ocean_params
 from sitl_sim.sim_config import sim_config_of
 
 
