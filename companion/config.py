@@ -31,6 +31,7 @@ Vec3 = tuple[float, float, float]
 SOLVERS = ("route-refine", "nelder-mead")
 HEADING_MODES = ("zero-sway", "quintic")
 ROUTES = ("graph", "turns")
+CONE_ENTRIES = ("axis", "off-axis")
 APPROACH_SPEED_MODES = ("adapt", "fixed")
 # assumed: a funnel takes a vehicle at up to 1.5 times the approach speed over ground
 ENTRY_SPEED_FACTOR = 1.5
@@ -139,6 +140,7 @@ class PlannerConfig:
     solver: str = "route-refine"
     heading: str = "zero-sway"
     route: str = "graph"  # the initial route: the visibility graph, or the bounded turns
+    cone_entry: str = "axis"  # the graph route lines up on the axis, or enters off it
     nodes: int = 64
     harmonics: int = 4
     safety_margin_m: float = 0.5
@@ -282,6 +284,7 @@ def _planner(r: TableReader) -> PlannerConfig:
         solver=r.get_str("solver", d.solver, choices=SOLVERS),
         heading=r.get_str("heading", d.heading, choices=HEADING_MODES),
         route=r.get_str("route", d.route, choices=ROUTES),
+        cone_entry=r.get_str("cone_entry", d.cone_entry, choices=CONE_ENTRIES),
         nodes=r.get_int("nodes", d.nodes, low=16, high=2000),
         harmonics=r.get_int("harmonics", d.harmonics, low=0, high=12),
         safety_margin_m=r.get_float("safety_margin", d.safety_margin_m, non_negative=True),

@@ -50,6 +50,8 @@ def result_summary(result: PlanResult) -> dict[str, Any]:
             "heading": result.options.heading,
             # Nelder-Mead starts from the naive guess: no route (it said "graph")
             "route": None if result.solver == "nelder-mead" else result.options.route,
+            "cone_entry": (None if result.solver == "nelder-mead"
+                           else result.options.cone_entry),
             "nodes": result.options.nodes,
             "harmonics": result.options.harmonics,
             "approach_speed_mps": num(result.dock.approach_speed_mps),

@@ -258,6 +258,15 @@ def test_the_route_is_the_graph_unless_the_turns_are_asked_for() -> None:
     refused(d, "[planner].route", "must be one of graph, turns, got 'dubins'")
 
 
+def test_the_cone_is_entered_on_its_axis_unless_off_axis_is_asked_for() -> None:
+    d = paper_data()
+    assert parse_scenario(d, "scn.toml").planner.cone_entry == "axis"
+    d["planner"]["cone_entry"] = "off-axis"
+    assert parse_scenario(d, "scn.toml").planner.cone_entry == "off-axis"
+    d["planner"]["cone_entry"] = "edge"
+    refused(d, "[planner].cone_entry", "must be one of axis, off-axis, got 'edge'")
+
+
 def test_unreadable_file_is_a_config_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot be read"):
         load_scenario(tmp_path / "missing.toml")

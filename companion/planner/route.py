@@ -4,7 +4,10 @@ A small visibility graph: the start, a lead-out point ahead of the vehicle, poin
 every no-fly sphere (a horizontal ring, and above and below where the depth limits allow),
 and the dock's approach corridor (a point ``approach_length`` out along the dock axis and
 one a turning radius further). Dijkstra over the segments that clear every grown sphere
-gives the shortest polyline; the planner fits the reference functions to it.
+gives the shortest polyline; the planner fits the reference functions to it. With
+``[planner].cone_entry = "off-axis"`` the route may instead run straight into the mouth
+from an entry point off the cone's axis (:mod:`companion.planner.cone_entry`), where that
+is shorter.
 """
 
 from __future__ import annotations
@@ -15,8 +18,10 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from companion.planner.cone_entry import best_entry, entry_points
 from companion.planner.dubins import shortest_path
 from companion.planner.problem import DockingProblem
+from companion.planner.segments import pairs_clear, segment_clear
 
 RING_POINTS = 8
 RING_ELEVATIONS = np.radians([0.0, 30.0, -30.0, 60.0, -60.0])
@@ -25,21 +30,6 @@ DEPTH_ROOM_M = 0.3
 TURN_RADIUS_FACTOR = 1.3
 MAX_CORNER = np.radians(60.0)
 STEP = np.radians(50.0)  # segments of the route clear every grown sphere by this much
-PAIR_BLOCK_ELEMENTS = 1 << 20  # (pair, sphere) elements tested at once: ~8 MB an array
-
-
-def segment_clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray
-                  ) -> np.ndarray:
-    """Whether each segment a[i]-b[i] (shapes (M, 3)) misses every sphere, shape (M,)."""
-    if radii.size == 0:
-        return np.ones(a.shape[0], dtype=bool)
-    d = b - a
-    dd = np.maximum(np.einsum("md,md->m", d, d), 1e-12)[:, None]
-    rel = centers[None, :, :] - a[:, None, :]  # (M, K, 3)
-    rd = np.einsum("mkd,md->mk", rel, d)
-    f = np.clip(rd / dd, 0.0, 1.0)
-    dist2 = np.einsum("mkd,mkd->mk", rel, rel) - 2.0 * f * rd + f * f * dd
-    return np.all(dist2 > (radii * radii)[None, :], axis=1)
 
 
 def _waypoints(problem: DockingProblem) -> np.ndarray:
@@ -69,33 +59,6 @@ def _waypoints(problem: DockingProblem) -> np.ndarray:
     return allp[ok]
 
 
-def _pairs_clear(nodes: np.ndarray, ii: np.ndarray, jj: np.ndarray, centers: np.ndarray,
-                 radii: np.ndarray) -> np.ndarray:
-    """:func:`segment_clear` of the segments ``nodes[ii]``-``nodes[jj]`` (shape (M,)), from
-    the nodes' dot products with each other and with the centres: no (M, K, 3) array."""
-    if radii.size == 0:
-        return np.ones(ii.size, dtype=bool)
-    gram = nodes @ nodes.T  # (N, N)
-    nc = nodes @ centers.T  # (N, K)
-    sq = np.diag(gram)
-    cc = np.einsum("kd,kd->k", centers, centers)
-    r2 = (radii * radii)[None, :]
-    out = np.empty(ii.size, dtype=bool)
-    # in blocks of pairs: the (pairs, K) arrays grow with the cube of the sphere count
-    # (42 route points a sphere), 5.9 GB at 60 spheres in one piece
-    step = max(PAIR_BLOCK_ELEMENTS // radii.size, 1)
-    for a in range(0, ii.size, step):
-        i, j = ii[a:a + step], jj[a:a + step]
-        gij, si, nci = gram[i, j], sq[i], nc[i]  # each gathered once
-        dd = np.maximum(si + sq[j] - 2.0 * gij, 1e-12)[:, None]
-        # (c - a).(b - a) and |c - a|^2 for a = nodes[i], b = nodes[j]
-        rd = nc[j] - nci - (gij - si)[:, None]
-        rel2 = cc[None, :] - 2.0 * nci + si[:, None]
-        f = np.minimum(np.maximum(rd / dd, 0.0), 1.0)  # np.clip, without its dispatch
-        out[a:a + step] = np.all(rel2 - 2.0 * f * rd + f * f * dd > r2, axis=1)
-    return out
-
-
 @lru_cache(maxsize=32)
 def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     """``np.triu_indices(n, 1)`` (the pairs i < j, row by row), cached read-only: a route of
@@ -107,12 +70,13 @@ def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return ii, jj
 
 
-def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
-              radii: np.ndarray) -> list[int] | None:
-    """Indices of the shortest clear polyline from ``src`` to ``dst`` over ``nodes``."""
+def _distances(nodes: np.ndarray, src: int, centers: np.ndarray, radii: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The graph's shortest clear distances from ``src`` to every node and the
+    predecessors along them (Dijkstra), shapes (N,) and (N,)."""
     n = nodes.shape[0]
     ii, jj = _upper_pairs(n)
-    clear = _pairs_clear(nodes, ii, jj, centers, radii)
+    clear = pairs_clear(nodes, ii, jj, centers, radii)
     ic, jc = ii[clear], jj[clear]
     length = np.linalg.norm(nodes[ic] - nodes[jc], axis=1)
     # the edges are sorted by row already: the CSR arrays directly, not through COO
@@ -120,6 +84,12 @@ def _shortest(nodes: np.ndarray, src: int, dst: int, centers: np.ndarray,
     np.cumsum(np.bincount(ic, minlength=n), out=indptr[1:])
     graph = csr_matrix((length, jc.astype(np.int32), indptr), shape=(n, n))
     dist, prev = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
+    return dist, prev
+
+
+def _path(dist: np.ndarray, prev: np.ndarray, src: int, dst: int) -> list[int] | None:
+    """Indices of the shortest clear polyline from ``src`` to ``dst``, None if there is
+    none (from :func:`_distances`)."""
     if not np.isfinite(dist[dst]):
         return None
     path = [dst]
@@ -177,8 +147,8 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
         return np.vstack([problem.start_position, problem.end_position])
     head, tail, turn_radius_m = _ends(problem)
     nodes = np.vstack([head[-1][None], _waypoints(problem), tail[0][None]])
-    path = _shortest(nodes, 0, nodes.shape[0] - 1, problem.sphere_centers_ned_m,
-                     _grown_m(problem))
+    dist, prev = _distances(nodes, 0, problem.sphere_centers_ned_m, _grown_m(problem))
+    path = _path(dist, prev, 0, nodes.shape[0] - 1)
     middle = nodes[path[1:-1]] if path is not None else np.zeros((0, 3))
     if middle.shape[0] == 0:
         turn_round = _turn_round(problem, head, tail,
@@ -187,10 +157,33 @@ def initial_route(problem: DockingProblem) -> np.ndarray:
             return turn_round
     radius_m = TURN_RADIUS_FACTOR * turn_radius_m
     route = np.vstack([np.array(head), middle, np.array(tail)])
+    # where the route leaves the corridor, seen backwards from the mouth: against the axis
+    leave = -problem.dock.axis_ned
+    if problem.options.cone_entry == "off-axis":
+        entered = _via_entry(problem, nodes, dist, prev, head)
+        if entered is not None and (path is None or _length_m(entered) < _length_m(route)):
+            route, tail = entered, [entered[-2], entered[-1]]
+            last = entered[-1] - entered[-2]
+            leave = -last / np.linalg.norm(last)  # against the straight into the mouth
     route = _turn_in(route, 1, problem.start_velocity, radius_m)
-    # the same at the dock end, seen backwards: leave the corridor against the dock axis
-    back = _turn_in(route[::-1], len(tail) - 1, -problem.dock.axis_ned, radius_m)
+    # the same at the dock end, seen backwards
+    back = _turn_in(route[::-1], len(tail) - 1, leave, radius_m)
     return back[::-1]
+
+
+def _via_entry(problem: DockingProblem, nodes: np.ndarray, dist: np.ndarray,
+               prev: np.ndarray, head: list[np.ndarray]) -> np.ndarray | None:
+    """The route into the mouth through the best entry point off the cone's axis
+    (:mod:`companion.planner.cone_entry`), shape (M, 3), None when there is none."""
+    entries = entry_points(problem, ROUTE_CLEARANCE_M, DEPTH_ROOM_M)
+    found = best_entry(problem, nodes, dist, entries, ROUTE_CLEARANCE_M)
+    if found is None:
+        return None
+    node, k = found
+    path = _path(dist, prev, 0, node)
+    assert path is not None  # best_entry leaves from nodes the graph reached
+    return np.vstack([np.array(head), nodes[path[1:]], entries[k][None],
+                      problem.end_position[None]])
 
 
 def bounded_turn_route(problem: DockingProblem) -> np.ndarray | None:

@@ -74,8 +74,8 @@ def test_paper_plan_exits_0_with_the_json_contract(paper_run: tuple[int, dict, P
                                           "yaw_rate", "surge_accel", "no_fly"}
     assert all(v == 0.0 for v in summary["violations"].values()), summary["violations"]
     # the form it was found in: the config's own, its entry along the axis at 1 m/s
-    assert summary["form"] == {"heading": "zero-sway", "route": "graph", "nodes": 64,
-                               "harmonics": 4,
+    assert summary["form"] == {"heading": "zero-sway", "route": "graph",
+                               "cone_entry": "axis", "nodes": 64, "harmonics": 4,
                                "approach_speed_mps": 1.0, "crab_deg": 0.0}
     assert set(summary["profile"]) == {"speed", "rate", "accel"}
     col = read_csv(out)
@@ -366,3 +366,5 @@ def test_nelder_meads_form_names_no_route() -> None:
         r = PlanResult(PlanStatus.FEASIBLE, solver, None, {}, 1.0, 1, 1, 0.1,
                        options=options, dock=dock)
         assert result_summary(r)["form"]["route"] == route
+        # Nelder-Mead has no route, so no way into the cone chosen for it either
+        assert result_summary(r)["form"]["cone_entry"] == (route and "axis")

@@ -284,6 +284,32 @@ def _near_dock_to_turn_to(paper: Scenario) -> DockingProblem:
         paper, start=start, dock=dock, no_fly=(), current=Current(0.1, math.radians(144.0))))
 
 
+def test_asked_to_the_paper_plan_enters_the_cone_off_its_axis_and_is_shorter(
+        paper: Scenario) -> None:
+    # the approach constraint allows any course within the cone: the plan through an entry
+    # point off the axis cuts the corner that the one lined up on the axis flies
+    problem = problem_from_scenario(paper)
+    on_axis = plan(problem)
+    entered = plan(problem.with_options(dataclasses.replace(problem.options,
+                                                            cone_entry="off-axis")))
+    assert on_axis.feasible and entered.feasible, entered.message
+    assert entered.options is not None and entered.options.cone_entry == "off-axis"
+    assert entered.flight_time_s < on_axis.flight_time_s - 0.1
+
+    def off_axis_deg(result: PlanResult) -> float:
+        # the course approach_length before the mouth, against the dock axis
+        traj = result.trajectory
+        assert traj is not None
+        rel = problem.end_position - traj.position_ned_m
+        k = int(np.argmin(np.abs(np.linalg.norm(rel, axis=1) - problem.dock.approach_length_m)))
+        cos = float(rel[k] @ problem.dock.axis_ned) / float(np.linalg.norm(rel[k]))
+        return math.degrees(math.acos(min(cos, 1.0)))
+
+    half_deg = 0.5 * math.degrees(problem.dock.entrance_angle_rad)
+    assert off_axis_deg(on_axis) < 0.2 * half_deg
+    assert 0.4 * half_deg < off_axis_deg(entered) < half_deg
+
+
 def _with_route(problem: DockingProblem, route: str) -> DockingProblem:
     return problem.with_options(dataclasses.replace(problem.options, route=route))
 
