@@ -10,7 +10,10 @@ default solver against the ``nelder-mead`` baseline.
   ``plan(problem2, warm_start=cold)``;
 - baseline: the same problems with ``solver="nelder-mead"`` (fewer repetitions: it is slow);
   on the paper scenario also the least budget with which it plans as short as the default
-  (:func:`nelder_mead_to_match`), and that run's time.
+  (:func:`nelder_mead_to_match`), and that run's time;
+- off-axis: the default solver with ``[planner].cone_entry = "off-axis"`` (:func:`off_axis`),
+  the route into the approach cone that the paper's constraint allows and Nelder-Mead's
+  plan flies, on the problems the baseline runs on: its cold time and flight.
 
 Run from the repository root: ``python -m benchmarks.bench_planner [--quick]``.
 """
@@ -54,8 +57,14 @@ def warm_problem(problem: DockingProblem, result: PlanResult,
     return problem.with_start(replan_start(result, t_s))
 
 
+def off_axis(problem: DockingProblem) -> DockingProblem:
+    """``problem`` planned with the route that may enter the approach cone off its axis."""
+    return problem.with_options(dataclasses.replace(problem.options, cone_entry="off-axis"))
+
+
 def measure_problem(problem: DockingProblem, reps: int, baseline_reps: int) -> dict:
-    """Cold, warm and baseline figures of one problem (times in seconds)."""
+    """Cold, warm and baseline figures of one problem (times in seconds); with a baseline,
+    the off-axis entry's cold figures too (``reps`` calls)."""
     cold = plan(problem)  # untimed: first-call costs, and the plan the warm start uses
     cold_t = timed(lambda: plan(problem), reps)
     out: dict = {"cold_s": cold_t, "cold_feasible": cold.feasible,
@@ -78,6 +87,10 @@ def measure_problem(problem: DockingProblem, reps: int, baseline_reps: int) -> d
         out["nm_s"] = nm_runs
         out["nm_feasible"] = nm.feasible
         out["nm_flight_s"] = nm.flight_time_s
+        off = off_axis(problem)
+        entered = plan(off)  # untimed, as the cold plan
+        out["off_axis"] = {"cold_s": timed(lambda: plan(off), reps),
+                           "feasible": entered.feasible, "flight_s": entered.flight_time_s}
     return out
 
 
@@ -131,6 +144,13 @@ def _suite_summary(rows: list[dict]) -> dict:
         out["nm_count"] = len(nm)
         out["flight_diff_s"] = summary([r["cold_flight_s"] - r["nm_flight_s"] for r in both]
                                        ) if both else None
+        off = [r for r in nm if r["off_axis"]["feasible"] and r["nm_feasible"]]
+        out["off_axis"] = {
+            "feasible": sum(r["off_axis"]["feasible"] for r in nm),
+            "nm_ratio": summary([float(np.median(r["nm_s"]) / np.median(r["off_axis"]["cold_s"]))
+                                 for r in nm]),
+            "flight_diff_s": summary([r["off_axis"]["flight_s"] - r["nm_flight_s"]
+                                      for r in off]) if off else None}
     return out
 
 
@@ -146,6 +166,7 @@ def run(quick: bool = False, reps: int = 5, suite_count: int | None = None,
     if "warm_s" in paper:
         paper["warm"] = summary(paper["warm_s"])
     paper["nm"] = summary(paper["nm_s"])
+    paper["off_axis"]["cold"] = summary(paper["off_axis"]["cold_s"])
     if not quick and paper["cold_feasible"]:
         # the baseline's time to a plan as short as the default's (the full run ends shorter)
         paper["nm_match"] = nelder_mead_to_match(problem_from_scenario(base),

@@ -1,6 +1,7 @@
 """Cold-start robustness of the default planner on a seeded suite of random scenarios.
 
     python -m benchmarks.robustness [--count 200] [--seed 7] [--solver route-refine]
+        [--cone-entry axis]
 
 Prints the share of scenarios with a feasible plan, the violated constraints of the rest,
 plan times (median, p90, max) and the flight times against the straight-line distance over
@@ -11,20 +12,24 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from companion.config import load_scenario
+from companion.config import CONE_ENTRIES, load_scenario
 from companion.planner import plan, problem_from_scenario
 from companion.scenarios import suite
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.toml"
 
 
-def run(count: int, seed: int, solver: str | None = None) -> dict[str, object]:
+def run(count: int, seed: int, solver: str | None = None, cone_entry: str = "axis"
+        ) -> dict[str, object]:
     base = load_scenario(PAPER)
+    base = dataclasses.replace(base, planner=dataclasses.replace(base.planner,
+                                                                 cone_entry=cone_entry))
     feasible = 0
     times, ratios = [], []
     failed: collections.Counter[str] = collections.Counter()
@@ -56,10 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--count", type=int, default=200)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--solver", default=None)
+    ap.add_argument("--cone-entry", default="axis", choices=CONE_ENTRIES)
     ns = ap.parse_args(argv)
     if ns.count < 1:
         ap.error("--count must be at least 1")
-    out = run(ns.count, ns.seed, ns.solver)
+    out = run(ns.count, ns.seed, ns.solver, ns.cone_entry)
     print(f"feasible {out['feasible']}/{out['count']} ({100 * out['feasible_rate']:.1f} %), "
           f"failed constraints {out['failed_constraints'] or 'none'}")
     print(f"plan time ms: median {out['plan_ms_median']:.0f}, p90 {out['plan_ms_p90']:.0f}, "

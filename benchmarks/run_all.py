@@ -139,6 +139,13 @@ def planner_figures(r: dict) -> list[Figure]:
                 f"{match['time_s'] / p['cold']['median']:.1f}x the default's time")
         out.append(Figure("planner", "paper, nelder-mead to the default's flight time", text,
                           "1"))
+    off = p["off_axis"]
+    oc = off["cold"]
+    out.append(Figure("planner", "paper, off-axis cone entry, cold",
+                      _stat(oc) + f" (flight {off['flight_s']:.2f} s vs nelder-mead "
+                      f"{p['nm_flight_s']:.2f} s): nelder-mead takes "
+                      f"{nm['median'] / oc['median']:.1f}x its time", rep, oc["median"],
+                      oc["spread"]))
     n = s["count"]
     out.append(Figure("planner", f"suite of {n} (seed {r['suite_seed']}), cold",
                       _stat(s["cold"]) + f"; feasible {s['cold_feasible']}/{n}",
@@ -156,6 +163,15 @@ def planner_figures(r: dict) -> list[Figure]:
                           f"time ratio median {s['nm_ratio']['median']:.1f}x, least "
                           f"{s['nm_ratio']['min']:.1f}x; nelder-mead feasible "
                           f"{s['nm_feasible']}/{s['nm_count']}{diff}", "1"))
+        so = s["off_axis"]
+        od = so["flight_diff_s"]
+        diff = (f"; off-axis minus nelder-mead flight: median {od['median']:+.2f} s, "
+                f"max {od['max']:+.2f} s" if od else "")
+        out.append(Figure("planner", f"suite, off-axis cone entry on the first {s['nm_count']}",
+                          f"nelder-mead's time over its time: median "
+                          f"{so['nm_ratio']['median']:.1f}x, least {so['nm_ratio']['min']:.1f}x; "
+                          f"feasible {so['feasible']}/{s['nm_count']}{diff}",
+                          f"{reps} per scenario"))
     return out
 
 

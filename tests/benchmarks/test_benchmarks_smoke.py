@@ -312,7 +312,12 @@ def test_log_cpu_and_robustness_benchmarks_tiny() -> None:
 def test_planner_figures_from_a_tiny_run() -> None:
     figs = run_all.planner_figures(bench_planner.run(quick=True, reps=1, suite_count=1))
     assert figs and not [f.text for f in figs if f.text.startswith("failed")]
-    assert any(f.name == "paper, cold" for f in figs)
+    by_name = {f.name: f for f in figs}
+    assert "paper, cold" in by_name
+    # the default solver with the off-axis cone entry, beside the baseline it is held to
+    off = by_name["paper, off-axis cone entry, cold"]
+    assert "vs nelder-mead" in off.text and off.median > 0.0
+    assert "feasible 1/1" in by_name["suite, off-axis cone entry on the first 1"].text
 
 
 def test_optimality_figures_from_a_tiny_run() -> None:
