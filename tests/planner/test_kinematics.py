@@ -16,6 +16,7 @@ from companion.planner.reference import uniform_basis
 
 FIELDS = ("position", "velocity", "accel", "speed", "arc_m", "t_s", "pitch", "yaw_rate", "body",
           "surge_accel", "water", "yaw")
+ROUNDING = 1e-12  # of a field's largest magnitude: rounding, and nothing else
 
 
 def _batch(plan_result: PlanResult, rows: int) -> np.ndarray:
@@ -31,7 +32,11 @@ def _batch(plan_result: PlanResult, rows: int) -> np.ndarray:
 @pytest.mark.parametrize("repairs", [0, 4])
 def test_a_row_of_a_batch_is_the_row_evaluated_alone(paper: Scenario, paper_plan: PlanResult,
                                                      heading: str, repairs: int) -> None:
-    # the search reads a result's terms from the row of the batch that held it
+    # the search reads a result's terms from the row of the batch that held it. Equal to
+    # rounding, not bit for bit: BLAS need not sum a product the same way for one row as
+    # for seven (on an AMD EPYC's OpenBLAS the positions differ in their last bit, 2e-17
+    # of their size, and the derived fields by up to 7e-15; on an Intel Xeon they were
+    # equal). The rows differ from each other by 1 %: a row mixed up is far outside this
     problem = problem_from_scenario(paper)
     problem = problem.with_options(dataclasses.replace(problem.options, heading=heading))
     basis = uniform_basis(problem.options.nodes, problem.options.harmonics)
@@ -40,8 +45,10 @@ def test_a_row_of_a_batch_is_the_row_evaluated_alone(paper: Scenario, paper_plan
     for i in range(theta.shape[0]):
         alone = evaluate(problem, basis, theta[i], repairs, LIMIT_PROFILE)
         for name in FIELDS:
-            assert np.array_equal(getattr(batch, name)[i], getattr(alone, name)[0],
-                                  equal_nan=True), (name, i)
+            want = getattr(alone, name)[0]
+            scale = float(np.nanmax(np.abs(want))) if np.isfinite(want).any() else 1.0
+            np.testing.assert_allclose(getattr(batch, name)[i], want, rtol=0.0,
+                                       atol=ROUNDING * scale, err_msg=f"{name}, row {i}")
 
 
 @pytest.mark.parametrize("heading", ["zero-sway", "quintic"])
