@@ -22,7 +22,8 @@ from companion.planner.segments import segment_clear
 # directions round it, approach_length from the mouth. Measured on 2026-12-16 against the
 # axis alone (shares 0.3, 0.5 and 0.7 tried, with ENTRY_CORNER_MAX): the paper plan
 # 48.07 -> 47.76 s, the robustness suites' flight over the straight-line bound p90
-# 1.565 -> 1.538 (seed 7) and 1.562 -> 1.538 (seed 11).
+# 1.565 -> 1.538 (seed 7) and 1.562 -> 1.538 (seed 11). Again on 2026-12-17, on the planner
+# of that day: the same paper plan, p90 1.557 -> 1.537 and 1.592 -> 1.593, 200/200 each.
 ENTRY_SHARE = 0.7
 ENTRY_DIRECTIONS = 8
 # A leg into an entry point turns at most this much onto the straight into the mouth: a
