@@ -249,22 +249,18 @@ def test_bad_enum_is_named() -> None:
     refused(d, "[planner].solver", "'magic'")
 
 
-def test_the_route_is_the_graph_unless_the_turns_are_asked_for() -> None:
+@pytest.mark.parametrize(("key", "default", "other", "bad"), [
+    ("route", "graph", "turns", "dubins"),  # the graph's route unless the turns are asked for
+    ("cone_entry", "axis", "off-axis", "edge"),  # down the axis unless off it is asked for
+])
+def test_a_planner_choice_is_its_default_unless_another_is_asked_for(
+        key: str, default: str, other: str, bad: str) -> None:
     d = paper_data()
-    assert parse_scenario(d, "scn.toml").planner.route == "graph"
-    d["planner"]["route"] = "turns"
-    assert parse_scenario(d, "scn.toml").planner.route == "turns"
-    d["planner"]["route"] = "dubins"
-    refused(d, "[planner].route", "must be one of graph, turns, got 'dubins'")
-
-
-def test_the_cone_is_entered_on_its_axis_unless_off_axis_is_asked_for() -> None:
-    d = paper_data()
-    assert parse_scenario(d, "scn.toml").planner.cone_entry == "axis"
-    d["planner"]["cone_entry"] = "off-axis"
-    assert parse_scenario(d, "scn.toml").planner.cone_entry == "off-axis"
-    d["planner"]["cone_entry"] = "edge"
-    refused(d, "[planner].cone_entry", "must be one of axis, off-axis, got 'edge'")
+    assert getattr(parse_scenario(d, "scn.toml").planner, key) == default
+    d["planner"][key] = other
+    assert getattr(parse_scenario(d, "scn.toml").planner, key) == other
+    d["planner"][key] = bad
+    refused(d, f"[planner].{key}", f"must be one of {default}, {other}, got '{bad}'")
 
 
 def test_unreadable_file_is_a_config_error(tmp_path: Path) -> None:
