@@ -22,7 +22,7 @@ def segment_clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.n
 
 
 def pairs_clear(nodes: np.ndarray, ii: np.ndarray, jj: np.ndarray, centers: np.ndarray,
-                 radii: np.ndarray) -> np.ndarray:
+                radii: np.ndarray) -> np.ndarray:
     """:func:`segment_clear` of the segments ``nodes[ii]``-``nodes[jj]`` (shape (M,)), from
     the nodes' dot products with each other and with the centres: no (M, K, 3) array."""
     if radii.size == 0:
